@@ -1,0 +1,134 @@
+"""Two-link arm model of Section 4 of [1]: ``M(q) q'' + C(q, q') q' + G(q) = tau + d``.
+
+Shared by the controller (which may use ``M``, Assumption 3), the offline
+simulator and the pybullet robot file (arm_sim builds its URDF from the same
+:class:`ArmModel`). Every function takes an optional leading batch axis:
+``q`` of shape ``(..., 2)``.
+
+References
+----------
+[1] Lou, Wen, Shavetov, Mathematics 13(15) 2336, 2025, eqs. 1-2 and Section 4.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field, fields
+
+import numpy as np
+
+__all__ = ["ArmModel", "mass_matrix", "coriolis_matrix", "gravity", "forward_dynamics"]
+
+
+@dataclass(frozen=True)
+class ArmModel:
+    """Masses [kg], lengths [m], centroid offsets [m], inertias [kg m^2], g [m/s^2].
+
+    Defaults are Table 1 / Section 4 of [1]. ``lc1, lc2`` are not printed
+    there (control_law.md section 1): ``l/2`` is the default here; ``lc = l``
+    is the reading that reproduces the paper's control energy. ``I1, I2``
+    default to ``m l^2 / 4`` as printed (``None`` means that default).
+    """
+
+    m1: float = 2.3
+    m2: float = 0.8
+    l1: float = 1.0
+    l2: float = 1.0
+    lc1: float = 0.5
+    lc2: float = 0.5
+    I1: float | None = None
+    I2: float | None = None
+    g: float = 9.81
+    _p: tuple = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self):
+        for f in fields(self):
+            if f.name.startswith("_"):
+                continue
+            v = getattr(self, f.name)
+            if v is None:
+                continue
+            if not isinstance(v, (int, float)) or isinstance(v, bool) or not np.isfinite(v):
+                raise ValueError(f"model.{f.name} must be a finite number, got {v!r}")
+            if f.name != "g" and v <= 0:
+                raise ValueError(f"model.{f.name} must be positive, got {v!r}")
+        if self.I1 is None:
+            object.__setattr__(self, "I1", self.m1 * self.l1 ** 2 / 4.0)
+        if self.I2 is None:
+            object.__setattr__(self, "I2", self.m2 * self.l2 ** 2 / 4.0)
+        object.__setattr__(self, "_p", self._compute_p())
+
+    def _compute_p(self) -> tuple[float, float, float, float, float]:
+        m1, m2, l1, lc1, lc2 = self.m1, self.m2, self.l1, self.lc1, self.lc2
+        p1 = m1 * lc1 ** 2 + m2 * l1 ** 2 + self.I1
+        p2 = m2 * lc2 ** 2 + self.I2
+        p3 = m2 * l1 * lc2
+        p4 = m1 * lc1 + m2 * l1
+        p5 = m2 * lc2
+        return p1, p2, p3, p4, p5
+
+    @property
+    def p(self) -> tuple[float, float, float, float, float]:
+        """``(p1, ..., p5)`` of Section 4 of [1]."""
+        return self._p
+
+    def as_dict(self) -> dict:
+        d = asdict(self)
+        d.pop("_p", None)
+        return d
+
+    def scaled(self, **factors: float) -> "ArmModel":
+        """A copy with parameters multiplied, e.g. ``scaled(m1=1.2)`` (model mismatch)."""
+        d = self.as_dict()
+        for k, f in factors.items():
+            d[k] = d[k] * f
+        return ArmModel(**d)
+
+
+def mass_matrix(model: ArmModel, q: np.ndarray) -> np.ndarray:
+    """Inertia matrix ``M(q)`` of Section 4 of [1], shape ``(..., 2, 2)``."""
+    p1, p2, p3, _, _ = model.p
+    c2 = np.cos(q[..., 1])
+    m11 = p1 + p2 + 2.0 * p3 * c2
+    m12 = p2 + p3 * c2
+    out = np.empty(q.shape[:-1] + (2, 2))
+    out[..., 0, 0] = m11
+    out[..., 0, 1] = m12
+    out[..., 1, 0] = m12
+    out[..., 1, 1] = p2
+    return out
+
+
+def coriolis_matrix(model: ArmModel, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+    """Coriolis matrix ``C(q, q')`` (the paper's ``cos`` is read ``sin q2``), ``(..., 2, 2)``."""
+    p3 = model.p[2]
+    s2 = np.sin(q[..., 1])
+    out = np.empty(q.shape[:-1] + (2, 2))
+    out[..., 0, 0] = -p3 * dq[..., 1] * s2
+    out[..., 0, 1] = -p3 * (dq[..., 0] + dq[..., 1]) * s2
+    out[..., 1, 0] = p3 * dq[..., 0] * s2
+    out[..., 1, 1] = 0.0
+    return out
+
+
+def gravity(model: ArmModel, q: np.ndarray) -> np.ndarray:
+    """Gravity vector ``G(q)``; ``q = 0`` is the arm horizontal, ``(..., 2)``."""
+    _, _, _, p4, p5 = model.p
+    c1 = np.cos(q[..., 0])
+    c12 = np.cos(q[..., 0] + q[..., 1])
+    out = np.empty(q.shape)
+    out[..., 0] = p4 * model.g * c1 + p5 * model.g * c12
+    out[..., 1] = p5 * model.g * c12
+    return out
+
+
+def forward_dynamics(model: ArmModel, q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    """``q'' = M^-1 (tau - C q' - G)`` (eq. 2; ``tau`` includes any disturbance)."""
+    M = mass_matrix(model, q)
+    rhs = tau - np.einsum("...ij,...j->...i", coriolis_matrix(model, q, dq), dq) - gravity(model, q)
+    # closed-form 2x2 solve: faster than np.linalg.solve on small batches
+    a, b, c, d = M[..., 0, 0], M[..., 0, 1], M[..., 1, 0], M[..., 1, 1]
+    det = a * d - b * c
+    out = np.empty(rhs.shape)
+    out[..., 0] = (d * rhs[..., 0] - b * rhs[..., 1]) / det
+    out[..., 1] = (-c * rhs[..., 0] + a * rhs[..., 1]) / det
+    return out

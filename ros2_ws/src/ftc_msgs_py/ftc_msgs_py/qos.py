@@ -1,0 +1,76 @@
+"""QoS of every topic, as rclpy profiles and as rosbag2 writes them in bags.
+
+Choices (measured in shared/dds/README.md and by scripts/bench.py):
+
+- joint states and commands are RELIABLE, KEEP_LAST 10, VOLATILE: over shared
+  memory reliability costs little latency, lockstep needs every command, and
+  the recorder must see every message. A BEST_EFFORT subscriber (as
+  ros2_control's own tools use) still matches a RELIABLE publisher.
+- ``/clock`` is published RELIABLE depth 1 and so matches rclpy's
+  ``use_sim_time`` subscription (BEST_EFFORT depth 1).
+- diagnostics and stats: RELIABLE, KEEP_LAST 100.
+- the recorder subscribes everything RELIABLE with a deep queue.
+"""
+
+from __future__ import annotations
+
+from . import names
+
+__all__ = ["CONTROL_DEPTH", "profile", "recorder_profile", "bag_qos_dicts"]
+
+CONTROL_DEPTH = 10
+_DEPTHS = {
+    names.TOPIC_JOINT_STATES: CONTROL_DEPTH,
+    names.TOPIC_COMMANDS: CONTROL_DEPTH,
+    names.TOPIC_CLOCK: 1,
+    names.TOPIC_DIAGNOSTICS: 100,
+    names.TOPIC_PARAMETER_EVENTS: 1000,
+    names.TOPIC_SIM_STATS: 100,
+    names.TOPIC_CONTROLLER_STATS: 100,
+}
+RECORDER_DEPTH = 5000
+
+
+def profile(topic: str):
+    """The rclpy ``QoSProfile`` publishers and subscribers of ``topic`` use."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=_DEPTHS.get(topic, 10),
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.VOLATILE,
+    )
+
+
+def recorder_profile(topic: str):
+    """The recorder's subscription profile: reliable, deep, never dropping at 1 kHz."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=RECORDER_DEPTH,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.VOLATILE,
+    )
+
+
+def bag_qos_dicts(topic: str) -> list[dict]:
+    """``offered_qos_profiles`` of ``topic`` as rosbag2 (Jazzy) serialises them.
+
+    The keys and value forms are those of rosbag2's YAML QoS encoding:
+    enums as lower-case names, durations as ``{sec, nsec}`` with the
+    "infinite" value rosbag2 writes (2147483647, 4294967295).
+    """
+    infinite = {"sec": 2147483647, "nsec": 4294967295}
+    return [{
+        "history": "keep_last",
+        "depth": _DEPTHS.get(topic, 10),
+        "reliability": "reliable",
+        "durability": "volatile",
+        "deadline": dict(infinite),
+        "lifespan": dict(infinite),
+        "liveliness": "automatic",
+        "liveliness_lease_duration": dict(infinite),
+        "avoid_ros_namespace_conventions": False,
+    }]
