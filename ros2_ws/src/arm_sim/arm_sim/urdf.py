@@ -1,0 +1,180 @@
+"""The two-link arm's URDF, generated from a :class:`~ftc_controller.core.model.ArmModel`.
+
+The robot file and the controller's model come from the same numbers, so the
+pybullet plant is the paper's plant (Section 4 of [1]):
+
+- link ``i`` has mass ``m_i``, length ``l_i`` and its centroid at
+  ``(lc_i, 0, 0)`` in the link frame (the joint at the origin, the next joint
+  at ``(l_i, 0, 0)``);
+- ``I_i`` is the link's inertia about the axis through its centroid parallel
+  to the joint axis: the paper's ``p1 = m1 lc1^2 + m2 l1^2 + I1`` and
+  ``p2 = m2 lc2^2 + I2`` add the parallel-axis terms themselves, so ``I_i``
+  is a centroidal inertia and is written as ``iyy`` of the inertial frame;
+- both joints turn about ``0 -1 0`` and gravity is ``-z``: ``q = 0`` is the
+  arm horizontal along ``+x`` and a positive ``q`` raises it (matching
+  ``G(q) = [p4 g cos q1 + p5 g cos(q1+q2), p5 g cos(q1+q2)]``);
+- joints are ``continuous`` (no position limits, like the paper's model) with
+  ``<dynamics damping=.. friction=..>`` zero unless configured.
+
+Load it with ``useFixedBase=True`` and ``flags=URDF_USE_INERTIA_FROM_FILE``
+(otherwise pybullet recomputes the inertia from the shapes). The links carry
+visual boxes only: no collision shapes, so nothing collides. The base link's
+nominal inertial block only silences pybullet's "no inertial data" warning:
+the base is fixed and never moves.
+
+``python -m arm_sim.urdf`` rewrites the static copy ``urdf/two_link.urdf``
+(the default model) for users; the node always builds its own from its
+``model.*`` parameters.
+
+References
+----------
+[1] Lou, Wen, Shavetov, Mathematics 13(15) 2336, 2025, Section 4.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+from xml.sax.saxutils import quoteattr
+
+from ftc_controller.core.model import ArmModel
+from ftc_msgs_py import names
+
+__all__ = ["urdf_text", "write_urdf", "default_urdf_path", "LINK_NAMES", "main"]
+
+#: Link names, base first; link ``i`` is moved by ``joints[i - 1]``.
+LINK_NAMES = ("base_link", "link1", "link2")
+
+#: Axial (about the link's own x) inertia as a fraction of ``I_i``: a thin
+#: rod has none; planar motion never excites it, pybullet wants it positive.
+_AXIAL_FRACTION = 1e-2
+_WIDTH = 0.04  # visual box cross-section [m]
+_COLOURS = ("0.2 0.4 0.8 1", "0.9 0.5 0.1 1")
+
+
+def _num(x: float) -> str:
+    return repr(float(x))
+
+
+def _check_pair(value, what: str) -> tuple[float, float]:
+    vals = tuple(float(v) for v in value)
+    if len(vals) != 2:
+        raise ValueError(f"{what} needs 2 values (one per joint), got {list(value)!r}")
+    for v in vals:
+        if not math.isfinite(v) or v < 0:
+            raise ValueError(f"{what} must be finite and >= 0, got {list(value)!r}")
+    return vals
+
+
+def _link(name: str, mass: float, length: float, lc: float, inertia: float, colour: str) -> str:
+    axial = _AXIAL_FRACTION * inertia
+    return f"""  <link name="{name}">
+    <inertial>
+      <origin xyz="{_num(lc)} 0 0" rpy="0 0 0"/>
+      <mass value="{_num(mass)}"/>
+      <inertia ixx="{_num(axial)}" ixy="0" ixz="0" iyy="{_num(inertia)}" iyz="0" izz="{_num(inertia)}"/>
+    </inertial>
+    <visual>
+      <origin xyz="{_num(length / 2)} 0 0" rpy="0 0 0"/>
+      <geometry><box size="{_num(length)} {_WIDTH} {_WIDTH}"/></geometry>
+      <material name="{name}_colour"><color rgba="{colour}"/></material>
+    </visual>
+  </link>
+"""
+
+
+def _joint(name: str, parent: str, child: str, x: float, damping: float, friction: float) -> str:
+    return f"""  <joint name={quoteattr(name)} type="continuous">
+    <parent link="{parent}"/>
+    <child link="{child}"/>
+    <origin xyz="{_num(x)} 0 0" rpy="0 0 0"/>
+    <axis xyz="0 -1 0"/>
+    <dynamics damping="{_num(damping)}" friction="{_num(friction)}"/>
+  </joint>
+"""
+
+
+def urdf_text(model: ArmModel, *, joints=names.JOINTS, damping=(0.0, 0.0),
+              friction=(0.0, 0.0), robot_name: str = "two_link_arm") -> str:
+    """URDF of the two-link arm of ``model`` (see the module doc for the conventions).
+
+    Parameters
+    ----------
+    model : ArmModel
+        Masses, lengths, centroid offsets and centroidal inertias (Section 4 of [1]).
+    joints : sequence of 2 str
+        Joint names, base joint first (the ``joints`` parameter).
+    damping, friction : sequence of 2 float
+        Viscous damping [N m s/rad] and Coulomb friction [N m] per joint,
+        written into ``<dynamics>``; zero by default (the paper's plant has none).
+
+    Returns
+    -------
+    str
+        The URDF document.
+    """
+    joints = tuple(str(j) for j in joints)
+    if len(joints) != 2 or len(set(joints)) != 2 or not all(joints):
+        raise ValueError(f"joints needs 2 distinct non-empty names, got {list(joints)!r}")
+    damping = _check_pair(damping, "damping")
+    friction = _check_pair(friction, "friction")
+    base, link1, link2 = LINK_NAMES
+    return "".join([
+        '<?xml version="1.0"?>\n',
+        f"<!-- Generated by arm_sim.urdf from ArmModel({model.as_dict()}) -->\n",
+        f"<robot name={quoteattr(robot_name)}>\n",
+        f"""  <link name="{base}">
+    <inertial>
+      <mass value="1.0"/>
+      <inertia ixx="1e-3" ixy="0" ixz="0" iyy="1e-3" iyz="0" izz="1e-3"/>
+    </inertial>
+    <visual>
+      <geometry><cylinder radius="{_WIDTH}" length="{2 * _WIDTH}"/></geometry>
+      <material name="base_colour"><color rgba="0.3 0.3 0.3 1"/></material>
+    </visual>
+  </link>
+""",
+        _link(link1, model.m1, model.l1, model.lc1, model.I1, _COLOURS[0]),
+        _link(link2, model.m2, model.l2, model.lc2, model.I2, _COLOURS[1]),
+        _joint(joints[0], base, link1, 0.0, damping[0], friction[0]),
+        _joint(joints[1], link1, link2, model.l1, damping[1], friction[1]),
+        "</robot>\n",
+    ])
+
+
+def write_urdf(model: ArmModel, path, **kwargs) -> Path:
+    """Write :func:`urdf_text` of ``model`` to ``path`` and return it."""
+    path = Path(path)
+    path.write_text(urdf_text(model, **kwargs), encoding="utf-8")
+    return path
+
+
+def default_urdf_path() -> Path:
+    """The static copy for users: ``share/arm_sim/urdf/two_link.urdf``."""
+    from ftc_msgs_py.paths import share_path
+
+    return share_path("arm_sim", "urdf", "two_link.urdf")
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description="Write the two-link arm URDF of the default "
+                                     "(paper) model, or of one with changed parameters.")
+    parser.add_argument("--out", type=Path, default=None,
+                        help="output file (default: the package's urdf/two_link.urdf)")
+    for key in ("m1", "m2", "l1", "l2", "lc1", "lc2", "I1", "I2", "g"):
+        parser.add_argument(f"--{key}", type=float, default=None)
+    args = parser.parse_args(argv)
+    overrides = {k: v for k, v in vars(args).items() if k != "out" and v is not None}
+    try:
+        model = ArmModel(**overrides)
+    except ValueError as exc:
+        parser.error(str(exc))
+    out = write_urdf(model, args.out or default_urdf_path())
+    print(out)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
