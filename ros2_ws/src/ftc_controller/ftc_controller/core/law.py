@@ -1,0 +1,480 @@
+"""The control law of [1], eqs. 8-18, as one pure step function.
+
+``step(t, q, dq, state, config) -> (tau, next_state, diag)`` (decoded in
+control_law.md sections 4-5; the baseline NPCSC of section 6)::
+
+    eps1 = Phi1^-1(q),  eps_r = Phi1^-1(y_d),  eps2 = Phi2^-1(q')          (eq. 7)
+    eps1' = (q' - Phi1_t) / J1,  eps_r' = (y_d' - Phi1_t(eps_r)) / J1(eps_r) (eq. 8)
+    e1 = eps1 - eps_r                                                     (eq. 9)
+    eps_e = Phie^-1(e1),  eps_e' = (eps1' - eps_r' - Phie_t) / Je
+    e2 = eps2 - a_d,  v1 = eps_e - zeta1,  v2 = e2 - zeta2                (eqs. 10-12)
+    a = -k2 eps_e - eps_e' + eps2                                         (eq. 16)
+    a_d' = (a - a_d) / omega                                              (eq. 15)
+    tau = M (-W_hat^T phi - D_hat + Phi2_t + J2 (a_d' - v1 - k4 e2))     (eq. 17)
+    zeta1' = -k2 zeta1 + zeta2 + (a_d - a) + k3 sig(v1)^p                 (eq. 13)
+    zeta2' = -k4 zeta2 + k5 sig(v2)^p                                     (eq. 14)
+    xi' = W_hat^T phi + M^-1 tau + D_hat + (k1/gamma) sig(D_hat)^p        (eq. 6)
+    w_hat_i' = eta (v2_i / J2_i phi - k6 w_hat_i - k7 sig(w_hat_i)^p)     (eq. 18)
+
+NPCSC (control_law.md section 6, reconstructed): ``k1 = k3 = k5 = k7 = 0``,
+``D_hat = 0`` and ``eps_e = e1`` (identity tracking map, ``Je = 1``,
+``Phie_t = 0``): the same position/velocity maps, command filter and RBF
+network, no observer, no finite-time terms, no prescribed tracking bound.
+
+Discretisation (``paper`` preset): the states ``W_hat, xi, zeta1, zeta2,
+a_d`` advance by forward Euler over the control period ``dt`` from the
+right-hand sides at the current step; the returned torque is to be held
+over the period. The options of :mod:`.presets` change that where a key
+says so. Every map margin is floored (:func:`.mapping.invert`); ``diag
+["floored"]`` says when one was.
+
+A leading batch axis runs many scenarios at once: ``q``, ``dq`` of shape
+``(..., n)``, the state with the same leading axes, gains either floats or
+arrays of the batch shape (per-run gains). A single run with float gains
+takes a fast path in plain float arithmetic (the 2 x 2 algebra in closed
+form); both paths compute the same numbers (a test checks it).
+
+References
+----------
+[1] Lou, Wen, Shavetov, Mathematics 13(15) 2336, 2025, eqs. 6-18.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .mapping import _invert
+from .model import ArmModel
+from .observer import estimate, initial_xi, sig, xi_rate
+from .presets import GAIN_NAMES, OPTION_DEFAULTS, OPTIONS, preset as _preset
+from .rbf import RBFLayout, features
+
+__all__ = ["LAWS", "SAMPLE_FIELDS", "DIAG_JOINT_FIELDS", "LawConfig", "ControllerState", "SampleRow",
+           "make_config", "init_state", "step", "sample_rows", "sig"]
+
+#: The two laws: the paper's NPFTCSC and the reconstructed baseline NPCSC.
+LAWS = ("npftcsc", "npcsc")
+
+#: Gains that NPCSC sets to zero (control_law.md section 6).
+NPCSC_ZERO_GAINS = ("k1", "k3", "k5", "k7")
+
+#: Fields of a ``Sample`` of the time signals, in the order the law reads them.
+SAMPLE_FIELDS = ("yd", "yd_dot", "pos_lo", "pos_hi", "pos_dlo", "pos_dhi",
+                 "vel_lo", "vel_hi", "vel_dlo", "vel_dhi", "trk_lo", "trk_hi", "trk_dlo", "trk_dhi")
+
+#: Per-joint diagnostics the step computes (names of ``ftc_msgs_py.layouts.DIAGNOSTIC_FIELDS``).
+DIAG_JOINT_FIELDS = ("q", "dq", "yd", "yd_dot", "pos_lo", "pos_hi", "vel_lo", "vel_hi", "trk_lo", "trk_hi",
+                     "eps1", "eps2", "eps_r", "e1", "eps_e", "e2", "v1", "v2", "zeta1", "zeta2",
+                     "a", "a_d", "D_hat", "Wphi", "tau_cmd")
+
+#: Indices in SAMPLE_FIELDS of the sample values that go into the diagnostics.
+_SAMPLE_DIAG = (0, 1, 2, 3, 6, 7, 10, 11)
+
+_N = 2  # joints of the two-link model of Section 4 (ArmModel)
+
+
+@dataclass(frozen=True)
+class LawConfig:
+    """Everything the step needs besides the state (build it with :func:`make_config`).
+
+    ``gains``: ``{name: float or ndarray}`` for every name of
+    :data:`.presets.GAIN_NAMES` (arrays: one value per run of a batch);
+    ``options``: ``{key: value}`` for every key of :data:`.presets.OPTIONS`;
+    ``signals``: the scenario's ``TimeSignals`` (``sample(t) -> Sample``);
+    ``dt``: control period [s]; ``model``: the controller's model (only
+    ``M`` is used, Assumption 3).
+    """
+
+    law: str
+    gains: dict
+    model: ArmModel
+    rbf: RBFLayout
+    signals: object
+    dt: float
+    options: dict = field(default_factory=lambda: dict(OPTION_DEFAULTS))
+    preset: str = "paper"
+    _fast: bool = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self):
+        if self.law not in LAWS:
+            raise ValueError(f"law: must be one of {', '.join(LAWS)}, got {self.law!r}")
+        dt = self.dt
+        if not isinstance(dt, (int, float)) or isinstance(dt, bool) or not (math.isfinite(dt) and dt > 0):
+            raise ValueError(f"dt: the control period must be a positive finite number, got {dt!r}")
+        object.__setattr__(self, "dt", float(dt))
+        object.__setattr__(self, "gains", _checked_gains(self.gains))
+        object.__setattr__(self, "options", _checked_options(self.options))
+        if not isinstance(self.rbf, RBFLayout) or self.rbf.dim != 2 * _N:
+            raise ValueError(f"rbf: need an RBFLayout with centres of dimension {2 * _N} (Z = [q, dq])")
+        object.__setattr__(self, "_fast", all(type(v) is float for v in self.gains.values()))
+
+    @property
+    def ftc(self) -> bool:
+        """True for NPFTCSC (observer, finite-time terms, tracking map)."""
+        return self.law == "npftcsc"
+
+
+@dataclass
+class ControllerState:
+    """The law's adaptive states (explicit: they go in and out of :func:`step`).
+
+    ``W_hat`` ``(..., l, n)`` (column i = w_hat_i, eq. 18), ``xi`` (eq. 6),
+    ``zeta1``, ``zeta2`` (eqs. 13-14), ``a_d`` (eq. 15), each ``(..., n)``.
+    """
+
+    W_hat: np.ndarray
+    xi: np.ndarray
+    zeta1: np.ndarray
+    zeta2: np.ndarray
+    a_d: np.ndarray
+
+    def copy(self) -> "ControllerState":
+        return ControllerState(*(np.array(getattr(self, f), dtype=float) for f in
+                                 ("W_hat", "xi", "zeta1", "zeta2", "a_d")))
+
+
+class SampleRow:
+    """One instant of the time signals as plain floats: the single-run fast path's input.
+
+    ``columns[k]`` is the list of ``n`` floats of ``SAMPLE_FIELDS[k]``; the
+    fields are also attributes (``row.yd``). Build them with :func:`sample_rows`.
+    """
+
+    __slots__ = ("columns",)
+
+    def __init__(self, columns):
+        self.columns = columns
+
+    def __getattr__(self, name):
+        try:
+            return self.columns[SAMPLE_FIELDS.index(name)]
+        except ValueError:
+            raise AttributeError(name) from None
+
+
+def sample_rows(grid) -> list:
+    """The rows of a grid ``Sample`` (fields ``(T, n)``) as :class:`SampleRow` objects.
+
+    Converting a whole grid once costs far less than converting every row
+    inside the loop of a single offline run.
+    """
+    block = np.stack([np.asarray(getattr(grid, name), dtype=float) for name in SAMPLE_FIELDS], axis=1)
+    return [SampleRow(cols) for cols in block.tolist()]
+
+
+def make_config(*, law: str = "npftcsc", preset: str = "paper", gains: dict | None = None,
+                model: ArmModel, rbf: RBFLayout, signals, dt: float,
+                options: dict | None = None) -> LawConfig:
+    """The law's configuration: preset values, then ``gains``/``options`` override.
+
+    For ``law="npcsc"`` the gains ``k1, k3, k5, k7`` are set to zero
+    (control_law.md section 6) whatever the preset or the overrides say; the
+    returned config shows the gains in effect. Errors (``ValueError``) name
+    the bad key and value.
+    """
+    base = _preset(preset)
+    merged = dict(base["gains"])
+    for name, value in (gains or {}).items():
+        if name not in GAIN_NAMES:
+            raise ValueError(f"gains.{name}: unknown gain (known: {', '.join(GAIN_NAMES)})")
+        merged[name] = value
+    if law == "npcsc":
+        merged.update({name: 0.0 for name in NPCSC_ZERO_GAINS})
+    opts = dict(base["options"])
+    for key, value in (options or {}).items():
+        if key not in OPTIONS:
+            raise ValueError(f"options.{key}: unknown option (known: {', '.join(OPTIONS)})")
+        opts[key] = value
+    return LawConfig(law=law, gains=merged, model=model, rbf=rbf, signals=signals, dt=dt,
+                     options=opts, preset=preset)
+
+
+def init_state(t, q, dq, config: LawConfig, sample=None) -> ControllerState:
+    """Initial state (``paper``): ``W_hat = 0``, ``zeta = 0``, ``xi = q'(0)``, ``a_d = a(0)``.
+
+    With the option ``d_hat0`` the observer starts at ``D_hat(0) = d_hat0``
+    (``xi = q'(0) - d_hat0 / gamma``). ``a(0)`` is eq. 16 at ``t``; the batch
+    shape is that of ``q``, ``dq`` and any per-run gains.
+    """
+    if sample is None:
+        sample = config.signals.sample(t)
+    q = np.asarray(q, dtype=float)
+    dq = np.asarray(dq, dtype=float)
+    g = config.gains
+    shape = np.broadcast_shapes(q.shape[:-1], dq.shape[:-1], *(np.shape(v) for v in g.values()))
+    cols = _sample_columns(sample, fast=False)
+    a = []
+    for i in range(_N):
+        *_, a_i, _ = _joint_terms(config.ftc, q[..., i], dq[..., i], [c[i] for c in cols],
+                                  g["k2"], config.options["inv_je_max"], config.options["margin_floor"])
+        a.append(a_i)
+    a_d = np.broadcast_to(np.stack(np.broadcast_arrays(*a), axis=-1), shape + (_N,)).copy()
+    dq_b = np.broadcast_to(dq, shape + (_N,))
+    if config.ftc:
+        d0 = np.broadcast_to(np.asarray(config.options["d_hat0"], dtype=float), (_N,))
+        xi = initial_xi(dq_b, _expand(g["gamma"], 1), d0)
+    else:
+        xi = dq_b.copy()
+    zeros = np.zeros(shape + (_N,))
+    return ControllerState(W_hat=np.zeros(shape + (config.rbf.size, _N)), xi=np.array(xi, dtype=float),
+                           zeta1=zeros, zeta2=zeros.copy(), a_d=a_d)
+
+
+def step(t, q, dq, state: ControllerState, config: LawConfig, sample=None, out=None):
+    """One control step: the torque of eq. 17 and the states one period on.
+
+    Parameters
+    ----------
+    t : float
+        Time of the measurement [s].
+    q, dq : array_like, shape ``(..., n)``
+        Measured joint positions and velocities.
+    state : ControllerState
+        The states at ``t`` (same leading axes).
+    config : LawConfig
+    sample : Sample or SampleRow, optional
+        The time signals at ``t`` (``config.signals.sample(t)`` if omitted;
+        the offline simulator passes rows of one vectorised evaluation).
+    out : ndarray, optional
+        Shape ``(len(DIAG_JOINT_FIELDS),) + batch + (n,)``: receives the
+        per-joint diagnostics (the ``diag`` entries are then its rows), so a
+        caller can record a trace without copying.
+
+    Returns
+    -------
+    tau : ndarray ``(..., n)``
+        Torque of the law (eq. 17), not saturated: the caller saturates.
+    next_state : ControllerState
+        The states at ``t + dt`` (forward Euler, paper; see the options).
+    diag : dict
+        The :data:`DIAG_JOINT_FIELDS` (``(..., n)``), ``t``, ``w_norm`` (of the
+        ``W_hat`` used in this step) and ``floored`` (True where a map margin
+        was floored this step: a state on, outside or within the floor of a bound).
+    """
+    if sample is None:
+        sample = config.signals.sample(t)
+    if config._fast and _is_vector(q) and _is_vector(dq) and state.xi.ndim == 1:
+        try:
+            return _step(t, q, dq, state, config, sample, out, fast=True)
+        except (ArithmeticError, ValueError):
+            pass  # non-finite or degenerate numbers: numpy turns them into inf/nan instead
+    with np.errstate(all="ignore"):
+        return _step(t, np.asarray(q, dtype=float), np.asarray(dq, dtype=float), state, config,
+                     sample, out, fast=False)
+
+
+# ---------------------------------------------------------------------------- internals
+
+
+def _is_vector(x) -> bool:
+    return type(x) is list or (isinstance(x, np.ndarray) and x.ndim == 1)
+
+
+def _step(t, q, dq, state, config, sample, out, *, fast):
+    g = config.gains
+    opts = config.options
+    dt = config.dt
+    ftc = config.ftc
+    k1, k2, k3, k4, k5, k6, k7, omega, gamma, p, eta = (g[name] for name in GAIN_NAMES)
+    floor, inv_je_max, exact = opts["margin_floor"], opts["inv_je_max"], opts["filter"] == "exact"
+
+    qc, dqc = _columns(q, fast), _columns(dq, fast)
+    xic, z1c, z2c, adc = (_columns(getattr(state, f), fast) for f in ("xi", "zeta1", "zeta2", "a_d"))
+    scols = _sample_columns(sample, fast)
+
+    # eq. 4: network output W_hat^T phi at Z = [q, q']
+    W = state.W_hat
+    if fast:
+        phi = features(config.rbf, np.array(qc + dqc))
+        Wphi = phi @ W
+    else:
+        phi = features(config.rbf, np.concatenate(np.broadcast_arrays(q, dq), axis=-1))
+        Wphi = np.matmul(phi[..., None, :], W)[..., 0, :]
+    Wphic = _columns(Wphi, fast)
+    if exact:
+        decay = (math.exp if fast else np.exp)(-dt / omega)
+
+    per_joint = []
+    floored = False
+    for i in range(_N):
+        eps1, eps_r, e1, eps_e, eps2, J2, P2t, a, fl = _joint_terms(
+            ftc, qc[i], dqc[i], [c[i] for c in scols], k2, inv_je_max, floor)
+        floored = floored | fl
+        a_d, z1, z2 = adc[i], z1c[i], z2c[i]
+        if exact:                                   # eq. 15, exact step for a held a
+            a_d_n = a + (a_d - a) * decay
+            a_d_dot = (a_d_n - a_d) / dt
+        else:                                       # eq. 15, forward Euler (paper)
+            a_d_dot = (a - a_d) / omega
+            a_d_n = a_d + dt * a_d_dot
+        e2 = eps2 - a_d                             # eq. 10
+        v1 = eps_e - z1                             # eq. 11
+        v2 = e2 - z2                                # eq. 12
+        D_hat = estimate(dqc[i], xic[i], gamma) if ftc else 0.0 * eps2   # eq. 6 (NPCSC: 0)
+        u = -Wphic[i] - D_hat + P2t + J2 * (a_d_dot - v1 - k4 * e2)      # eq. 17: tau = M u
+        z1_n = z1 + dt * (-k2 * z1 + z2 + (a_d - a) + k3 * sig(v1, p))   # eq. 13
+        z2_n = z2 + dt * (-k4 * z2 + k5 * sig(v2, p))                    # eq. 14
+        # eq. 6 observer; M^-1 tau = u exactly (the controller's own M)
+        xi_n = xic[i] + dt * xi_rate(Wphic[i], u, D_hat, k1, gamma, p) if ftc else xic[i]
+        per_joint.append((eps1, eps2, eps_r, e1, eps_e, e2, v1, v2, z1, z2, a, a_d, D_hat, Wphic[i], u,
+                          z1_n, z2_n, a_d_n, xi_n, v2 / J2))
+    (eps1, eps2, eps_r, e1, eps_e, e2, v1, v2, _, _, a, _, D_hat, _, u,
+     z1_n, z2_n, a_d_n, xi_n, r_w) = (list(col) for col in zip(*per_joint))
+
+    # eq. 17: tau = M(q) u, closed-form 2 x 2 with the controller's model
+    p1, p2, p3, _, _ = config.model.p
+    c2 = (math.cos if fast else np.cos)(qc[1])
+    m11 = p1 + p2 + 2.0 * p3 * c2
+    m12 = p2 + p3 * c2
+    tau_c = [m11 * u[0] + m12 * u[1], m12 * u[0] + p2 * u[1]]
+
+    # eq. 18: w_hat_i' = eta (v2_i / J2_i phi - k6 w_hat_i - k7 sig(w_hat_i)^p), forward Euler
+    if fast:
+        W_n = W * (1.0 - dt * eta * k6) + phi[:, None] * np.array(r_w) * (dt * eta)
+        if k7 != 0.0:
+            W_n -= (dt * eta * k7) * sig(W, p)
+    else:
+        rate = phi[..., :, None] * _stack(r_w)[..., None, :] - _expand(k6, 2) * W
+        if np.any(k7 != 0.0):
+            rate = rate - _expand(k7, 2) * sig(W, _expand(p, 2))
+        W_n = W + (dt * _expand(eta, 2)) * rate
+
+    if fast:
+        tau = np.array(tau_c)
+        next_state = ControllerState(W_n, np.array(xi_n), np.array(z1_n), np.array(z2_n), np.array(a_d_n))
+        # one (n, 25) array, rows of DIAG_JOINT_FIELDS as (n,) views of its transpose
+        joint = np.array([(qc[i], dqc[i]) + tuple(scols[k][i] for k in _SAMPLE_DIAG)
+                          + per_joint[i][:14] + (tau_c[i],) for i in range(_N)]).T
+        if out is not None:
+            out[...] = joint
+            joint = out
+        diag = dict(zip(DIAG_JOINT_FIELDS, joint))
+        diag["w_norm"] = math.sqrt(float(np.vdot(W, W)))
+    else:
+        tau = _stack(tau_c)
+        next_state = ControllerState(W_n, _stack(xi_n), _stack(z1_n), _stack(z2_n), _stack(a_d_n))
+        diag = {"q": q, "dq": dq}
+        for name, k in zip(DIAG_JOINT_FIELDS[2:10], _SAMPLE_DIAG):
+            diag[name] = np.asarray(getattr(sample, SAMPLE_FIELDS[k]), dtype=float)
+        for name, cols in (("eps1", eps1), ("eps2", eps2), ("eps_r", eps_r), ("e1", e1),
+                           ("eps_e", eps_e), ("e2", e2), ("v1", v1), ("v2", v2), ("a", a),
+                           ("D_hat", D_hat)):
+            diag[name] = _stack(cols)
+        diag.update(zeta1=state.zeta1, zeta2=state.zeta2, a_d=state.a_d, Wphi=Wphi, tau_cmd=tau)
+        if out is not None:
+            for j, name in enumerate(DIAG_JOINT_FIELDS):
+                out[j] = diag[name]
+                diag[name] = out[j]
+        diag["w_norm"] = np.sqrt(np.einsum("...ln,...ln->...", W, W))
+        floored = np.asarray(floored)
+    diag["t"] = t
+    diag["floored"] = floored
+    return tau, next_state, diag
+
+
+def _joint_terms(ftc, q, dq, s, k2, inv_je_max, floor):
+    """Eqs. 7-9 and 16 for one joint: the mapped states and the virtual control ``a``.
+
+    ``s`` is the joint's column of the sample in :data:`SAMPLE_FIELDS` order.
+    Returns ``(eps1, eps_r, e1, eps_e, eps2, J2, Phi2_t, a, floored)``.
+    """
+    yd, yd_dot, pl, ph, pdl, pdh, vl, vh, vdl, vdh, tl, th, tdl, tdh = s
+    eps1, J1, P1t, f1 = _invert(q, pl, ph, pdl, pdh, floor)        # eq. 7, position map
+    eps_r, J1r, P1tr, fr = _invert(yd, pl, ph, pdl, pdh, floor)    # reference, same map
+    eps2, J2, P2t, f2 = _invert(dq, vl, vh, vdl, vdh, floor)       # eq. 7, velocity map
+    eps1_dot = (dq - P1t) / J1                                     # eq. 8
+    eps_r_dot = (yd_dot - P1tr) / J1r
+    e1 = eps1 - eps_r                                              # eq. 9
+    floored = f1 | fr | f2
+    if ftc:                                                        # tracking map (Remark 10)
+        eps_e, Je, Pet, fe = _invert(e1, tl, th, tdl, tdh, floor)
+        inv_je = 1.0 / Je
+        if inv_je_max != math.inf:
+            inv_je = min(inv_je, inv_je_max) if type(inv_je) is float else np.minimum(inv_je, inv_je_max)
+        eps_e_dot = (eps1_dot - eps_r_dot - Pet) * inv_je
+        floored = floored | fe
+    else:                                                          # NPCSC: eps_e = e1, Je = 1, Phie_t = 0
+        eps_e = e1
+        eps_e_dot = eps1_dot - eps_r_dot
+    a = -k2 * eps_e - eps_e_dot + eps2                             # eq. 16
+    return eps1, eps_r, e1, eps_e, eps2, J2, P2t, a, floored
+
+
+def _columns(x, fast):
+    """Per-joint values: floats (fast path) or ``x[..., i]`` arrays."""
+    if fast:
+        if type(x) is list:
+            return x
+        return x.tolist() if hasattr(x, "tolist") else [float(v) for v in x]
+    x = np.asarray(x, dtype=float)
+    return [x[..., i] for i in range(x.shape[-1])]
+
+
+def _sample_columns(sample, fast):
+    if fast and type(sample) is SampleRow:
+        return sample.columns
+    return [_columns(getattr(sample, name), fast) for name in SAMPLE_FIELDS]
+
+
+def _stack(cols):
+    return np.stack(np.broadcast_arrays(*cols), axis=-1)
+
+
+def _expand(g, k):
+    """A per-run gain with ``k`` trailing unit axes (floats pass through)."""
+    if type(g) is float:
+        return g
+    g = np.asarray(g, dtype=float)
+    return g.reshape(g.shape + (1,) * k)
+
+
+def _checked_gains(gains: dict) -> dict:
+    out = {}
+    for name in GAIN_NAMES:
+        if name not in gains:
+            raise ValueError(f"gains.{name}: missing")
+        value = gains[name]
+        if isinstance(value, bool):
+            raise ValueError(f"gains.{name}: must be a number, got {value!r}")
+        try:
+            arr = np.asarray(value, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError(f"gains.{name}: must be a number, got {value!r}") from None
+        if not np.all(np.isfinite(arr)):
+            raise ValueError(f"gains.{name}: must be finite, got {value!r}")
+        strict = name in ("omega", "gamma", "p")
+        if np.any(arr <= 0.0) if strict else np.any(arr < 0.0):
+            raise ValueError(f"gains.{name}: must be {'positive' if strict else 'non-negative'}, got {value!r}")
+        if name == "p" and np.any(arr > 1.0):
+            raise ValueError(f"gains.p: the finite-time exponent must be in (0, 1], got {value!r}")
+        out[name] = float(arr) if arr.ndim == 0 else arr
+    extra = set(gains) - set(GAIN_NAMES)
+    if extra:
+        raise ValueError(f"gains.{sorted(extra)[0]}: unknown gain (known: {', '.join(GAIN_NAMES)})")
+    return out
+
+
+def _checked_options(options: dict) -> dict:
+    out = dict(OPTION_DEFAULTS)
+    for key, value in options.items():
+        if key not in OPTIONS:
+            raise ValueError(f"options.{key}: unknown option (known: {', '.join(OPTIONS)})")
+        out[key] = value
+    if out["filter"] not in ("euler", "exact"):
+        raise ValueError(f"options.filter: must be 'euler' or 'exact', got {out['filter']!r}")
+    cap = out["inv_je_max"]
+    if isinstance(cap, bool) or not isinstance(cap, (int, float)) or not cap > 0:
+        raise ValueError(f"options.inv_je_max: must be a positive number or inf, got {cap!r}")
+    out["inv_je_max"] = float(cap)
+    d0 = np.asarray(out["d_hat0"], dtype=float)
+    if d0.ndim > 1 or (d0.ndim == 1 and d0.shape[0] != _N) or not np.all(np.isfinite(d0)):
+        raise ValueError(f"options.d_hat0: must be one finite number or {_N}, got {out['d_hat0']!r}")
+    floor = out["margin_floor"]
+    if isinstance(floor, bool) or not isinstance(floor, (int, float)) or not 0.0 < floor < 0.01:
+        raise ValueError(f"options.margin_floor: must be in (0, 0.01), got {floor!r}")
+    out["margin_floor"] = float(floor)
+    return out
+

@@ -1,0 +1,77 @@
+"""Named gain sets and discretisation options of the law.
+
+A preset is ``{"description": str, "gains": {name: value}, "options": {key: value}}``.
+:func:`ftc_controller.core.law.make_config` starts from a preset and lets
+explicit gains and options override it.
+
+Gains (Section 4 of [1]; control_law.md section 5)
+    ``k1`` (observer leakage, eq. 6), ``k2`` ... ``k5`` (eqs. 13-17),
+    ``k6``, ``k7`` (weight update, eq. 18; the paper prints the second "k5"),
+    ``omega`` (command filter time constant [s], eq. 15), ``gamma`` (observer
+    gain, eq. 6), ``p`` (finite-time exponent, ``0 < p <= 1``), ``eta``
+    (learning rate, eq. 18).
+
+Options (:data:`OPTIONS`: key -> (default, meaning)). Each default reproduces
+the paper's law exactly, discretised as system.md names it for the ``paper``
+preset: every controller state advances by forward Euler at the control
+period, the torque is held over the period, and the run starts from
+``W_hat = 0``, ``zeta = 0``, ``xi = q'(0)`` (``D_hat = 0``), ``a_d = a(0)``.
+A discrete-time-aware preset (``robust_1khz``, issue 7) is added to
+:data:`PRESETS` by choosing other values of these keys and gains.
+
+References
+----------
+[1] Lou, Wen, Shavetov, Mathematics 13(15) 2336, 2025, Section 4.
+"""
+
+from __future__ import annotations
+
+import math
+
+__all__ = ["GAIN_NAMES", "OPTIONS", "OPTION_DEFAULTS", "PRESETS", "preset"]
+
+#: Every gain of the law, in a stable order.
+GAIN_NAMES = ("k1", "k2", "k3", "k4", "k5", "k6", "k7", "omega", "gamma", "p", "eta")
+
+#: Option key -> (default, meaning). The defaults are the paper's law.
+OPTIONS = {
+    "filter": ("euler",
+               "discretisation of the command filter, eq. 15: 'euler' (paper: "
+               "a_d += dt (a - a_d)/omega, and a_d' = (a - a_d)/omega in eq. 17) or "
+               "'exact' (a_d += (a - a_d)(1 - e^(-dt/omega)), the exact step for a "
+               "held a, and a_d' = that increment / dt in eq. 17)"),
+    "inv_je_max": (math.inf,
+                   "cap on 1/Je, the inverse Jacobian of the tracking map in eps_e' "
+                   "(section 4); inf = no cap (paper)"),
+    "d_hat0": (0.0,
+               "initial observer estimate D_hat(0), one value for all joints or one "
+               "per joint: xi(0) = q'(0) - D_hat0/gamma (paper: 0)"),
+    "margin_floor": (1e-9,
+                     "floor of the map margins x - lo, hi - x as a fraction of the "
+                     "bound width (numerical guard, counted when hit; not in the paper)"),
+}
+
+#: Option key -> default.
+OPTION_DEFAULTS = {key: default for key, (default, _) in OPTIONS.items()}
+
+#: Named presets. ``paper``: the gains printed in Section 4 of [1] ("k5 = 1"
+#: printed twice; the second is k7), with the paper's discretisation.
+PRESETS = {
+    "paper": {
+        "description": "gains as printed in Section 4 of the paper; forward Euler at the "
+                       "control period, torque held, W_hat = 0, zeta = 0, xi = q'(0), a_d = a(0)",
+        "gains": {"k1": 0.1, "k2": 5.0, "k3": 5.0, "k4": 2.0, "k5": 2.0, "k6": 2.0,
+                  "k7": 1.0, "omega": 0.01, "gamma": 10.0, "p": 3.0 / 5.0, "eta": 10.0},
+        "options": dict(OPTION_DEFAULTS),
+    },
+}
+
+
+def preset(name: str) -> dict:
+    """A copy of preset ``name`` (``ValueError`` naming the known ones)."""
+    try:
+        entry = PRESETS[name]
+    except KeyError:
+        raise ValueError(f"preset: unknown preset {name!r} (known: {', '.join(sorted(PRESETS))})") from None
+    return {"description": entry["description"], "gains": dict(entry["gains"]),
+            "options": {**OPTION_DEFAULTS, **entry.get("options", {})}}
