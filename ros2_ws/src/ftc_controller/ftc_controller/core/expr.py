@@ -311,6 +311,8 @@ def _neg(a: _Node) -> _Node:
             return _div(_Const(-a.a.value), a.b)
         if a.op == "-":
             return _sub(a.b, a.a)
+        if a.op == "+" and type(a.b) is _Const:  # -(x + c) -> -x - c
+            return _sub(_neg(a.a), a.b)
     return _Neg(a)
 
 
@@ -695,9 +697,41 @@ def _fmt(n: _Node) -> str:
 # ---------------------------------------------------------------------------
 # compilation into closures
 
+def _match_scaled_call(n: _Node):
+    """``(c, fn, k)`` if ``n`` is ``c*fn(k*t)`` (``c``, ``k`` may be absent), else None."""
+    c = 1.0
+    if type(n) is _Bin and n.op == "*" and type(n.a) is _Const:
+        c, n = n.a.value, n.b
+    if type(n) is not _Call:
+        return None
+    arg = n.a
+    if type(arg) is _Var:
+        return c, n.fn, 1.0
+    if type(arg) is _Bin and arg.op == "*" and type(arg.a) is _Const and type(arg.b) is _Var:
+        return c, n.fn, arg.a.value
+    return None
+
+
+def _scaled_call(c: float, fn: str, k: float):
+    """``t -> c*fn(k*t)`` in one closure: the common shape of bounds (``0.1*sin(5*t)``)."""
+    mf, safe = getattr(math, fn), _FLOAT_FN[fn]
+
+    def scaled(t):
+        try:
+            return c * mf(k * t)
+        except (ValueError, OverflowError):
+            return c * safe(k * t)
+    return scaled
+
+
 def _compile_float(n: _Node):
     """Nested closures over ``math`` (never raising), ``f(t: float) -> float``."""
     tn = type(n)
+    m = _match_scaled_call(n)
+    if m is not None:
+        if m[0] == 1.0 and m[2] == 1.0:
+            return _FLOAT_FN[m[1]]
+        return _scaled_call(*m)
     if tn is _Const:
         c = n.value
         return lambda t: c
@@ -862,6 +896,11 @@ class Expr:
     def text(self) -> str:
         """The source text (for a derivative: its printed form)."""
         return self._text
+
+    @property
+    def float_fn(self):
+        """The compiled scalar closure ``f(t: float) -> float`` (for hot loops; no type dispatch)."""
+        return self._f
 
     @property
     def is_constant(self) -> bool:
