@@ -34,6 +34,7 @@ Examples
 from __future__ import annotations
 
 import numbers
+import reprlib
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -41,6 +42,12 @@ import numpy as np
 from .expr import Expr, ExprError, parse
 
 __all__ = ["SignalError", "VectorSignal", "BoundPair", "TimeSignals", "Sample", "SAMPLE_FIELDS"]
+
+
+_repr = reprlib.Repr()  # bounded: a value may be any (even self-referencing) YAML structure
+_repr.maxstring = _repr.maxother = 100
+_repr.maxlist = _repr.maxtuple = _repr.maxdict = 8
+_repr.maxlevel = 3
 
 
 class SignalError(ValueError):
@@ -58,10 +65,7 @@ class SignalError(ValueError):
 
     def __init__(self, key: str, value: object, reason: str):
         self.key, self.value, self.reason = key, value, reason
-        shown = repr(value)
-        if len(shown) > 100:
-            shown = shown[:97] + "..."
-        super().__init__(f"{key}: {reason} (got {shown})")
+        super().__init__(f"{key}: {reason} (got {_repr.repr(value)})")
 
 
 def _as_text(item: object, key: str) -> str:

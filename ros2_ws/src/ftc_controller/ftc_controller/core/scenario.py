@@ -1,0 +1,509 @@
+"""Load and validate a scenario YAML (``shared/spec/system.md``, "Scenario files").
+
+A scenario is data: the arm model, the initial state, duration and rate, the
+reference, the disturbance, the constraint bounds (eq. 3 of [1]), the RBF grid
+(eq. 4) and the controller choice. Keys left out take the paper's values
+(``scenarios/paper.yaml``, merged under the file); ``I1``, ``I2`` default to
+``m l^2 / 4`` (:class:`~.model.ArmModel`). Every error is a
+:class:`ScenarioError` naming the key path and the value::
+
+    constraints.velocity.hi: unknown function 'foo' at position 3 (got 'foo(t)')
+    rate_hz: must be > 0 (got -5)
+    initial.q: expected 2 numbers (got [0.2])
+    controller.gainz: unknown key
+
+Besides the types, the loader checks what the law needs to start and run:
+``lo < hi`` for every bound, the initial state strictly inside the position
+and velocity bounds at ``t = 0``, the reference strictly inside the position
+bounds, and (for ``npftcsc``) the initial mapped tracking error ``e1(0)``
+inside the tracking bounds; and, on a grid over ``[0, duration]`` (at most
+5001 points), that every signal and its derivative is finite, ``lo < hi``
+and the reference inside the position bounds.
+
+``controller.gains`` accepts any name ``[a-z_][a-z0-9_]*`` with a finite
+number and ``controller.options`` any such name with a number, a string or a
+list of numbers: the law's :func:`~.law.make_config` rejects unknown gains
+and options and owns their ranges.
+
+References
+----------
+[1] Lou, Wen, Shavetov, Mathematics 13(15) 2336, 2025, Section 4.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import numbers
+import re
+import reprlib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from . import presets as _presets
+from .model import ArmModel
+from .signals import BoundPair, SignalError, TimeSignals, VectorSignal
+
+__all__ = ["ScenarioError", "Scenario", "load_scenario", "default_scenario_path", "JOINTS", "LAWS"]
+
+JOINTS = 2
+"""Joints of the arm of Section 4 of [1] (the model is two-link)."""
+LAWS = ("npftcsc", "npcsc")
+"""``npftcsc``: the paper's law; ``npcsc``: the baseline of control_law.md section 6."""
+
+_MAX_FILE_BYTES = 1 << 20
+_MAX_GRID_POINTS = 5001
+_MAX_NEURONS = 1_000_000
+_NAME_RE = re.compile(r"[a-z_][a-z0-9_]*\Z", re.ASCII)
+_NUMBER_TEXT_RE = re.compile(r"[ ]*[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?[ ]*\Z", re.ASCII)
+_NO_VALUE = object()
+
+_repr = reprlib.Repr()
+_repr.maxstring = 80
+_repr.maxother = 80
+_repr.maxlist = _repr.maxtuple = _repr.maxdict = 8
+_repr.maxlevel = 3
+
+
+def _show(value) -> str:
+    if isinstance(value, float):
+        return repr(value)
+    return _repr.repr(value)
+
+
+class ScenarioError(ValueError):
+    """An invalid scenario: ``"<key>: <reason> (got <value>)"``.
+
+    Attributes
+    ----------
+    key : str
+        Dotted key path (``constraints.position.lo``, ``reference[1]``); empty
+        for problems with the file itself.
+    value : object
+        The offending value (``None`` if there is none to show).
+    reason : str
+        The message without key and value.
+    """
+
+    def __init__(self, key: str, value=_NO_VALUE, reason: str = "", *, show_value: bool = True):
+        self.key = key
+        self.value = None if value is _NO_VALUE else value
+        self.reason = reason
+        msg = f"{key}: {reason}" if key else reason
+        if show_value and value is not _NO_VALUE:
+            msg += f" (got {_show(value)})"
+        super().__init__(msg)
+
+
+@dataclass(frozen=True, eq=False)
+class Scenario:
+    """A validated scenario (see the module doc); arrays are read-only.
+
+    ``controller`` is ``{"law", "preset", "gains", "options"}``; ``rbf`` is
+    ``{"grid", "lo", "hi", "width"}`` (keyword arguments of
+    :func:`~.rbf.grid_layout`); ``raw`` the validated, merged mapping with
+    numbers as floats and ``I1``, ``I2`` filled in.
+    """
+
+    model: ArmModel
+    q0: np.ndarray
+    dq0: np.ndarray
+    duration: float
+    rate_hz: float
+    reference: object  # VectorSignal
+    disturbance: object  # VectorSignal
+    signals: TimeSignals
+    rbf: dict
+    controller: dict
+    raw: dict
+    source: str | None = None
+
+    @property
+    def dt(self) -> float:
+        """Control period ``1 / rate_hz`` [s]."""
+        return 1.0 / self.rate_hz
+
+    @property
+    def steps(self) -> int:
+        """Control steps in ``duration``: ``round(duration * rate_hz)``."""
+        return max(1, int(round(self.duration * self.rate_hz)))
+
+    @property
+    def n(self) -> int:
+        """Number of joints."""
+        return self.q0.shape[0]
+
+
+# ---------------------------------------------------------------------------
+# paths and defaults
+
+def default_scenario_path() -> Path:
+    """``<repo>/scenarios/paper.yaml``: the paper's scenario, found above this file."""
+    here = Path(__file__).resolve()
+    for parent in here.parents:
+        candidate = parent / "scenarios" / "paper.yaml"
+        if candidate.is_file():
+            return candidate
+    raise FileNotFoundError(f"scenarios/paper.yaml not found in any directory above {here}")
+
+
+_DEFAULTS_CACHE: dict = {}
+
+
+def _paper_defaults() -> dict:
+    path = default_scenario_path()
+    stamp = path.stat().st_mtime_ns
+    hit = _DEFAULTS_CACHE.get(path)
+    if hit is None or hit[0] != stamp:
+        data = _read_yaml(path)
+        if not isinstance(data, dict):
+            raise ScenarioError("", str(path), "the paper scenario file is not a mapping")
+        hit = _DEFAULTS_CACHE[path] = (stamp, data)
+    return copy.deepcopy(hit[1])
+
+
+def _read_yaml(path: Path):
+    try:
+        size = path.stat().st_size
+        if size > _MAX_FILE_BYTES:
+            raise ScenarioError("", str(path), f"scenario file too large ({size} bytes, at most {_MAX_FILE_BYTES})")
+        text = path.read_text(encoding="utf-8")
+    except ScenarioError:
+        raise
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ScenarioError("", str(path), f"cannot read the scenario file: {exc}") from None
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ScenarioError("", str(path), f"invalid YAML: {exc}".replace("\n", " ")) from None
+    except RecursionError:
+        raise ScenarioError("", str(path), "invalid YAML: nested too deeply") from None
+
+
+def _merge(base: dict, over: dict) -> dict:
+    """``over`` merged into a copy of ``base``: mappings recursively, anything else replaces."""
+    out = dict(base)
+    for k, v in over.items():
+        if isinstance(v, dict) and isinstance(out.get(k), dict):
+            out[k] = _merge(out[k], v)
+        else:
+            out[k] = v
+    return out
+
+
+def _expand_dotted(over: dict, where: str = "overrides") -> dict:
+    """``{"model.lc1": 1}`` -> ``{"model": {"lc1": 1}}`` (CLI-style overrides), recursively."""
+    out: dict = {}
+    for k, v in over.items():
+        if isinstance(v, dict):
+            v = _expand_dotted(v, where)
+        if isinstance(k, str) and "." in k:
+            head, *rest = k.split(".")
+            node = out
+            for part in [head] + rest[:-1]:
+                node = node.setdefault(part, {})
+                if not isinstance(node, dict):
+                    raise ScenarioError(f"{where}.{k}", v, f"conflicts with the value given for {part!r}")
+            leaf = rest[-1]
+            node[leaf] = _merge(node[leaf], v) if isinstance(v, dict) and isinstance(node.get(leaf), dict) else v
+        else:
+            out[k] = _merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
+
+
+# ---------------------------------------------------------------------------
+# field checks
+
+def _mapping(value, key: str, allowed) -> dict:
+    if not isinstance(value, dict):
+        raise ScenarioError(key, value, "expected a mapping")
+    for k in value:
+        if k not in allowed:
+            raise ScenarioError(f"{key}.{k}" if key else str(k), value[k], "unknown key", show_value=False)
+    return value
+
+
+def _number(value, key: str, *, positive: bool = False, finite: bool = True) -> float:
+    v = value
+    if isinstance(v, str) and _NUMBER_TEXT_RE.match(v):  # YAML 1.1 reads 1e-3 as a string
+        v = float(v)
+    if isinstance(v, bool) or not isinstance(v, numbers.Real):
+        raise ScenarioError(key, value, "expected a number")
+    v = float(v)
+    if math.isnan(v) or (finite and not math.isfinite(v)):
+        raise ScenarioError(key, value, "must be a finite number")
+    if positive and not v > 0:
+        raise ScenarioError(key, value, "must be > 0")
+    return v
+
+
+def _numbers(value, key: str, count: int, what: str = "numbers") -> list[float]:
+    if not isinstance(value, (list, tuple)) or len(value) != count:
+        raise ScenarioError(key, value, f"expected {count} {what}")
+    out = []
+    for item in value:
+        try:
+            out.append(_number(item, key))
+        except ScenarioError:
+            raise ScenarioError(key, value, f"expected {count} finite {what}") from None
+    return out
+
+
+def _signal(value, key: str):
+    try:
+        return VectorSignal.from_spec(value, JOINTS, key=key)
+    except SignalError as exc:
+        raise ScenarioError(exc.key, exc.value, exc.reason) from None
+
+
+def _check_model(raw: dict) -> tuple[ArmModel, dict]:
+    m = _mapping(raw, "model", ("m1", "m2", "l1", "l2", "lc1", "lc2", "I1", "I2", "g"))
+    vals = {}
+    for k in ("m1", "m2", "l1", "l2", "lc1", "lc2", "I1", "I2", "g"):
+        if k in ("I1", "I2") and m.get(k) is None:
+            continue
+        if k not in m:
+            raise ScenarioError(f"model.{k}", reason="missing")
+        vals[k] = _number(m[k], f"model.{k}", positive=(k != "g"))
+    model = ArmModel(**vals)
+    return model, {k: getattr(model, k) for k in ("m1", "m2", "l1", "l2", "lc1", "lc2", "I1", "I2", "g")}
+
+
+def _check_rbf(raw: dict) -> dict:
+    r = _mapping(raw, "rbf", ("grid", "lo", "hi", "width"))
+    dims = 2 * JOINTS
+    for k in ("grid", "lo", "hi", "width"):
+        if k not in r:
+            raise ScenarioError(f"rbf.{k}", reason="missing")
+    grid = r["grid"]
+    if (not isinstance(grid, (list, tuple)) or len(grid) != dims
+            or not all(isinstance(g, numbers.Integral) and not isinstance(g, bool) and g >= 1 for g in grid)):
+        raise ScenarioError("rbf.grid", grid, f"expected {dims} integers >= 1 (centres per dimension of [q, q'])")
+    grid = [int(g) for g in grid]
+    if math.prod(grid) > _MAX_NEURONS:
+        raise ScenarioError("rbf.grid", grid, f"too many neurons ({math.prod(grid)}, at most {_MAX_NEURONS})")
+    lo = _numbers(r["lo"], "rbf.lo", dims)
+    hi = _numbers(r["hi"], "rbf.hi", dims)
+    if not all(a < b for a, b in zip(lo, hi)):
+        raise ScenarioError("rbf.hi", hi, f"must exceed rbf.lo = {lo} in every dimension")
+    width = _number(r["width"], "rbf.width", positive=True)
+    return {"grid": grid, "lo": lo, "hi": hi, "width": width}
+
+
+def _check_controller(raw: dict) -> dict:
+    c = _mapping(raw, "controller", ("law", "preset", "gains", "options"))
+    law = c.get("law", "npftcsc")
+    if law not in LAWS:
+        raise ScenarioError("controller.law", law, f"must be one of {', '.join(LAWS)}")
+    preset = c.get("preset", "paper")
+    if not isinstance(preset, str) or preset not in _presets.PRESETS:
+        raise ScenarioError("controller.preset", preset,
+                            f"unknown preset (known: {', '.join(sorted(_presets.PRESETS))})")
+    gains_raw = c.get("gains") or {}
+    if not isinstance(gains_raw, dict):
+        raise ScenarioError("controller.gains", gains_raw, "expected a mapping of gain names to numbers")
+    gains = {}
+    for name, v in gains_raw.items():
+        if not isinstance(name, str) or not _NAME_RE.match(name):
+            raise ScenarioError(f"controller.gains.{name}", v, "not a valid gain name ([a-z_][a-z0-9_]*)")
+        gains[name] = _number(v, f"controller.gains.{name}")
+    options_raw = c.get("options") or {}
+    if not isinstance(options_raw, dict):
+        raise ScenarioError("controller.options", options_raw, "expected a mapping of option names to values")
+    options = {}
+    for name, v in options_raw.items():
+        key = f"controller.options.{name}"
+        if not isinstance(name, str) or not _NAME_RE.match(name):
+            raise ScenarioError(key, v, "not a valid option name ([a-z_][a-z0-9_]*)")
+        if isinstance(v, str):
+            options[name] = v
+        elif isinstance(v, (list, tuple)):
+            if not v or len(v) > 64:
+                raise ScenarioError(key, v, "expected a number, a string or a list of 1 to 64 numbers")
+            options[name] = [_number(x, key, finite=False) for x in v]
+        else:
+            options[name] = _number(v, key, finite=False)
+    return {"law": law, "preset": preset, "gains": gains, "options": options}
+
+
+def _fmt(x: float) -> str:
+    return f"{x:.6g}"
+
+
+def _check_start(signals: TimeSignals, q0, dq0, law: str, texts: dict) -> None:
+    """Bounds ordered and the initial state strictly inside them at ``t = 0``."""
+    s = signals.sample(0.0)
+    for kind, lo, hi in (("position", s.pos_lo, s.pos_hi), ("velocity", s.vel_lo, s.vel_hi),
+                         ("tracking", s.trk_lo, s.trk_hi)):
+        for j in range(JOINTS):
+            if not (math.isfinite(lo[j]) and math.isfinite(hi[j]) and lo[j] < hi[j]):
+                raise ScenarioError(f"constraints.{kind}", texts[f"constraints.{kind}"],
+                                    f"lo(0) = {_fmt(lo[j])} must be below hi(0) = {_fmt(hi[j])} (joint {j + 1})")
+    for key, x, lo, hi, what in (("initial.q", q0, s.pos_lo, s.pos_hi, "position"),
+                                 ("initial.dq", dq0, s.vel_lo, s.vel_hi, "velocity"),
+                                 ("reference", s.yd, s.pos_lo, s.pos_hi, "position")):
+        for j in range(JOINTS):
+            if not lo[j] < x[j] < hi[j]:
+                name = "y_d(0)" if key == "reference" else f"{key.split('.')[1]}[{j}]"
+                raise ScenarioError(key, x.tolist() if key != "reference" else texts["reference"],
+                                    f"{name} = {_fmt(x[j])} is not strictly inside the {what} bounds "
+                                    f"({_fmt(lo[j])}, {_fmt(hi[j])}) at t = 0 (joint {j + 1})")
+    if law == "npftcsc":
+        # e1 = Phi1^-1(q) - Phi1^-1(y_d) (eq. 9, control_law.md s. 4) must start inside the tracking bounds
+        lo, hi = s.pos_lo, s.pos_hi
+        e1 = np.log((q0 - lo) / (hi - q0)) - np.log((s.yd - lo) / (hi - s.yd))
+        for j in range(JOINTS):
+            if not s.trk_lo[j] < e1[j] < s.trk_hi[j]:
+                raise ScenarioError("initial.q", q0.tolist(),
+                                    f"the initial tracking error e1 = {_fmt(e1[j])} (mapped, eq. 9) is not strictly "
+                                    f"inside the tracking bounds ({_fmt(s.trk_lo[j])}, {_fmt(s.trk_hi[j])}) "
+                                    f"at t = 0 (joint {j + 1})")
+
+
+def _check_run(signals: TimeSignals, disturbance: VectorSignal, duration: float, rate_hz: float,
+               texts: dict) -> None:
+    """Finite signals, ``lo < hi`` and the reference inside the position bounds over the run."""
+    count = int(min(_MAX_GRID_POINTS, max(2, math.floor(duration * rate_hz) + 1)))
+    t = np.linspace(0.0, duration, count)
+    g = signals.sample(t)
+    checks = [("reference", g.yd, g.yd_dot)]
+    for kind, pre in (("position", "pos"), ("velocity", "vel"), ("tracking", "trk")):
+        checks += [(f"constraints.{kind}.lo", getattr(g, f"{pre}_lo"), getattr(g, f"{pre}_dlo")),
+                   (f"constraints.{kind}.hi", getattr(g, f"{pre}_hi"), getattr(g, f"{pre}_dhi"))]
+    checks.append(("disturbance", disturbance.value(t), None))
+    for key, v, d in checks:
+        for arr, what in ((v, "value"), (d, "time derivative")):
+            if arr is None:
+                continue
+            bad = ~np.isfinite(arr)
+            if bad.any():
+                k, j = np.argwhere(bad)[0]
+                raise ScenarioError(key, texts[key], f"{what} is not finite at t = {_fmt(t[k])} "
+                                                     f"(joint {j + 1}: {arr[k, j]})")
+    for kind, pre in (("position", "pos"), ("velocity", "vel"), ("tracking", "trk")):
+        lo, hi = getattr(g, f"{pre}_lo"), getattr(g, f"{pre}_hi")
+        bad = ~(lo < hi)
+        if bad.any():
+            k, j = np.argwhere(bad)[0]
+            raise ScenarioError(f"constraints.{kind}", texts[f"constraints.{kind}"],
+                                f"lo(t) = {_fmt(lo[k, j])} reaches hi(t) = {_fmt(hi[k, j])} at t = {_fmt(t[k])} "
+                                f"(joint {j + 1})")
+    bad = ~((g.pos_lo < g.yd) & (g.yd < g.pos_hi))
+    if bad.any():
+        k, j = np.argwhere(bad)[0]
+        raise ScenarioError("reference", texts["reference"],
+                            f"y_d(t) = {_fmt(g.yd[k, j])} leaves the position bounds ({_fmt(g.pos_lo[k, j])}, "
+                            f"{_fmt(g.pos_hi[k, j])}) at t = {_fmt(t[k])} (joint {j + 1})")
+
+
+def _readonly(values) -> np.ndarray:
+    a = np.array(values, dtype=float)
+    a.setflags(write=False)
+    return a
+
+
+# ---------------------------------------------------------------------------
+# entry point
+
+_TOP_KEYS = ("description", "model", "initial", "duration", "rate_hz", "reference", "disturbance",
+             "constraints", "rbf", "controller")
+
+
+def load_scenario(source, *, overrides: dict | None = None) -> Scenario:
+    """Load, merge over the paper's values, and validate a scenario.
+
+    Parameters
+    ----------
+    source : str, Path or dict
+        A YAML file path, or the mapping itself (``None`` or an empty file
+        means the paper's scenario).
+    overrides : dict, optional
+        Nested mapping merged over the file (e.g. ``{"model": {"lc1": 1.0,
+        "lc2": 1.0}}`` for a CLI ``--lc 1.0``); dotted keys
+        (``{"model.lc1": 1.0}``) are expanded.
+
+    Raises
+    ------
+    ScenarioError
+        Naming the key path and the value.
+    """
+    try:
+        return _load(source, overrides)
+    except RecursionError:  # a mapping nested thousands deep, from a Python caller
+        raise ScenarioError("", reason="the scenario is nested too deeply") from None
+
+
+def _load(source, overrides) -> Scenario:
+    origin = None
+    if isinstance(source, (str, Path)):
+        origin = str(source)
+        data = _read_yaml(Path(source))
+    elif source is None or isinstance(source, dict):
+        data = copy.deepcopy(source)
+    else:
+        raise ScenarioError("", source, "a scenario source is a file path or a mapping")
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise ScenarioError("", data, "a scenario must be a mapping of keys (model, initial, ...)")
+    if overrides is not None:
+        if not isinstance(overrides, dict):
+            raise ScenarioError("overrides", overrides, "expected a mapping")
+        data = _merge(data, _expand_dotted(overrides))
+    _mapping(data, "", _TOP_KEYS)
+    merged = _merge(_paper_defaults(), data)
+
+    description = merged.get("description", "")
+    if not isinstance(description, str):
+        raise ScenarioError("description", description, "expected a string")
+    model, model_raw = _check_model(merged["model"])
+    initial = _mapping(merged["initial"], "initial", ("q", "dq"))
+    q0 = _readonly(_numbers(initial.get("q"), "initial.q", JOINTS))
+    dq0 = _readonly(_numbers(initial.get("dq"), "initial.dq", JOINTS))
+    duration = _number(merged["duration"], "duration", positive=True)
+    rate_hz = _number(merged["rate_hz"], "rate_hz", positive=True)
+    if duration * rate_hz < 1:
+        raise ScenarioError("duration", merged["duration"], f"shorter than one control period (1/{_fmt(rate_hz)} s)")
+    reference = _signal(merged["reference"], "reference")
+    disturbance = _signal(merged["disturbance"], "disturbance")
+    cons = _mapping(merged["constraints"], "constraints", ("position", "velocity", "tracking"))
+    pairs = {}
+    for kind in ("position", "velocity", "tracking"):
+        pair = _mapping(cons.get(kind), f"constraints.{kind}", ("lo", "hi"))
+        for side in ("lo", "hi"):
+            if side not in pair:
+                raise ScenarioError(f"constraints.{kind}.{side}", reason="missing")
+        pairs[kind] = BoundPair(_signal(pair["lo"], f"constraints.{kind}.lo"),
+                                _signal(pair["hi"], f"constraints.{kind}.hi"))
+    signals = TimeSignals(reference, pairs["position"], pairs["velocity"], pairs["tracking"])
+    rbf = _check_rbf(merged["rbf"])
+    controller = _check_controller(merged["controller"])
+
+    texts = {"reference": merged["reference"], "disturbance": merged["disturbance"]}
+    for kind in ("position", "velocity", "tracking"):
+        texts[f"constraints.{kind}"] = cons[kind]
+        for side in ("lo", "hi"):
+            texts[f"constraints.{kind}.{side}"] = cons[kind][side]
+    _check_start(signals, q0, dq0, controller["law"], texts)
+    _check_run(signals, disturbance, duration, rate_hz, texts)
+
+    raw = {
+        "model": model_raw,
+        "initial": {"q": q0.tolist(), "dq": dq0.tolist()},
+        "duration": duration,
+        "rate_hz": rate_hz,
+        "reference": copy.deepcopy(merged["reference"]),
+        "disturbance": copy.deepcopy(merged["disturbance"]),
+        "constraints": {k: {"lo": copy.deepcopy(cons[k]["lo"]), "hi": copy.deepcopy(cons[k]["hi"])}
+                        for k in ("position", "velocity", "tracking")},
+        "rbf": copy.deepcopy(rbf),
+        "controller": copy.deepcopy(controller),
+    }
+    if description:
+        raw["description"] = description
+    return Scenario(model=model, q0=q0, dq0=dq0, duration=duration, rate_hz=rate_hz, reference=reference,
+                    disturbance=disturbance, signals=signals, rbf=rbf, controller=controller, raw=raw,
+                    source=origin)
