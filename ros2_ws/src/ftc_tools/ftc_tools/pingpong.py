@@ -1,0 +1,193 @@
+"""The physical floor of the loop: a bare rclpy JointState -> command ping-pong.
+
+Two processes, the same messages, QoS and executor as the system
+(``ftc_msgs_py``), and nothing else: the ``ping`` side publishes a
+``sensor_msgs/JointState`` every millisecond on absolute deadlines and times
+the ``std_msgs/Float64MultiArray`` that the ``pong`` side sends back at once.
+``scripts/bench.py`` divides the system's JointState -> command latency by
+this round trip (goal <= 1.3).
+
+    python -m ftc_tools.pingpong --seconds 10          # starts the pong side itself
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+
+from ftc_msgs_py import names, qos
+from ftc_msgs_py.convert import fill_command, fill_joint_state, make_command, make_joint_state
+from ftc_msgs_py.dds import ensure_local_dds
+
+__all__ = ["run_ping", "run_pong", "measure", "main"]
+
+_PING_TOPIC = "/ftc_pingpong/joint_states"
+_PONG_TOPIC = "/ftc_pingpong/commands"
+
+
+def run_pong(seconds: float) -> None:
+    """Answer every JointState with a two-value command until ``seconds`` pass."""
+    import rclpy
+    from rclpy.experimental import EventsExecutor
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+
+    from rclpy.executors import ExternalShutdownException
+
+    rclpy.init()
+    node = rclpy.create_node("ftc_pong")
+    reply = make_command(len(names.JOINTS))
+    pub = node.create_publisher(Float64MultiArray, _PONG_TOPIC, qos.profile(names.TOPIC_COMMANDS))
+
+    def on_state(msg):
+        fill_command(reply, msg.position)
+        pub.publish(reply)
+
+    node.create_subscription(JointState, _PING_TOPIC, on_state, qos.profile(names.TOPIC_JOINT_STATES))
+    executor = EventsExecutor()
+    executor.add_node(node)
+    deadline = time.monotonic() + seconds
+    try:
+        while time.monotonic() < deadline and rclpy.ok():
+            executor.spin_once(timeout_sec=0.2)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def run_ping(seconds: float, rate_hz: float = 1000.0, match_timeout: float = 10.0) -> dict:
+    """Publish at ``rate_hz`` for ``seconds`` after matching; round trips in microseconds."""
+    import rclpy
+    import rclpy.task
+    from rclpy.experimental import EventsExecutor
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+
+    rclpy.init()
+    node = rclpy.create_node("ftc_ping")
+    pub = node.create_publisher(JointState, _PING_TOPIC, qos.profile(names.TOPIC_JOINT_STATES))
+    sent: dict[int, float] = {}
+    rtts: list[float] = []
+    lock = threading.Lock()
+
+    def on_reply(msg):
+        now = time.perf_counter()
+        key = int(round(msg.data[0]))
+        with lock:
+            t0 = sent.pop(key, None)
+        if t0 is not None:
+            rtts.append((now - t0) * 1e6)
+
+    node.create_subscription(Float64MultiArray, _PONG_TOPIC, on_reply, qos.profile(names.TOPIC_COMMANDS))
+    executor = EventsExecutor()
+    executor.add_node(node)
+    done = rclpy.task.Future()
+    # The worker signals the end with an Event that a 20 Hz timer polls, so
+    # the future completes on the executor's own thread: set_result from
+    # another thread deadlocks rclpy 7.1's EventsExecutor, which also has no
+    # guard conditions.
+    finished = threading.Event()
+
+    def poll_finished():
+        if finished.is_set() and not done.done():
+            done.set_result(True)
+
+    node.create_timer(0.05, poll_finished)
+    steps = int(seconds * rate_hz)
+    failure: list[str] = []
+
+    def publisher_loop():
+        # Paced on absolute deadlines in its own thread; the main thread spins
+        # the executor (shutting an EventsExecutor down from another thread hangs).
+        try:
+            t_end = time.monotonic() + match_timeout
+            while pub.get_subscription_count() == 0 or node.count_publishers(_PONG_TOPIC) == 0:
+                if time.monotonic() > t_end:
+                    failure.append(f"pong side did not match within {match_timeout:.0f} s")
+                    return
+                time.sleep(0.01)
+            time.sleep(0.3)  # let the reverse direction match too
+            msg = make_joint_state(names.JOINTS)
+            period = 1.0 / rate_hz
+            start = time.perf_counter()
+            for k in range(steps):
+                deadline = start + k * period
+                while True:
+                    left = deadline - time.perf_counter()
+                    if left <= 0:
+                        break
+                    if left > 0.0003:
+                        time.sleep(left - 0.0002)
+                fill_joint_state(msg, k * period, [float(k), 0.0], [0.0, 0.0], [0.0, 0.0])
+                with lock:
+                    sent[k] = time.perf_counter()
+                pub.publish(msg)
+            time.sleep(0.05)
+        finally:
+            finished.set()
+
+    worker = threading.Thread(target=publisher_loop, daemon=True)
+    worker.start()
+    try:
+        while not done.done():  # without a timeout rclpy 7.1's EventsExecutor never returns
+            executor.spin_until_future_complete(done, timeout_sec=0.5)
+    finally:
+        worker.join(timeout=1.0)
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    if failure:
+        raise RuntimeError(failure[0])
+    arr = np.asarray(rtts)
+    return {
+        "sent": steps,
+        "answered": int(arr.size),
+        "p50": float(np.percentile(arr, 50)) if arr.size else float("nan"),
+        "p99": float(np.percentile(arr, 99)) if arr.size else float("nan"),
+        "max": float(arr.max()) if arr.size else float("nan"),
+    }
+
+
+def measure(seconds: float = 10.0, env: dict | None = None) -> dict:
+    """Run both sides (pong as a child process) and return the ping statistics."""
+    env = dict(os.environ if env is None else env)
+    ensure_local_dds(env)
+    os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE") if k in env})
+    pong = subprocess.Popen([sys.executable, "-m", "ftc_tools.pingpong", "--role", "pong",
+                             "--seconds", str(seconds + 15)], env=env)
+    try:
+        return run_ping(seconds)
+    finally:
+        pong.terminate()
+        try:
+            pong.wait(5)
+        except subprocess.TimeoutExpired:
+            pong.kill()
+
+
+def main(argv: list[str] | None = None) -> int:
+    ensure_local_dds()
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--role", choices=("both", "ping", "pong"), default="both")
+    ap.add_argument("--seconds", type=float, default=10.0)
+    args = ap.parse_args(argv)
+    if args.role == "pong":
+        run_pong(args.seconds)
+        return 0
+    result = run_ping(args.seconds) if args.role == "ping" else measure(args.seconds)
+    print(json.dumps(result))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
