@@ -25,7 +25,8 @@ def _console_scripts(setup_py: Path) -> list[str]:
     for node in ast.walk(tree):
         if isinstance(node, ast.Dict):
             for k, v in zip(node.keys, node.values):
-                if isinstance(k, ast.Constant) and k.value == "console_scripts" and isinstance(v, (ast.List, ast.Tuple)):
+                if (isinstance(k, ast.Constant) and k.value == "console_scripts"
+                        and isinstance(v, (ast.List, ast.Tuple))):
                     for elt in v.elts:
                         if isinstance(elt, ast.Constant) and isinstance(elt.value, str):
                             names.append(elt.value.split("=", 1)[0].strip())
@@ -53,7 +54,8 @@ def test_colcon_build_of_the_workspace_installs_every_package(tmp_path):
     proc = subprocess.run(cmd, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=280)
     took = time.perf_counter() - start
     print(f"colcon build of {len(pkgs)} packages: {took:.1f} s")
-    assert proc.returncode == 0, f"colcon build failed ({proc.returncode}):\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}"
+    assert proc.returncode == 0, \
+        f"colcon build failed ({proc.returncode}):\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}"
     assert f"{len(pkgs)} packages finished" in proc.stdout, proc.stdout[-2000:]
     assert "failed" not in proc.stdout.lower().split("summary:")[-1], proc.stdout[-2000:]
 

@@ -7,7 +7,7 @@ import time
 import numpy as np
 import pytest
 
-from ftc_controller.core.expr import MAX_LENGTH, Expr, ExprError, parse
+from ftc_controller.core.expr import MAX_LENGTH, ExprError, parse
 
 # --- the paper's bounds (Section 4 of Lou, Wen, Shavetov 2025; shared/spec/control_law.md s. 2)
 

@@ -118,9 +118,11 @@ def test_bound_pair_at():
 
 
 @pytest.mark.parametrize("spec,key,message", [
-    (["t", "t", "t"], "reference", "reference: expected 1 or 2 expressions (one for all joints or one per joint), got 3 (got ['t', 't', 't'])"),
+    (["t", "t", "t"], "reference",
+     "reference: expected 1 or 2 expressions (one for all joints or one per joint), got 3 (got ['t', 't', 't'])"),
     ([], "reference", "reference: expected 1 or 2 expressions"),
-    ("foo(t)", "constraints.velocity.hi", "constraints.velocity.hi: unknown function 'foo' at position 3 (got 'foo(t)')"),
+    ("foo(t)", "constraints.velocity.hi",
+     "constraints.velocity.hi: unknown function 'foo' at position 3 (got 'foo(t)')"),
     (["t", "x"], "reference", "reference[1]: unknown name 'x'"),
     (["t", None], "reference", "reference[1]: expected an expression (a string) or a number (got None)"),
     (True, "disturbance", "disturbance: expected an expression (a string) or a number (got True)"),
