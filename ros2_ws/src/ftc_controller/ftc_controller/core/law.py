@@ -50,10 +50,10 @@ from .mapping import _invert
 from .model import ArmModel
 from .observer import estimate, initial_xi, sig, xi_rate
 from .presets import GAIN_NAMES, OPTION_DEFAULTS, OPTIONS, preset as _preset
-from .rbf import RBFLayout, features
+from .rbf import RBFLayout, _features_aug, features
 
 __all__ = ["LAWS", "SAMPLE_FIELDS", "DIAG_JOINT_FIELDS", "LawConfig", "ControllerState", "SampleRow",
-           "make_config", "init_state", "step", "sample_rows", "sig"]
+           "make_config", "init_state", "step", "sig"]
 
 #: The two laws: the paper's NPFTCSC and the reconstructed baseline NPCSC.
 LAWS = ("npftcsc", "npcsc")
@@ -139,8 +139,9 @@ class ControllerState:
 class SampleRow:
     """One instant of the time signals as plain floats: the single-run fast path's input.
 
-    ``columns[k]`` is the list of ``n`` floats of ``SAMPLE_FIELDS[k]``; the
-    fields are also attributes (``row.yd``). Build them with :func:`sample_rows`.
+    ``columns[k]`` is the list of ``n`` floats of ``SAMPLE_FIELDS[k]`` (e.g. a
+    row of a ``(T, 14, n)`` block, ``.tolist()``); the fields are also
+    attributes (``row.yd``).
     """
 
     __slots__ = ("columns",)
@@ -153,16 +154,6 @@ class SampleRow:
             return self.columns[SAMPLE_FIELDS.index(name)]
         except ValueError:
             raise AttributeError(name) from None
-
-
-def sample_rows(grid) -> list:
-    """The rows of a grid ``Sample`` (fields ``(T, n)``) as :class:`SampleRow` objects.
-
-    Converting a whole grid once costs far less than converting every row
-    inside the loop of a single offline run.
-    """
-    block = np.stack([np.asarray(getattr(grid, name), dtype=float) for name in SAMPLE_FIELDS], axis=1)
-    return [SampleRow(cols) for cols in block.tolist()]
 
 
 def make_config(*, law: str = "npftcsc", preset: str = "paper", gains: dict | None = None,
@@ -274,105 +265,137 @@ def _is_vector(x) -> bool:
 
 
 def _step(t, q, dq, state, config, sample, out, *, fast):
+    """Eqs. 4, 6, 13-18 around :func:`_elementwise`.
+
+    Fast path: each joint's element-wise terms in plain floats, then the
+    2 x 2 and network algebra. Array path: all joints at once on
+    ``(..., n)`` arrays (per-run gains get a joint axis).
+    """
     g = config.gains
-    opts = config.options
     dt = config.dt
-    ftc = config.ftc
-    k1, k2, k3, k4, k5, k6, k7, omega, gamma, p, eta = (g[name] for name in GAIN_NAMES)
-    floor, inv_je_max, exact = opts["margin_floor"], opts["inv_je_max"], opts["filter"] == "exact"
-
-    qc, dqc = _columns(q, fast), _columns(dq, fast)
-    xic, z1c, z2c, adc = (_columns(getattr(state, f), fast) for f in ("xi", "zeta1", "zeta2", "a_d"))
-    scols = _sample_columns(sample, fast)
-
-    # eq. 4: network output W_hat^T phi at Z = [q, q']
+    k6, k7, p, eta = g["k6"], g["k7"], g["p"], g["eta"]
     W = state.W_hat
-    if fast:
-        phi = features(config.rbf, np.array(qc + dqc))
-        Wphi = phi @ W
-    else:
-        phi = features(config.rbf, np.concatenate(np.broadcast_arrays(q, dq), axis=-1))
-        Wphi = np.matmul(phi[..., None, :], W)[..., 0, :]
-    Wphic = _columns(Wphi, fast)
-    if exact:
-        decay = (math.exp if fast else np.exp)(-dt / omega)
 
-    per_joint = []
-    floored = False
-    for i in range(_N):
-        eps1, eps_r, e1, eps_e, eps2, J2, P2t, a, fl = _joint_terms(
-            ftc, qc[i], dqc[i], [c[i] for c in scols], k2, inv_je_max, floor)
-        floored = floored | fl
-        a_d, z1, z2 = adc[i], z1c[i], z2c[i]
-        if exact:                                   # eq. 15, exact step for a held a
-            a_d_n = a + (a_d - a) * decay
-            a_d_dot = (a_d_n - a_d) / dt
-        else:                                       # eq. 15, forward Euler (paper)
-            a_d_dot = (a - a_d) / omega
-            a_d_n = a_d + dt * a_d_dot
-        e2 = eps2 - a_d                             # eq. 10
-        v1 = eps_e - z1                             # eq. 11
-        v2 = e2 - z2                                # eq. 12
-        D_hat = estimate(dqc[i], xic[i], gamma) if ftc else 0.0 * eps2   # eq. 6 (NPCSC: 0)
-        u = -Wphic[i] - D_hat + P2t + J2 * (a_d_dot - v1 - k4 * e2)      # eq. 17: tau = M u
-        z1_n = z1 + dt * (-k2 * z1 + z2 + (a_d - a) + k3 * sig(v1, p))   # eq. 13
-        z2_n = z2 + dt * (-k4 * z2 + k5 * sig(v2, p))                    # eq. 14
-        # eq. 6 observer; M^-1 tau = u exactly (the controller's own M)
-        xi_n = xic[i] + dt * xi_rate(Wphic[i], u, D_hat, k1, gamma, p) if ftc else xic[i]
-        per_joint.append((eps1, eps2, eps_r, e1, eps_e, e2, v1, v2, z1, z2, a, a_d, D_hat, Wphic[i], u,
-                          z1_n, z2_n, a_d_n, xi_n, v2 / J2))
-    (eps1, eps2, eps_r, e1, eps_e, e2, v1, v2, _, _, a, _, D_hat, _, u,
-     z1_n, z2_n, a_d_n, xi_n, r_w) = (list(col) for col in zip(*per_joint))
+    if fast:
+        qc, dqc = _columns(q, True), _columns(dq, True)
+        xic, z1c, z2c, adc = (_columns(getattr(state, f), True) for f in ("xi", "zeta1", "zeta2", "a_d"))
+        scols = _sample_columns(sample, True)
+        zz = qc[0] * qc[0] + qc[1] * qc[1] + dqc[0] * dqc[0] + dqc[1] * dqc[1]
+        phi = _features_aug(config.rbf, np.array(qc + dqc + [zz, 1.0]))   # eq. 4
+        Wphic = (phi @ W).tolist()
+        joints = [_elementwise(config, g, qc[i], dqc[i], [c[i] for c in scols], xic[i], z1c[i], z2c[i],
+                               adc[i], Wphic[i]) for i in range(_N)]
+        u = [j[_U] for j in joints]
+        r_w = np.array([j[_RW] for j in joints])
+        floored = joints[0][_FL] or joints[1][_FL]
+        c2 = math.cos(qc[1])
+    else:
+        phi = features(config.rbf, np.concatenate(np.broadcast_arrays(q, dq), axis=-1))   # eq. 4
+        Wphi = np.matmul(phi[..., None, :], W)[..., 0, :]
+        gj = {name: _expand(value, 1) for name, value in g.items()}
+        cols = [np.asarray(getattr(sample, name), dtype=float) for name in SAMPLE_FIELDS]
+        allj = _elementwise(config, gj, q, dq, cols, state.xi, state.zeta1, state.zeta2, state.a_d, Wphi)
+        u = [allj[_U][..., 0], allj[_U][..., 1]]
+        r_w = allj[_RW]
+        floored = np.any(allj[_FL], axis=-1)
+        c2 = np.cos(q[..., 1])
 
     # eq. 17: tau = M(q) u, closed-form 2 x 2 with the controller's model
     p1, p2, p3, _, _ = config.model.p
-    c2 = (math.cos if fast else np.cos)(qc[1])
     m11 = p1 + p2 + 2.0 * p3 * c2
     m12 = p2 + p3 * c2
     tau_c = [m11 * u[0] + m12 * u[1], m12 * u[0] + p2 * u[1]]
 
     # eq. 18: w_hat_i' = eta (v2_i / J2_i phi - k6 w_hat_i - k7 sig(w_hat_i)^p), forward Euler
     if fast:
-        W_n = W * (1.0 - dt * eta * k6) + phi[:, None] * np.array(r_w) * (dt * eta)
+        W_n = W * (1.0 - dt * eta * k6)
+        W_n += phi[:, None] * (r_w * (dt * eta))
         if k7 != 0.0:
             W_n -= (dt * eta * k7) * sig(W, p)
     else:
-        rate = phi[..., :, None] * _stack(r_w)[..., None, :] - _expand(k6, 2) * W
-        if np.any(k7 != 0.0):
-            rate = rate - _expand(k7, 2) * sig(W, _expand(p, 2))
-        W_n = W + (dt * _expand(eta, 2)) * rate
+        # on the (..., n, l) memory layout (W_hat is handed out as its (..., l, n) view):
+        # the outer product phi v2/J2 then runs along l, and two buffers serve every pass
+        Wm = np.swapaxes(W, -1, -2)
+        c_eta = dt * _expand(eta, 2)
+        Wm_n = np.multiply(Wm, 1.0 - c_eta * _expand(k6, 2), order="C")
+        tmp = np.multiply(phi[..., None, :], (r_w * (dt * _expand(eta, 1)))[..., :, None])
+        Wm_n += tmp
+        if np.any(np.asarray(k7) != 0.0):
+            # (dt eta k7) sig(W)^p = copysign(exp(p ln|W| + ln(dt eta k7)), W); ln 0 = -inf gives 0
+            np.abs(Wm, out=tmp)
+            np.log(tmp, out=tmp)
+            tmp *= _expand(p, 2)
+            tmp += np.log(c_eta * _expand(k7, 2))
+            np.exp(tmp, out=tmp)
+            np.copysign(tmp, Wm, out=tmp)
+            Wm_n -= tmp
+        W_n = np.swapaxes(Wm_n, -1, -2)
 
     if fast:
         tau = np.array(tau_c)
-        next_state = ControllerState(W_n, np.array(xi_n), np.array(z1_n), np.array(z2_n), np.array(a_d_n))
+        next_state = ControllerState(W_n, *(np.array([j[k] for j in joints]) for k in _NEXT))
         # one (n, 25) array, rows of DIAG_JOINT_FIELDS as (n,) views of its transpose
         joint = np.array([(qc[i], dqc[i]) + tuple(scols[k][i] for k in _SAMPLE_DIAG)
-                          + per_joint[i][:14] + (tau_c[i],) for i in range(_N)]).T
+                          + joints[i][:_NDIAG] + (tau_c[i],) for i in range(_N)]).T
         if out is not None:
             out[...] = joint
             joint = out
         diag = dict(zip(DIAG_JOINT_FIELDS, joint))
         diag["w_norm"] = math.sqrt(float(np.vdot(W, W)))
     else:
-        tau = _stack(tau_c)
-        next_state = ControllerState(W_n, _stack(xi_n), _stack(z1_n), _stack(z2_n), _stack(a_d_n))
-        diag = {"q": q, "dq": dq}
-        for name, k in zip(DIAG_JOINT_FIELDS[2:10], _SAMPLE_DIAG):
-            diag[name] = np.asarray(getattr(sample, SAMPLE_FIELDS[k]), dtype=float)
-        for name, cols in (("eps1", eps1), ("eps2", eps2), ("eps_r", eps_r), ("e1", e1),
-                           ("eps_e", eps_e), ("e2", e2), ("v1", v1), ("v2", v2), ("a", a),
-                           ("D_hat", D_hat)):
-            diag[name] = _stack(cols)
-        diag.update(zeta1=state.zeta1, zeta2=state.zeta2, a_d=state.a_d, Wphi=Wphi, tau_cmd=tau)
-        if out is not None:
-            for j, name in enumerate(DIAG_JOINT_FIELDS):
-                out[j] = diag[name]
-                diag[name] = out[j]
+        tau = np.stack(np.broadcast_arrays(*tau_c), axis=-1)
+        shape = tau.shape
+        next_state = ControllerState(W_n, *(np.broadcast_to(allj[k], shape).copy() for k in _NEXT))
+        values = [q, dq] + [cols[k] for k in _SAMPLE_DIAG] + list(allj[:_NDIAG]) + [tau]
+        diag = {}
+        for j, (name, value) in enumerate(zip(DIAG_JOINT_FIELDS, values)):
+            if out is not None:
+                out[j] = value
+                value = out[j]
+            diag[name] = value
         diag["w_norm"] = np.sqrt(np.einsum("...ln,...ln->...", W, W))
-        floored = np.asarray(floored)
     diag["t"] = t
     diag["floored"] = floored
     return tau, next_state, diag
+
+
+#: Positions in the tuple of :func:`_elementwise`.
+_NDIAG = 14                      # eps1 ... Wphi: the diagnostics, in DIAG_JOINT_FIELDS order
+_U, _NEXT, _RW, _FL = 14, (15, 16, 17, 18), 19, 20   # u; next xi, zeta1, zeta2, a_d; v2/J2; floored
+
+
+def _elementwise(config, g, q, dq, s, xi, z1, z2, a_d, Wphi):
+    """Everything of the law that is element-wise per joint (floats or ``(..., n)`` arrays).
+
+    Returns ``(eps1, eps2, eps_r, e1, eps_e, e2, v1, v2, zeta1, zeta2, a, a_d,
+    D_hat, Wphi, u, xi_next, zeta1_next, zeta2_next, a_d_next, v2/J2, floored)``
+    where ``tau = M u`` (eq. 17).
+    """
+    opts = config.options
+    dt = config.dt
+    ftc = config.ftc
+    k1, k2, k3, k4, k5, omega, gamma, p = (g[name] for name in ("k1", "k2", "k3", "k4", "k5", "omega",
+                                                                 "gamma", "p"))
+    eps1, eps_r, e1, eps_e, eps2, J2, P2t, a, floored = _joint_terms(
+        ftc, q, dq, s, k2, opts["inv_je_max"], opts["margin_floor"])
+    if opts["filter"] == "exact":                   # eq. 15, exact step for a held a
+        decay = math.exp(-dt / omega) if type(omega) is float else np.exp(-dt / omega)
+        a_d_n = a + (a_d - a) * decay
+        a_d_dot = (a_d_n - a_d) / dt
+    else:                                           # eq. 15, forward Euler (paper)
+        a_d_dot = (a - a_d) / omega
+        a_d_n = a_d + dt * a_d_dot
+    e2 = eps2 - a_d                                 # eq. 10
+    v1 = eps_e - z1                                 # eq. 11
+    v2 = e2 - z2                                    # eq. 12
+    D_hat = estimate(dq, xi, gamma) if ftc else 0.0 * eps2            # eq. 6 (NPCSC: 0)
+    u = -Wphi - D_hat + P2t + J2 * (a_d_dot - v1 - k4 * e2)          # eq. 17: tau = M u
+    z1_n = z1 + dt * (-k2 * z1 + z2 + (a_d - a) + k3 * sig(v1, p))   # eq. 13
+    z2_n = z2 + dt * (-k4 * z2 + k5 * sig(v2, p))                    # eq. 14
+    # eq. 6 observer; M^-1 tau = u exactly (the controller's own M)
+    xi_n = xi + dt * xi_rate(Wphi, u, D_hat, k1, gamma, p) if ftc else xi
+    return (eps1, eps2, eps_r, e1, eps_e, e2, v1, v2, z1, z2, a, a_d, D_hat, Wphi,
+            u, xi_n, z1_n, z2_n, a_d_n, v2 / J2, floored)
 
 
 def _joint_terms(ftc, q, dq, s, k2, inv_je_max, floor):

@@ -80,44 +80,51 @@ def accumulate(trace: dict, *, dt: float | None = None) -> Totals:
     T = t.shape[0]
     q = np.asarray(trace["q"], dtype=float)
     batch = q.shape[1:-1]
-    w = _weights(t, dt).reshape((T,) + (1,) * (len(batch) + 1))
+    wt = _weights(t, dt)
+    w = wt.reshape((T,) + (1,) * (len(batch) + 1))
     tau = np.asarray(trace["tau"] if "tau" in trace else trace["tau_cmd"], dtype=float)
     dq = np.asarray(trace["dq"], dtype=float)
     with np.errstate(all="ignore"):
-        ok = np.all(np.isfinite(q) & np.isfinite(dq) & np.isfinite(tau), axis=-1)   # (T, ...)
+        ok = np.all(np.isfinite(q + dq + tau), axis=-1)       # a non-finite term makes the sum non-finite
         okj = ok[..., None]
-        E1 = q - _field(trace, "yd", q.shape)
-        absE = np.where(okj, np.abs(E1), 0.0)
+        absE = np.abs(q - _field(trace, "yd", q.shape))
+        absE[~np.broadcast_to(okj, absE.shape)] = 0.0
         tau_ok = np.where(okj, tau, 0.0)
         totals = Totals(
-            iae=np.sum(absE * w, axis=0),
-            ise=np.sum(np.sum(absE * absE, axis=-1) * w[..., 0], axis=0),
-            energy=np.sum(tau_ok * tau_ok * w, axis=0),
+            iae=np.einsum("t...,t->...", absE, wt),
+            ise=np.einsum("t...,t->...", np.einsum("...n,...n->...", absE, absE), wt),
+            energy=np.einsum("t...,t->...", tau_ok * tau_ok, wt),
             max_abs_tau=np.max(np.abs(tau_ok), axis=0) if T else np.zeros(q.shape[1:]),
             steps=np.sum(ok, axis=0),
             nonfinite=~np.all(ok, axis=0),
             floored=np.sum(ok & _floored(trace, ok.shape), axis=0),
             violations={}, first={}, first_joint={}, first_side={},
-            time=float(np.sum(_weights(t, dt))),
+            time=float(np.sum(wt)),
         )
         for name, (state, lo_name, hi_name) in BOUNDS.items():
-            x = np.asarray(trace[state], dtype=float) if state in trace else np.full(q.shape, np.nan)
+            if state not in trace:
+                x = np.full(q.shape, np.nan)
+            else:
+                x = np.asarray(trace[state], dtype=float)
             lo = _field(trace, lo_name, q.shape)
             hi = _field(trace, hi_name, q.shape)
-            below = (x <= lo) & okj
-            above = (x >= hi) & okj
-            bad = np.any(below | above, axis=-1)                             # (T, ...)
+            d_lo = x - lo                      # <= 0: on or below the lower bound
+            d_hi = hi - x                      # <= 0: on or above the upper bound
+            bad = (np.min(np.minimum(d_lo, d_hi), axis=-1) <= 0.0) & ok      # (T, ...); NaN is never bad
             totals.violations[name] = np.sum(bad, axis=0)
-            k = np.argmax(bad, axis=0) if T else np.zeros(batch, dtype=int)  # first bad step
             hit = np.any(bad, axis=0)
-            totals.first[name] = np.where(hit, t[k], np.nan)
-            row_b = np.take_along_axis(below, k[None, ..., None], axis=0)[0]
-            row_a = np.take_along_axis(above, k[None, ..., None], axis=0)[0]
-            row = row_b | row_a
-            j = np.argmax(row, axis=-1)
-            side = np.where(np.take_along_axis(row_b, j[..., None], axis=-1)[..., 0], -1, 1)
-            totals.first_joint[name] = np.where(hit, j, -1)
-            totals.first_side[name] = np.where(hit, side, 0)
+            totals.first[name] = np.full(batch, np.nan)
+            totals.first_joint[name] = np.full(batch, -1)
+            totals.first_side[name] = np.zeros(batch, dtype=int)
+            if np.any(hit):
+                k = np.argmax(bad, axis=0)                                    # first bad step
+                row_lo = np.take_along_axis(d_lo, k[None, ..., None], axis=0)[0] <= 0.0
+                row_hi = np.take_along_axis(d_hi, k[None, ..., None], axis=0)[0] <= 0.0
+                j = np.argmax(row_lo | row_hi, axis=-1)
+                side = np.where(np.take_along_axis(row_lo, j[..., None], axis=-1)[..., 0], -1, 1)
+                totals.first[name] = np.where(hit, t[k], np.nan)
+                totals.first_joint[name] = np.where(hit, j, -1)
+                totals.first_side[name] = np.where(hit, side, 0)
     return totals
 
 

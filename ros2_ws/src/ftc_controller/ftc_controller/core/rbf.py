@@ -24,15 +24,14 @@ __all__ = ["RBFLayout", "grid_layout", "features"]
 class RBFLayout:
     """Centres ``(l, 2n)`` and widths ``(l,)`` of the Gaussian basis (eq. 4).
 
-    ``inv_b2`` caches ``1 / b_j^2``; ``_A = (2 c_j / b_j^2)^T`` ``(2n, l)`` and
-    ``_b = |c_j|^2 / b_j^2`` serve :func:`features`.
+    ``inv_b2`` caches ``1 / b_j^2``; ``_A`` ``(2n + 2, l)`` is the matrix
+    with ``[Z, |Z|^2, 1] @ _A = -|Z - c_j|^2 / b_j^2`` (:func:`features`).
     """
 
     centres: np.ndarray
     widths: np.ndarray
     inv_b2: np.ndarray = field(init=False, repr=False, compare=False)
     _A: np.ndarray = field(init=False, repr=False, compare=False)
-    _b: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
         centres = np.array(self.centres, dtype=float)
@@ -50,8 +49,11 @@ class RBFLayout:
         object.__setattr__(self, "centres", centres)
         object.__setattr__(self, "widths", widths)
         object.__setattr__(self, "inv_b2", inv_b2)
-        object.__setattr__(self, "_A", np.ascontiguousarray((2.0 * centres * inv_b2[:, None]).T))
-        object.__setattr__(self, "_b", np.einsum("lk,lk->l", centres, centres) * inv_b2)
+        # -|Z - c|^2 / b^2 = Z . (2 c / b^2) - |Z|^2 / b^2 - |c|^2 / b^2
+        A = np.vstack([(2.0 * centres * inv_b2[:, None]).T, -inv_b2,
+                       -np.einsum("lk,lk->l", centres, centres) * inv_b2])
+        A.setflags(write=False)
+        object.__setattr__(self, "_A", A)
 
     @property
     def size(self) -> int:
@@ -105,10 +107,12 @@ def features(layout: RBFLayout, Z) -> np.ndarray:
     ndarray, shape ``(..., l)``; every entry in ``(0, 1]``.
     """
     Z = np.asarray(Z, dtype=float)
-    # |Z - c|^2 / b^2 = (|Z|^2 - 2 Z.c + |c|^2) / b^2: one matrix product, no (..., l, 2n) temporary
-    zz = np.einsum("...k,...k->...", Z, Z)[..., None] if Z.ndim > 1 else Z @ Z
-    arg = Z @ layout._A
-    arg -= layout._b
-    arg -= zz * layout.inv_b2
+    zz = np.einsum("...k,...k->...", Z, Z)[..., None]
+    return _features_aug(layout, np.concatenate((Z, zz, np.ones_like(zz)), axis=-1))
+
+
+def _features_aug(layout: RBFLayout, Za: np.ndarray) -> np.ndarray:
+    """Eq. 4 from ``Za = [Z, |Z|^2, 1]``: the exponent is one matrix product (no ``(..., l, 2n)`` temporary)."""
+    arg = Za @ layout._A
     np.minimum(arg, 0.0, out=arg)  # rounding of the expanded square never lifts phi above 1
     return np.exp(arg, out=arg)

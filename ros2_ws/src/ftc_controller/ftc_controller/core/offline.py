@@ -1,0 +1,404 @@
+"""Offline simulation of a scenario: the model plant of eqs. 1-2 and the law at the control period.
+
+One control period ``dt = 1 / rate_hz``::
+
+    t_k = k dt:  tau_k = law(t_k, q(t_k), q'(t_k))           (one step of core.law)
+    [t_k, t_k+1]: M q'' + C q' + G = tau_k + d(t)             (RK4, `substeps` >= 2 sub-steps,
+                                                              tau held: zero-order hold)
+
+The run continues past a violated bound (the state is what it is: the
+violation is counted, the maps floor their margins and count that too). It
+stops early only when a number becomes non-finite (``completed = False``);
+the trace then ends with the non-finite state.
+
+Batched runs (:class:`Batch`): many runs at once, with per-run initial states,
+gains, plant models (mismatch between the controller's ``M`` and the plant),
+disturbance amplitude, extra measurement noise and extra delay. The
+controller's model is the scenario's for every run.
+
+References
+----------
+[1] Lou, Wen, Shavetov, Mathematics 13(15) 2336, 2025, Section 4.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import metrics as _metrics
+from .law import DIAG_JOINT_FIELDS, SAMPLE_FIELDS, LawConfig, SampleRow, init_state, make_config, step
+from .model import ArmModel
+from .rbf import grid_layout
+
+__all__ = ["Batch", "SimResult", "simulate", "plant_params", "accel", "rk4_step"]
+
+_N = 2
+
+
+@dataclass
+class Batch:
+    """Many runs of one scenario at once (leading batch axis of size ``size``).
+
+    Every per-run entry is optional; omitted ones take the scenario's value.
+
+    Attributes
+    ----------
+    size : int
+        Number of runs ``B``.
+    q0, dq0 : array_like ``(B, n)`` or ``(n,)``
+        Initial plant state per run.
+    gains : dict
+        ``{gain name: float or (B,) array}`` over the preset and the scenario.
+    plant_models : sequence of ArmModel, length B
+        The plant of each run (the controller keeps the scenario's model:
+        this is the model mismatch).
+    disturbance_scale : float or ``(B,)``
+        Factor on the scenario's ``d(t)`` per run.
+    noise_q, noise_dq : float or ``(B,)``
+        Standard deviation of white Gaussian noise added to the ``q``, ``q'``
+        the controller sees (not to the plant) [rad, rad/s].
+    delay_steps : int
+        Extra control periods between a measurement and its torque being
+        applied (0: the torque of ``t_k`` acts over ``[t_k, t_k+1]``); until
+        the first torque arrives the plant gets zero torque.
+    seed : int
+        Seed of the noise generator.
+    record : sequence of str or None
+        Per-run trace fields to keep (default: what the metrics need);
+        ``"all"`` keeps every field (memory: ``T * B * 60`` floats).
+    """
+
+    size: int
+    q0: object = None
+    dq0: object = None
+    gains: dict = field(default_factory=dict)
+    plant_models: object = None
+    disturbance_scale: object = 1.0
+    noise_q: object = 0.0
+    noise_dq: object = 0.0
+    delay_steps: int = 0
+    seed: int = 0
+    record: object = None
+
+
+@dataclass
+class SimResult:
+    """A finished offline run (or batch of runs).
+
+    ``trace``: dict of arrays keyed like ``DIAGNOSTIC_FIELDS`` (plus ``floored``),
+    time axis first (``(T,)``, ``(T, n)``; batched per-run fields ``(T, B, n)``,
+    shared ones ``(T, n)``). ``metrics``: the JSON metrics (a list of them for
+    a batch). ``settings``: what was run (law, preset, gains, rate, ...).
+    """
+
+    trace: dict
+    metrics: object
+    settings: dict
+    config: LawConfig
+
+
+def plant_params(model: ArmModel | None = None, models=None) -> tuple:
+    """``(p1, p2, p3, p4, p5, g)`` of one model (floats) or of many (each ``(B,)``)."""
+    if models is not None:
+        arr = np.array([list(m.p) + [m.g] for m in models], dtype=float)
+        return tuple(arr[:, j] for j in range(6))
+    return tuple(float(v) for v in model.p) + (float(model.g),)
+
+
+def accel(P, q1, q2, w1, w2, u1, u2, xp=math):
+    """``q'' = M^-1 (u - C q' - G)`` of Section 4 (eq. 2) in closed form, per joint.
+
+    ``P`` from :func:`plant_params`; arguments are floats (``xp=math``) or
+    arrays (``xp=numpy``); ``u`` is the torque plus the disturbance.
+    """
+    p1, p2, p3, p4, p5, g = P
+    c2 = xp.cos(q2)
+    h = p3 * xp.sin(q2)
+    g12 = p5 * g * xp.cos(q1 + q2)
+    m11 = p1 + p2 + 2.0 * p3 * c2
+    m12 = p2 + p3 * c2
+    # C q' = [-h w2 w1 - h (w1 + w2) w2,  h w1^2],  G = [p4 g cos q1 + g12, g12]
+    r1 = u1 + h * w2 * (2.0 * w1 + w2) - p4 * g * xp.cos(q1) - g12
+    r2 = u2 - h * w1 * w1 - g12
+    det = m11 * p2 - m12 * m12
+    return (p2 * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det
+
+
+def rk4_step(P, x, u0, um, u1, h, xp=math):
+    """One classical RK4 step of length ``h`` of ``x = (q1, q2, w1, w2)``.
+
+    ``u0, um, u1``: (torque + disturbance) per joint at the start, middle
+    and end of the step.
+    """
+    q1, q2, w1, w2 = x
+    a1, a2 = accel(P, q1, q2, w1, w2, u0[0], u0[1], xp)
+    hh = 0.5 * h
+    b1, b2 = accel(P, q1 + hh * w1, q2 + hh * w2, w1 + hh * a1, w2 + hh * a2, um[0], um[1], xp)
+    v1, v2 = w1 + hh * a1, w2 + hh * a2
+    c1, c2 = accel(P, q1 + hh * v1, q2 + hh * v2, w1 + hh * b1, w2 + hh * b2, um[0], um[1], xp)
+    s1, s2 = w1 + hh * b1, w2 + hh * b2
+    e1, e2 = w1 + h * c1, w2 + h * c2
+    d1, d2 = accel(P, q1 + h * s1, q2 + h * s2, e1, e2, u1[0], u1[1], xp)
+    h6 = h / 6.0
+    return (q1 + h6 * (w1 + 2.0 * v1 + 2.0 * s1 + e1),
+            q2 + h6 * (w2 + 2.0 * v2 + 2.0 * s2 + e2),
+            w1 + h6 * (a1 + 2.0 * b1 + 2.0 * c1 + d1),
+            w2 + h6 * (a2 + 2.0 * b2 + 2.0 * c2 + d2))
+
+
+def simulate(scenario, *, substeps: int = 2, lc: float | None = None, law: str | None = None,
+             preset: str | None = None, gains: dict | None = None, options: dict | None = None,
+             batch: Batch | None = None, duration: float | None = None, rate_hz: float | None = None,
+             progress=None) -> SimResult:
+    """Run ``scenario`` (a ``core.scenario.Scenario``) offline.
+
+    Parameters
+    ----------
+    substeps : int
+        RK4 sub-steps per control period (>= 2).
+    lc : float, optional
+        Centroid offset ``lc1 = lc2`` [m] for plant and controller (the paper
+        does not print it; control_law.md section 1).
+    law, preset : str, optional
+        Override the scenario's ``controller.law`` / ``controller.preset``.
+    gains, options : dict, optional
+        Override gains / law options (after preset and scenario).
+    batch : Batch, optional
+        Many runs at once (see :class:`Batch`).
+    duration, rate_hz : float, optional
+        Override the scenario's duration [s] and control rate [Hz].
+    progress : callable, optional
+        ``progress(k, T)`` called now and then with the step reached.
+    """
+    substeps = int(substeps)
+    if substeps < 2:
+        raise ValueError(f"substeps: need at least 2 RK4 sub-steps per control period, got {substeps}")
+    duration = float(scenario.duration if duration is None else duration)
+    rate_hz = float(scenario.rate_hz if rate_hz is None else rate_hz)
+    if not (math.isfinite(rate_hz) and rate_hz > 0):
+        raise ValueError(f"rate_hz: must be a positive number, got {rate_hz!r}")
+    if not (math.isfinite(duration) and duration > 0):
+        raise ValueError(f"duration: must be a positive number, got {duration!r}")
+    dt = 1.0 / rate_hz
+    T = max(1, int(round(duration * rate_hz)))
+    model = scenario.model if lc is None else dataclasses.replace(scenario.model, lc1=float(lc), lc2=float(lc))
+    ctrl = dict(scenario.controller)
+    all_gains = dict(ctrl.get("gains") or {})
+    all_gains.update(gains or {})
+    if batch is not None:
+        all_gains.update(batch.gains or {})
+    all_options = dict(ctrl.get("options") or {})
+    all_options.update(options or {})
+    config = make_config(law=law or ctrl.get("law", "npftcsc"), preset=preset or ctrl.get("preset", "paper"),
+                         gains=all_gains, model=model, rbf=grid_layout(**scenario.rbf),
+                         signals=scenario.signals, dt=dt, options=all_options)
+
+    t = np.arange(T) * dt
+
+    settings = {
+        "law": config.law, "preset": config.preset,
+        "gains": {k: (v if type(v) is float else np.asarray(v).tolist()) for k, v in config.gains.items()},
+        "options": dict(config.options), "rate_hz": rate_hz, "dt": dt, "substeps": substeps,
+        "duration": duration, "steps": T, "lc": [model.lc1, model.lc2], "neurons": config.rbf.size,
+        "plant": "RK4 model of Section 4, torque held over each control period",
+    }
+    started = time.perf_counter()
+    if batch is None:
+        trace = _run_single(config, model, scenario, t, substeps, progress)
+        result_metrics = _metrics.summarize(trace, duration=duration, dt=dt)
+    else:
+        trace, totals = _run_batch(config, model, scenario, t, substeps, batch, progress)
+        result_metrics = _metrics.finish(totals, duration=duration)
+        settings["batch"] = batch.size
+    settings["wall_s"] = time.perf_counter() - started
+    return SimResult(trace=trace, metrics=result_metrics, settings=settings, config=config)
+
+
+_CHUNK = 4096  # control steps whose time signals are evaluated at once
+
+
+def _run_single(config, model, scenario, t, substeps, progress):
+    """One run in plain float arithmetic (the fast path of ``core.law.step``).
+
+    The time signals and ``d(t)`` are evaluated vectorised, a chunk of
+    steps at a time (a run that ends early does not pay for the rest).
+    """
+    T = t.shape[0]
+    dt = config.dt
+    h = dt / substeps
+    S2 = 2 * substeps
+    P = plant_params(model)
+    joint = np.full((T + 1, len(DIAG_JOINT_FIELDS), _N), np.nan)
+    w_norm = np.full(T + 1, np.nan)
+    floored = np.zeros(T + 1, dtype=bool)
+    q1, q2 = (float(v) for v in scenario.q0)
+    w1, w2 = (float(v) for v in scenario.dq0)
+    state = init_state(0.0, np.array([q1, q2]), np.array([w1, w2]), config)
+    every = max(1, T // 100)
+    n = T
+    finite = True
+    with np.errstate(all="ignore"):   # overflow on the way to a blow-up is reported, not warned
+        for c0 in range(0, T, _CHUNK):
+            c1 = min(T, c0 + _CHUNK)
+            block = _sample_block(scenario.signals.sample(t[c0:c1]))        # (steps, 14, n)
+            d = np.asarray(scenario.disturbance.value((np.arange(c0 * S2, c1 * S2 + 1)) * (0.5 * h)),
+                           dtype=float)
+            for k in range(c0, c1):
+                tau, state, diag = step(k * dt, [q1, q2], [w1, w2], state, config,
+                                        sample=SampleRow(block[k - c0].tolist()), out=joint[k])
+                w_norm[k] = diag["w_norm"]
+                floored[k] = diag["floored"]
+                t1, t2 = tau.tolist()
+                x = (q1, q2, w1, w2)
+                dk = d[(k - c0) * S2:(k - c0 + 1) * S2 + 1].tolist()
+                try:
+                    for j in range(0, S2, 2):
+                        d0, dm, de = dk[j], dk[j + 1], dk[j + 2]
+                        x = rk4_step(P, x, (t1 + d0[0], t2 + d0[1]), (t1 + dm[0], t2 + dm[1]),
+                                     (t1 + de[0], t2 + de[1]), h)
+                    finite = math.isfinite(x[0] + x[1] + x[2] + x[3])
+                except (ArithmeticError, ValueError):   # math.cos(inf), overflow: off the floats
+                    finite = False
+                if not finite:
+                    # the trace ends with the state that is no longer finite, at t_k+1
+                    joint[k + 1, 0] = x[:2] if all(map(math.isfinite, x[:2])) else np.nan
+                    n = k + 2
+                    break
+                q1, q2, w1, w2 = x
+                if progress is not None and k % every == 0:
+                    progress(k, T)
+            if not finite:
+                break
+    if progress is not None:
+        progress(min(n, T), T)
+    trace = {"t": np.arange(n) * dt}
+    for j, name in enumerate(DIAG_JOINT_FIELDS):
+        trace[name] = joint[:n, j, :]
+    trace["tau"] = trace["tau_cmd"]
+    trace["w_norm"] = w_norm[:n]
+    trace["floored"] = floored[:n]
+    trace["flags"] = _flags(trace["floored"])
+    return trace
+
+
+def _sample_block(sample) -> np.ndarray:
+    """A grid ``Sample`` as one ``(T, 14, n)`` array in ``SAMPLE_FIELDS`` order."""
+    return np.stack([np.asarray(getattr(sample, name), dtype=float) for name in SAMPLE_FIELDS], axis=1)
+
+
+def _run_batch(config, model, scenario, t, substeps, batch, progress):
+    """Many runs at once: every array has the batch axis ``(B, ...)`` (see :class:`Batch`)."""
+    B = int(batch.size)
+    if B < 1:
+        raise ValueError(f"batch.size: must be >= 1, got {batch.size!r}")
+    T = t.shape[0]
+    dt = config.dt
+    h = dt / substeps
+    grid = scenario.signals.sample(t)
+    # d(t) at every RK4 stage time: t_k + j h / 2, j = 0 .. 2 substeps, shared ends
+    d = np.asarray(scenario.disturbance.value(np.arange(2 * substeps * T + 1) * (0.5 * h)), dtype=float)
+
+    def per_run(value, name, shape):
+        arr = np.asarray(value, dtype=float)
+        try:
+            return np.broadcast_to(arr, shape).copy()
+        except ValueError:
+            raise ValueError(f"batch.{name}: expected shape {shape} or broadcastable, got {arr.shape}") from None
+
+    q = per_run(scenario.q0 if batch.q0 is None else batch.q0, "q0", (B, _N))
+    dq = per_run(scenario.dq0 if batch.dq0 is None else batch.dq0, "dq0", (B, _N))
+    if batch.plant_models is not None:
+        models = list(batch.plant_models)
+        if len(models) != B:
+            raise ValueError(f"batch.plant_models: expected {B} models, got {len(models)}")
+        P = plant_params(models=models)
+    else:
+        P = plant_params(model)
+    scale = per_run(batch.disturbance_scale, "disturbance_scale", (B,))[:, None]
+    noise_q = per_run(batch.noise_q, "noise_q", (B,))[:, None]
+    noise_dq = per_run(batch.noise_dq, "noise_dq", (B,))[:, None]
+    noisy = bool(np.any(noise_q != 0.0) or np.any(noise_dq != 0.0))
+    delay = int(batch.delay_steps)
+    if delay < 0:
+        raise ValueError(f"batch.delay_steps: must be >= 0, got {batch.delay_steps!r}")
+    rng = np.random.default_rng(batch.seed)
+
+    if batch.record == "all":
+        keep = tuple(DIAG_JOINT_FIELDS) + ("tau", "w_norm", "floored")
+    else:
+        keep = tuple(batch.record or ())
+        unknown = set(keep) - set(DIAG_JOINT_FIELDS) - {"tau", "w_norm", "floored"}
+        if unknown:
+            raise ValueError(f"batch.record: unknown field {sorted(unknown)[0]!r}")
+    shared = {name: np.asarray(getattr(grid, name)) for name in
+              ("yd", "yd_dot", "pos_lo", "pos_hi", "vel_lo", "vel_hi", "trk_lo", "trk_hi")}
+    per_run_fields = [f for f in keep if f not in shared]
+    full = {f: np.full((T, B) if f in ("w_norm", "floored") else (T, B, _N), np.nan) for f in per_run_fields}
+    if "floored" in full:
+        full["floored"] = np.zeros((T, B), dtype=bool)
+    # metrics in chunks: the per-run fields they need, kept only for the chunk
+    chunk = min(T, 2000)
+    mbuf = {f: np.full((chunk, B, _N), np.nan) for f in ("q", "dq", "e1", "tau")}
+    mbuf["floored"] = np.zeros((chunk, B), dtype=bool)
+    totals = None
+
+    def measure():
+        if not noisy:
+            return q, dq
+        return (q + noise_q * rng.standard_normal((B, _N)), dq + noise_dq * rng.standard_normal((B, _N)))
+
+    zero = np.zeros((B, _N))
+    pending = []
+    every = max(1, T // 100)
+    qm, dqm = measure()
+    with np.errstate(all="ignore"):
+        state = init_state(0.0, qm, dqm, config, sample=grid[0])
+        for k in range(T):
+            tau, state, diag = step(t[k], qm, dqm, state, config, sample=grid[k])
+            if delay:
+                pending.append(tau)
+                applied = pending.pop(0) if len(pending) > delay else zero
+            else:
+                applied = tau
+            values = {"q": q, "dq": dq, "tau": applied, "e1": diag["e1"], "floored": diag["floored"]}
+            c = k % chunk
+            for f, buf in mbuf.items():
+                buf[c] = values[f]
+            for f, buf in full.items():
+                buf[k] = values[f] if f in values else diag[f]
+            x = (q[:, 0], q[:, 1], dq[:, 0], dq[:, 1])
+            m = 2 * substeps * k
+            for _ in range(substeps):
+                u0, um, u1 = (applied + scale * d[m + j] for j in range(3))
+                x = rk4_step(P, x, (u0[:, 0], u0[:, 1]), (um[:, 0], um[:, 1]), (u1[:, 0], u1[:, 1]), h, np)
+                m += 2
+            q = np.stack(x[:2], axis=-1)
+            dq = np.stack(x[2:], axis=-1)
+            qm, dqm = measure()
+            if c == chunk - 1 or k == T - 1:
+                lo = k - c
+                part = {"t": t[lo:k + 1], **{f: v[lo:k + 1] for f, v in shared.items()},
+                        **{f: v[:c + 1] for f, v in mbuf.items()}}
+                acc = _metrics.accumulate(part, dt=dt)
+                totals = acc if totals is None else _metrics.merge(totals, acc)
+            if progress is not None and k % every == 0:
+                progress(k, T)
+    if progress is not None:
+        progress(T, T)
+    trace = {"t": t, **shared, **full}
+    if "floored" in trace:
+        trace["flags"] = _flags(trace["floored"])
+    return trace, totals
+
+
+#: Bits of ``ftc_msgs_py.layouts.FLAGS`` the offline run sets (core imports no ROS package).
+_ENGAGED, _MARGIN_FLOORED = 1 << 0, 1 << 2
+
+
+def _flags(floored):
+    return np.where(floored, _ENGAGED | _MARGIN_FLOORED, _ENGAGED).astype(np.int64)
