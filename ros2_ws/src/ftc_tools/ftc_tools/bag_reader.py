@@ -360,7 +360,7 @@ class Bag:
         missing = [str(f) for f in self.files if not f.is_file()]
         if missing:
             raise BagReadError(f"{path}: files listed in metadata.yaml are missing: {missing}")
-        self.truncated = False
+        self._truncated = False
         self.damage: list[str] = []
         self._data: dict[str, TopicData] | None = None
         self._topics: dict[str, dict] = {}
@@ -401,10 +401,16 @@ class Bag:
                     acc[ch.topic] = _Accumulator(ch.topic, schema.name if schema else "", schema)
             self._mcap_metadata.update(scan.metadata)
             if scan.truncated:
-                self.truncated = True
+                self._truncated = True
                 self.damage.append(f"{f.name}: {scan.damage or 'ends before its summary'}")
         self._data = {name: a.finish(decoders) for name, a in acc.items()}
         return self._data
+
+    @property
+    def truncated(self) -> bool:
+        """True when a file ends before its data section does (reads the bag)."""
+        self.read()
+        return self._truncated
 
     def topic(self, name: str) -> TopicData | None:
         return self.read().get(name)

@@ -1,0 +1,224 @@
+"""The recorder node: every topic of the system into a rosbag2 MCAP bag.
+
+``python -m ftc_tools.recorder [--bag DIR] [--ros-args -p bag:=DIR ...]``
+(console script ``recorder``; ``ros2 run ftc_tools recorder`` on a full ROS
+install). Parameters (all read-only):
+
+- ``bag`` (string): the bag directory to create (must not exist or be
+  empty); ``--bag`` on the command line wins; default
+  ``rosbag2_<YYYY_MM_DD-HH_MM_SS>`` in the working directory, as rosbag2;
+- ``topics`` (string array): default ``ftc_msgs_py.names.RECORDED_TOPICS``
+  (the system's topics incl. ``/parameter_events``, ``/clock`` and the
+  stats topics); topics outside ``TOPIC_TYPES`` are subscribed once the
+  graph shows their type;
+- ``compression`` (``zstd`` | ``lz4`` | ``none``), ``chunk_size`` (bytes),
+  ``flush_interval`` (s): how chunks are written (:mod:`ftc_tools.bag_writer`);
+- ``drain_timeout`` (s): after SIGINT/SIGTERM keep receiving until no message
+  came for 0.25 s, at most this long, so that messages in flight are written.
+
+Messages are taken serialized (``raw=True``: no deserialisation at 1 kHz),
+with ``ftc_msgs_py.qos.recorder_profile`` (reliable, deep queue); each
+callback only appends ``(topic, bytes, receive time)`` to the queue of a
+:class:`~ftc_tools.bag_writer.QueuedBagWriter`, whose thread writes the
+bag. ``log_time`` (and ``publish_time``, which an rclpy subscription does
+not report) is the receive wall time in ns since the epoch, as rosbag2's
+recorder; the publisher's own stamps stay inside the messages.
+
+At the end the bag is finalised (summary, ``metadata.yaml``) and one JSON
+line is printed on stdout: ``{"recorder": {"bag": ..., "message_count": N,
+"counts": {topic: n}}}``. Exit code 0; 2 for bad parameters; 1 if the bag
+could not be written.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import signal
+import sys
+import threading
+import time
+from pathlib import Path
+
+from ftc_msgs_py import dds, names, qos
+
+from .bag_writer import (DEFAULT_CHUNK_SIZE, DEFAULT_FLUSH_INTERVAL, BagWriteError, BagWriter,
+                         QueuedBagWriter)
+
+__all__ = ["Recorder", "main", "message_class", "default_bag_name"]
+
+_QUIET_S = 0.25
+
+
+def default_bag_name() -> str:
+    """rosbag2's default output name: ``rosbag2_YYYY_MM_DD-HH_MM_SS``."""
+    return time.strftime("rosbag2_%Y_%m_%d-%H_%M_%S")
+
+
+def message_class(type_name: str):
+    """The Python class of ``pkg/msg/Type`` (``ValueError`` naming it when not importable)."""
+    from .msgdefs import MessageTypeError, split_type
+
+    try:
+        pkg, ns, name = split_type(type_name)
+        return getattr(importlib.import_module(f"{pkg}.{ns}"), name)
+    except (MessageTypeError, ImportError, AttributeError) as exc:
+        raise ValueError(f"message type {type_name!r} is not importable: {exc}") from None
+
+
+class Recorder:
+    """Subscriptions of one node feeding a :class:`QueuedBagWriter` (see the module doc)."""
+
+    def __init__(self, node, bag_dir, *, topics=names.RECORDED_TOPICS, compression="zstd",
+                 chunk_size=DEFAULT_CHUNK_SIZE, flush_interval=DEFAULT_FLUSH_INTERVAL,
+                 custom_data=None):
+        self.node = node
+        self.bag_dir = Path(bag_dir)
+        writer = BagWriter(self.bag_dir, compression=compression, chunk_size=chunk_size,
+                           flush_interval=flush_interval, custom_data=custom_data)
+        self.queue = QueuedBagWriter(writer)
+        self._subs = []
+        self._pending: list[str] = []
+        self.last_message = time.monotonic()
+        for topic in dict.fromkeys(topics):
+            type_name = names.TOPIC_TYPES.get(topic)
+            if type_name is None:
+                self._pending.append(topic)
+            else:
+                self._subscribe(topic, type_name)
+        if self._pending:
+            node.create_timer(0.5, self._discover)
+
+    def _subscribe(self, topic: str, type_name: str) -> None:
+        cls = message_class(type_name)
+        self.queue.writer.add_topic(topic, type_name, qos.bag_qos_dicts(topic))
+        put = self.queue.put
+        clock = time.time_ns
+
+        def on_message(data, _topic=topic):
+            now = clock()
+            put(_topic, data, now, now)
+
+        self._subs.append(self.node.create_subscription(
+            cls, topic, on_message, qos.recorder_profile(topic), raw=True))
+
+    def _discover(self) -> None:
+        if not self._pending:
+            return
+        known = dict(self.node.get_topic_names_and_types())
+        for topic in list(self._pending):
+            types = known.get(topic)
+            if types:
+                try:
+                    self._subscribe(topic, types[0])
+                except (ValueError, BagWriteError) as exc:
+                    self.node.get_logger().error(f"cannot record {topic}: {exc}")
+                self._pending.remove(topic)
+                self.node.get_logger().info(f"recording {topic} ({types[0]})")
+
+    @property
+    def counts(self) -> dict[str, int]:
+        return dict(self.queue.writer.counts)
+
+    def received(self) -> int:
+        """Messages taken so far (written or queued)."""
+        return sum(self.queue.writer.counts.values()) + self.queue.backlog
+
+    def close(self) -> dict:
+        for sub in self._subs:
+            self.node.destroy_subscription(sub)
+        self._subs.clear()
+        return self.queue.close()
+
+
+def _declare(node, name, default, description):
+    from rcl_interfaces.msg import ParameterDescriptor
+
+    return node.declare_parameter(
+        name, default, ParameterDescriptor(description=description, read_only=True)).value
+
+
+def _spin_until(executor, done, recorder, drain_timeout: float) -> None:
+    """Spin until ``done`` is set, then until no message for a moment (at most ``drain_timeout``)."""
+    import rclpy
+
+    future = rclpy.task.Future()
+    while not done.is_set():
+        executor.spin_until_future_complete(future, timeout_sec=0.1)
+    t_stop = time.monotonic()
+    seen, quiet_since = recorder.received(), time.monotonic()
+    while time.monotonic() - t_stop < drain_timeout:
+        executor.spin_until_future_complete(future, timeout_sec=0.05)
+        now_seen = recorder.received()
+        if now_seen != seen:
+            seen, quiet_since = now_seen, time.monotonic()
+        elif time.monotonic() - quiet_since >= _QUIET_S:
+            break
+
+
+def main(argv=None) -> int:
+    """Entry point (``recorder`` console script, ``python -m ftc_tools.recorder``)."""
+    argv = list(sys.argv if argv is None else argv)
+    dds.ensure_local_dds()
+    import rclpy
+    from rclpy.experimental import EventsExecutor
+    from rclpy.signals import SignalHandlerOptions
+    from rclpy.utilities import remove_ros_args
+
+    parser = argparse.ArgumentParser(prog="recorder", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--bag", help="bag directory to create (overrides the 'bag' parameter)")
+    opts = parser.parse_args(remove_ros_args(argv)[1:])
+
+    # rclpy's handlers would shut the context down at once; ours drain first
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    done = threading.Event()
+    old = {s: signal.signal(s, lambda *_: done.set()) for s in (signal.SIGINT, signal.SIGTERM)}
+    logger = rclpy.logging.get_logger(names.NODE_RECORDER)
+    node = recorder = None
+    try:
+        node = rclpy.create_node(names.NODE_RECORDER)
+        bag_param = _declare(node, "bag", "", "bag directory to create ('' = rosbag2_<time>)")
+        bag = opts.bag or bag_param or default_bag_name()
+        topics = _declare(node, "topics", list(names.RECORDED_TOPICS), "topics to record")
+        compression = _declare(node, "compression", "zstd", "chunk compression: zstd, lz4, none")
+        chunk_size = _declare(node, "chunk_size", DEFAULT_CHUNK_SIZE, "chunk size [bytes]")
+        flush_interval = _declare(node, "flush_interval", DEFAULT_FLUSH_INTERVAL,
+                                  "a chunk is written at least this often [s]")
+        drain_timeout = _declare(node, "drain_timeout", 2.0,
+                                 "after a stop signal, receive for at most this long [s]")
+        try:
+            recorder = Recorder(node, bag, topics=topics, compression=compression,
+                                chunk_size=int(chunk_size), flush_interval=float(flush_interval),
+                                custom_data={"ftc.recorder.topics": ",".join(topics)})
+        except (BagWriteError, ValueError) as exc:
+            logger.error(f"bad parameter: {exc}")
+            return 2
+        logger.info(f"recording {len(topics)} topics into {recorder.bag_dir}")
+        executor = EventsExecutor()
+        executor.add_node(node)
+        _spin_until(executor, done, recorder, float(drain_timeout))
+    except KeyboardInterrupt:
+        pass
+    finally:
+        rc = 0
+        if recorder is not None:
+            try:
+                doc = recorder.close()
+                print(json.dumps({"recorder": {
+                    "bag": str(recorder.bag_dir), "message_count": doc["message_count"],
+                    "counts": {e["topic_metadata"]["name"]: e["message_count"]
+                               for e in doc["topics_with_message_count"]}}}), flush=True)
+            except (BagWriteError, OSError) as exc:
+                logger.error(f"finalising the bag {recorder.bag_dir}: {exc}")
+                rc = 1
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+        for s, h in old.items():
+            signal.signal(s, h)
+    return rc
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
