@@ -163,7 +163,7 @@ def finish(totals: Totals, *, tau_rated=TAU_RATED, duration: float | None = None
     for idx in np.ndindex(*batch):
         first, first_at = {}, {}
         for name in BOUNDS:
-            tv = float(totals.first[name][idx])
+            tv = float(f"{float(totals.first[name][idx]):.12g}")   # k dt without its rounding tail
             first[name] = None if np.isnan(tv) else tv
             first_at[name] = None if np.isnan(tv) else {
                 "t": tv, "joint": int(totals.first_joint[name][idx]) + 1,
