@@ -1,0 +1,445 @@
+"""The ``arm_sim`` node: a pybullet two-link arm standing in for a ros2_control robot.
+
+Topics (names from :mod:`ftc_msgs_py.names`, QoS from :mod:`ftc_msgs_py.qos`):
+
+- publishes ``/joint_states`` (``sensor_msgs/JointState``, like
+  joint_state_broadcaster: ``name`` from the ``joints`` parameter, ``position``,
+  ``velocity``, ``effort``; stamp = sim time ``k dt``) and ``/clock`` (the same
+  sim time, published just before each JointState) after every step;
+- subscribes ``/effort_controller/commands`` (``std_msgs/Float64MultiArray``, as
+  effort_controllers/JointGroupEffortController: ``data[i]`` is the torque of
+  ``joints[i]``). A command with a non-finite value or the wrong length is
+  dropped (throttled warning, counted); a valid one is clipped to
+  ``torque_limit`` (counted) and held until the next;
+- publishes its run statistics as JSON (``std_msgs/String``, keys in
+  :mod:`arm_sim.stats`) on ``/arm_sim/stats`` once a second and at shutdown;
+- serves ``~/reset`` (``std_srvs/Trigger``): back to ``initial.q``,
+  ``initial.dq``, sim time 0, counters zeroed.
+
+Step ``k`` holds ``tau_k + d(t_k)`` over ``[t_k, t_k + dt)`` (zero-order hold),
+where ``tau_k`` is the command after saturation (zero once the command is older
+than ``command_timeout``) and ``d`` the ``disturbance`` expressions at the
+start of the step. **The reported ``effort`` of state ``k+1`` is ``tau_k``, the
+torque the controller commanded as applied (after saturation or timeout),
+without ``d(t)``**: ros2_control reports the commanded effort, and the
+disturbance is unknown to a real robot's interfaces. State 0 reports effort 0.
+
+Clocks (``clock`` parameter):
+
+- ``realtime``: a dedicated thread steps on absolute wall-clock deadlines
+  (:class:`arm_sim.pacing.Pacer`: no drift; a step starting > 0.5 ms after
+  its deadline is late, counted) and applies the latest command;
+- ``lockstep``: step ``k+1`` is taken, in the subscription callback, as soon as
+  the first valid command after publishing state ``k`` arrives; after
+  ``lockstep_timeout`` without one it steps with the held command (counted).
+  With a deterministic controller two runs give identical trajectories.
+
+Before the run starts the node waits (up to ``wait_for_controller`` s) for a
+command publisher and a JointState subscriber, plus a short settling delay for
+the remaining endpoint matches (messages sent before a match are lost). A run
+of ``duration`` > 0 sim seconds ends by itself; SIGINT and SIGTERM end it too.
+Either way the final statistics are published, logged and written to
+``stats_file``, then rclpy is shut down and the process exits 0 (2 for bad
+parameters).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+from rclpy.duration import Duration
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+from rclpy.task import Future
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, String
+from std_srvs.srv import Trigger
+
+from ftc_controller.core.signals import VectorSignal
+from ftc_msgs_py import convert, dds, names, qos
+
+from .pacing import Pacer, tighten_timer_slack
+from .params import PARAMETERS, ConfigError, SimConfig, load_config
+from .sim import Sim
+from .stats import RunStats
+
+__all__ = ["ArmSimNode", "main"]
+
+_SETTLE_S = 0.25          # after the first matches, for the remaining endpoints to match
+_STATS_PERIOD_S = 1.0
+_SPIN_SLICE_S = 0.05      # executor slice: how soon a signal or the end of a run is seen
+_WARN_THROTTLE_S = 1.0
+_TYPES = {
+    "double": ParameterType.PARAMETER_DOUBLE, "int": ParameterType.PARAMETER_INTEGER,
+    "bool": ParameterType.PARAMETER_BOOL, "string": ParameterType.PARAMETER_STRING,
+    "double[]": ParameterType.PARAMETER_DOUBLE_ARRAY,
+    "string[]": ParameterType.PARAMETER_STRING_ARRAY,
+}
+
+
+def _disturbance(spec: tuple[str, ...], n: int):
+    """``t -> (n,)`` of the disturbance expressions, or None for none (``[]``)."""
+    if not spec:
+        return None
+    try:
+        return VectorSignal.from_spec(list(spec), n, key="disturbance")
+    except ValueError as exc:  # SignalError names the key, the item and the position
+        raise ConfigError([str(exc)]) from exc
+
+
+class ArmSimNode(Node):
+    """The simulator node: :meth:`start`, then :meth:`tick` between executor slices."""
+
+    def __init__(self, **kwargs):
+        super().__init__(names.NODE_SIM, **kwargs)
+        values = {}
+        for p in PARAMETERS:
+            desc = ParameterDescriptor(
+                name=p.name, type=_TYPES[p.kind], read_only=True, dynamic_typing=True,
+                description=p.description + (f" [{p.unit}]" if p.unit else ""))
+            values[p.name] = self.declare_parameter(p.name, p.default, desc).value
+        cfg = load_config(values)
+        self.cfg: SimConfig = cfg
+        self._disturbance = _disturbance(cfg.disturbance, cfg.n)
+        self._dt = cfg.dt
+        self._lockstep = cfg.clock == "lockstep"
+        self._limit = np.asarray(cfg.torque_limit)
+        self._zero = (0.0,) * cfg.n
+        self.stats = RunStats(cfg.n, cfg.clock, cfg.rate_hz)
+        self._lock = threading.Lock()
+        self._running = False
+        self._started = False
+        self._stop: threading.Event | None = None
+        self._thread: threading.Thread | None = None
+        self._restart_pacer = False
+        self._k = 0
+        self._t_start = time.monotonic()
+        self._last_step_at = self._t_start
+        self._published_at = 0.0
+        self._awaiting = False
+        self._timed_out = False
+        self._cmd = (self._zero, self._t_start, 0)
+
+        self.sim = Sim(cfg.model, dt=cfg.dt, gui=cfg.gui, joints=cfg.joints,
+                       damping=cfg.joint_damping, friction=cfg.joint_friction)
+        self.sim.reset(cfg.q0, cfg.dq0)
+        self._js = convert.make_joint_state(cfg.joints)
+        self._clock_msg = Clock()
+        self._pub_js = self.create_publisher(JointState, names.TOPIC_JOINT_STATES,
+                                             qos.profile(names.TOPIC_JOINT_STATES))
+        self._pub_clock = self.create_publisher(Clock, names.TOPIC_CLOCK,
+                                                qos.profile(names.TOPIC_CLOCK))
+        self._pub_stats = self.create_publisher(String, names.TOPIC_SIM_STATS,
+                                                qos.profile(names.TOPIC_SIM_STATS))
+        self._sub_cmd = self.create_subscription(Float64MultiArray, names.TOPIC_COMMANDS,
+                                                 self._on_command,
+                                                 qos.profile(names.TOPIC_COMMANDS))
+        self.create_service(Trigger, "~/reset", self._on_reset)
+        self.create_timer(_STATS_PERIOD_S, self.publish_stats)
+        if self._lockstep and cfg.lockstep_timeout > 0:
+            self.create_timer(min(max(cfg.lockstep_timeout / 5.0, 1e-3), 0.1), self._on_watchdog)
+        self.get_logger().info(
+            f"{cfg.clock} clock at {cfg.rate_hz:g} Hz, joints {list(cfg.joints)}, "
+            f"model {cfg.model.as_dict()}, torque_limit {list(cfg.torque_limit)}, "
+            f"disturbance {list(cfg.disturbance)}, command_timeout {cfg.command_timeout:g} s")
+
+    # -- the run --------------------------------------------------------------------------------
+
+    def start(self, stop: threading.Event) -> None:
+        """Arm the run: wait for the controller (see :meth:`tick`), then step until ``stop``."""
+        self._stop = stop
+        self._wait_t0 = time.monotonic()
+        self._matched_at = None
+        limit = self.cfg.wait_for_controller
+        if limit > 0:
+            self.get_logger().info(f"waiting up to {limit:g} s for a controller on "
+                                   f"{names.TOPIC_COMMANDS} and {names.TOPIC_JOINT_STATES}")
+        self.tick()
+
+    def tick(self) -> None:
+        """Called from the executor thread between spins: start the run once the peers matched."""
+        if self._running or self._started or self._stop is None or self._stop.is_set():
+            return
+        now = time.monotonic()
+        limit = self.cfg.wait_for_controller
+        if limit > 0:
+            matched = (self._sub_cmd.get_publisher_count() > 0
+                       and self._pub_js.get_subscription_count() > 0)
+            if matched and self._matched_at is None:
+                self._matched_at = now
+                self.get_logger().info(f"controller found after {now - self._wait_t0:.2f} s")
+            if self._matched_at is not None:
+                if now - self._matched_at < _SETTLE_S:
+                    return
+            elif now - self._wait_t0 <= limit:
+                return
+            else:
+                self.get_logger().warning(f"no controller after {limit:g} s: starting anyway")
+        self._started = True
+        with self._lock:
+            self._running = True
+            self._begin_locked()
+        if not self._lockstep:
+            self._thread = threading.Thread(target=self._realtime_loop, name="arm_sim_pacer",
+                                            daemon=True)
+            self._thread.start()
+
+    def _begin_locked(self) -> None:
+        """State 0: the initial state at sim time 0, counters zeroed, published."""
+        self.sim.reset(self.cfg.q0, self.cfg.dq0)
+        self._k = 0
+        self.stats.clear()
+        self._t_start = time.monotonic()
+        self._cmd = (self._zero, self._t_start, 0)
+        self._timed_out = False
+        self._publish_state_locked(self.cfg.q0, self.cfg.dq0, self._zero)
+
+    def _publish_state_locked(self, q, dq, effort) -> None:
+        t = self._k * self._dt
+        convert.sec_to_stamp(t, self._clock_msg.clock)
+        self._pub_clock.publish(self._clock_msg)
+        convert.fill_joint_state(self._js, t, q, dq, effort)
+        self._published_at = time.monotonic()
+        self._awaiting = True
+        self._pub_js.publish(self._js)
+
+    def _torque_locked(self, now: float) -> tuple:
+        """The command to apply now: the held one, or zero once it is too old."""
+        tau, received, k_received = self._cmd
+        timeout = self.cfg.command_timeout
+        if timeout > 0:
+            age = (self._k - k_received) * self._dt if self._lockstep else now - received
+            if age > timeout:
+                if not self._timed_out:
+                    self._timed_out = True
+                    self.stats.timeout_episodes += 1
+                    self.get_logger().warning(
+                        f"no valid command on {names.TOPIC_COMMANDS} for {timeout:g} s: "
+                        "applying zero torque")
+                self.stats.timed_out_steps += 1
+                return self._zero
+        return tau
+
+    def _advance_locked(self, tau) -> None:
+        """One physics step with ``tau + d(t_k)``; publish state ``k + 1``."""
+        t = self._k * self._dt
+        total = list(tau)
+        if self._disturbance is not None:
+            d = self._disturbance.value(t)
+            for i in range(len(total)):
+                di = float(d[i])
+                if math.isfinite(di):
+                    total[i] += di
+                else:
+                    self.stats.disturbance_nonfinite += 1
+        q, dq = self.sim.step(total)
+        self._last_step_at = time.monotonic()
+        self._k += 1
+        self.stats.steps = self._k
+        self._publish_state_locked(q, dq, tau)
+        max_steps = self.cfg.max_steps
+        if max_steps and self._k >= max_steps:
+            self._running = False
+            self._awaiting = False
+            self.get_logger().info(f"duration {self.cfg.duration:g} s reached")
+            if self._stop is not None:
+                self._stop.set()
+
+    def _realtime_loop(self) -> None:
+        tighten_timer_slack()
+        prio = self.cfg.realtime_priority
+        if prio > 0:
+            try:
+                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(prio))
+            except (OSError, AttributeError) as exc:
+                self.get_logger().warning(f"realtime_priority {prio}: {exc}; normal scheduling")
+        stats = self.stats
+        with self._lock:
+            pacer = Pacer(self._dt)
+        stop = self._stop
+        while not stop.is_set():
+            pacer.wait()
+            with self._lock:
+                if not self._running:
+                    break
+                if self._restart_pacer:
+                    self._restart_pacer = False
+                    pacer.start()
+                    continue
+                if self._awaiting:
+                    stats.stale_steps += 1
+                self._advance_locked(self._torque_locked(time.monotonic()))
+                stats.late_steps = pacer.late
+                stats.resyncs = pacer.resyncs
+                stats.max_late = pacer.max_late
+
+    # -- callbacks (executor thread) --------------------------------------------------------------
+
+    def _on_command(self, msg: Float64MultiArray) -> None:
+        now = time.monotonic()
+        n = self.cfg.n
+        try:
+            tau = convert.command_array(msg, n)
+        except ValueError as exc:
+            with self._lock:
+                if len(msg.data) != n:
+                    self.stats.dropped_length += 1
+                else:
+                    self.stats.dropped_nonfinite += 1
+            self.get_logger().warning(f"dropping command on {names.TOPIC_COMMANDS}: {exc}",
+                                      throttle_duration_sec=_WARN_THROTTLE_S)
+            return
+        lim = self._limit
+        over = np.abs(tau) > lim
+        with self._lock:
+            stats = self.stats
+            if over.any():
+                tau = np.clip(tau, -lim, lim)
+                stats.saturated += 1
+                for i in np.flatnonzero(over):
+                    stats.saturated_by_joint[i] += 1
+            tau = tuple(tau.tolist())
+            stats.commands += 1
+            self._cmd = (tau, now, self._k)
+            self._timed_out = False
+            if self._awaiting:
+                stats.add_latency(now - self._published_at)
+                self._awaiting = False
+                if self._lockstep and self._running:
+                    self._advance_locked(tau)
+
+    def _on_watchdog(self) -> None:
+        with self._lock:
+            if not (self._running and self._awaiting):
+                return
+            if time.monotonic() - self._published_at <= self.cfg.lockstep_timeout:
+                return
+            self.stats.lockstep_timeouts += 1
+            self._awaiting = False
+            self.get_logger().warning(
+                f"lockstep: no command within {self.cfg.lockstep_timeout:g} s of state "
+                f"{self._k}: stepping with the held command",
+                throttle_duration_sec=_WARN_THROTTLE_S)
+            self._advance_locked(self._torque_locked(time.monotonic()))
+
+    def _on_reset(self, request, response):
+        with self._lock:
+            self.stats.resets += 1
+            if self._running:
+                self._begin_locked()
+                self._restart_pacer = True
+            else:
+                self.sim.reset(self.cfg.q0, self.cfg.dq0)
+                self.stats.clear()
+        response.success = True
+        response.message = (f"reset to initial.q {list(self.cfg.q0)}, initial.dq "
+                            f"{list(self.cfg.dq0)}, sim time 0")
+        self.get_logger().info(response.message)
+        return response
+
+    # -- statistics -------------------------------------------------------------------------------
+
+    def stats_dict(self, final: bool = False) -> dict:
+        with self._lock:
+            wall = (self._last_step_at if self._k else time.monotonic()) - self._t_start
+            d = self.stats.as_dict(dt=self._dt, wall_time=wall, final=final)
+        return d
+
+    def publish_stats(self, final: bool = False) -> dict:
+        d = self.stats_dict(final)
+        self._pub_stats.publish(String(data=json.dumps(d)))
+        return d
+
+    def finish(self) -> dict:
+        """Stop stepping; publish, log and write the final statistics."""
+        with self._lock:
+            self._running = False
+            self._awaiting = False
+        if self._stop is not None:
+            self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=2.0)
+        d = self.publish_stats(final=True)
+        try:
+            self._pub_stats.wait_for_all_acked(Duration(seconds=1.0))
+        except Exception:  # noqa: BLE001 - best effort at shutdown
+            pass
+        self.get_logger().info("run statistics: " + json.dumps(d))
+        if self.cfg.stats_file:
+            try:
+                path = Path(self.cfg.stats_file)
+                path.parent.mkdir(parents=True, exist_ok=True)
+                path.write_text(json.dumps(d, indent=2) + "\n", encoding="utf-8")
+            except OSError as exc:
+                self.get_logger().error(f"stats_file {self.cfg.stats_file!r}: {exc}")
+        return d
+
+    def destroy_node(self):
+        self.sim.close()
+        return super().destroy_node()
+
+
+def main(args=None) -> int:
+    """Entry point (``arm_sim`` console script, ``python -m arm_sim.node``).
+
+    The executor runs in this (the main) thread, in slices of ``spin_until_future_complete``
+    with a finite timeout: in rclpy 7.1.6 ``EventsExecutor.spin()`` (no timeout) never fires
+    timers and deadlocks with other threads calling into rclpy (``try_shutdown``, publishing
+    to a topic subscribed in the process); with a timeout both work. rclpy's own signal
+    handlers would shut the context down at once; ours end the run, so that the final
+    statistics still go out before shutdown.
+    """
+    dds.ensure_local_dds()
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+
+    def _on_signal(signum, frame):
+        stop.set()
+
+    old = {s: signal.signal(s, _on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    node = None
+    try:
+        try:
+            node = ArmSimNode()
+        except ConfigError as exc:
+            logger = rclpy.logging.get_logger(names.NODE_SIM)
+            for err in exc.errors:
+                logger.error(f"bad parameter {err}")
+            return 2
+        from rclpy.experimental import EventsExecutor
+
+        executor = EventsExecutor()
+        executor.add_node(node)
+        never = Future()
+        node.start(stop)
+        while not stop.is_set():
+            executor.spin_until_future_complete(never, timeout_sec=_SPIN_SLICE_S)
+            node.tick()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            try:
+                node.finish()
+            except Exception as exc:  # noqa: BLE001 - shutting down regardless
+                rclpy.logging.get_logger(names.NODE_SIM).error(f"finishing the run: {exc}")
+            node.destroy_node()
+        rclpy.try_shutdown()
+        for s, handler in old.items():
+            signal.signal(s, handler)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
