@@ -37,7 +37,7 @@ from . import cdr
 from .bag_writer import metadata_document, write_metadata_yaml
 
 __all__ = ["BagReadError", "Bag", "TopicData", "open_bag", "rebuild_metadata",
-           "trace_from_diagnostics", "parameter_changes", "stats_records"]
+           "trace_from_diagnostics", "diagnostics_resets", "parameter_changes", "stats_records"]
 
 _MAGIC = b"\x89MCAP0\r\n"
 _OP_HEADER, _OP_FOOTER, _OP_SCHEMA, _OP_CHANNEL, _OP_MESSAGE, _OP_CHUNK = 1, 2, 3, 4, 5, 6
@@ -462,13 +462,30 @@ def rebuild_metadata(bag_dir, *, force: bool = False) -> Path | None:
     return write_metadata_yaml(bag_dir, Bag(files[0]).rebuilt_metadata())
 
 
+def _diag_times(data: TopicData) -> np.ndarray | None:
+    dims = data.fields.get("dims") or []
+    values = data.fields.get("data")
+    for label, size, stride in dims:
+        if label == "t" and size == 1 and values is not None:
+            return values[:, stride]
+    return None
+
+
+def diagnostics_resets(data: TopicData) -> int:
+    """How often the diagnostics' sim time ``t`` went back (a ``~/reset`` of the simulator)."""
+    t = _diag_times(data)
+    return 0 if t is None or t.size < 2 else int(np.sum(np.diff(t) < 0))
+
+
 def trace_from_diagnostics(data: TopicData) -> dict[str, np.ndarray]:
     """The controller's trace from its diagnostics topic, by the layout's labels.
 
     Blocks of length 1 (``t``, ``w_norm``, ``compute_us``, ``flags``) become
-    ``(T,)`` arrays, per-joint blocks ``(T, n)``; rows are sorted by ``t``
-    (duplicates of a step, if any, keep the first). Nothing but the labels in
-    the message is used, so a bag from a controller with other fields reads too.
+    ``(T,)`` arrays, per-joint blocks ``(T, n)``. One publisher's messages
+    arrive in order, so a step back in ``t`` is a reset of the run: only the
+    run after the last reset is kept, duplicates of a step keep the first.
+    Nothing but the labels in the messages is used, so a bag from a
+    controller with other fields reads too.
     """
     dims = data.fields.get("dims") or []
     values = data.fields.get("data")
@@ -481,17 +498,16 @@ def trace_from_diagnostics(data: TopicData) -> dict[str, np.ndarray]:
         def __init__(self, label, size, stride):
             self.label, self.size, self.stride = label, size, stride
 
+    t = _diag_times(data)
+    if t is not None and t.size:
+        back = np.flatnonzero(np.diff(t) < 0)
+        start = int(back[-1]) + 1 if back.size else 0
+        tt = t[start:]
+        keep = np.ones(tt.size, dtype=bool)
+        keep[1:] = np.diff(tt) > 0
+        values = values[start:][keep]
     fields = unpack_labelled([_D(*d) for d in dims], values)
-    trace = {k: (v[:, 0] if v.shape[-1] == 1 else v) for k, v in fields.items()}
-    if "t" in trace and trace["t"].size:
-        t = trace["t"]
-        order = np.argsort(t, kind="stable")
-        keep = np.ones(order.size, dtype=bool)
-        keep[1:] = np.diff(t[order]) > 0
-        sel = order[keep]
-        if sel.size != t.size or np.any(sel != np.arange(t.size)):
-            trace = {k: v[sel] for k, v in trace.items()}
-    return trace
+    return {k: (v[:, 0] if v.shape[-1] == 1 else v) for k, v in fields.items()}
 
 
 _PARAM_FIELDS = {1: "bool_value", 2: "integer_value", 3: "double_value", 4: "string_value",

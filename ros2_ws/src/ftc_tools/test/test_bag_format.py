@@ -200,7 +200,7 @@ def test_cdr_readers_agree_with_mcap_ros2_on_rclpy_bytes():
         cdr.decode_joint_state(serialize_message(m)[:9])
 
 
-def test_trace_is_rebuilt_from_the_labels_not_from_the_field_order(tmp_path):
+def test_trace_is_rebuilt_from_the_labels_and_keeps_the_run_after_the_last_reset(tmp_path):
     from rclpy.serialization import serialize_message
     from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
@@ -212,12 +212,14 @@ def test_trace_is_rebuilt_from_the_labels_not_from_the_field_order(tmp_path):
         at += size
     w = BagWriter(tmp_path / "b")
     w.add_topic(names.TOPIC_DIAGNOSTICS, names.TOPIC_TYPES[names.TOPIC_DIAGNOSTICS])
-    for k in (2, 0, 1, 1):  # out of order and a duplicate step
+    for k in (5, 6, 0, 1, 1, 2):  # a reset after step 6, then a duplicated step
         m = Float64MultiArray(data=[10.0 * k, 10.0 * k + 1, 0.001 * k, -k, -2.0 * k])
         m.layout.dim = dims
         w.write(names.TOPIC_DIAGNOSTICS, serialize_message(m), 1000 + k)
     w.close()
-    trace = bag_reader.trace_from_diagnostics(bag_reader.open_bag(tmp_path / "b").topic(names.TOPIC_DIAGNOSTICS))
+    data = bag_reader.open_bag(tmp_path / "b").topic(names.TOPIC_DIAGNOSTICS)
+    trace = bag_reader.trace_from_diagnostics(data)
+    assert bag_reader.diagnostics_resets(data) == 1
     np.testing.assert_allclose(trace["t"], [0.0, 0.001, 0.002])
     np.testing.assert_allclose(trace["q"], [[0, 1], [10, 11], [20, 21]])
     np.testing.assert_allclose(trace["tau"], [[0, 0], [-1, -2], [-2, -4]])

@@ -13,7 +13,7 @@ import yaml
 
 from _rosbag2_schema import check_metadata
 from ftc_msgs_py import names
-from ftc_tools import bag_reader
+from ftc_tools import analysis, bag_reader
 
 pytestmark = pytest.mark.ros
 
@@ -114,8 +114,11 @@ def test_killed_recorder_leaves_a_bag_readable_up_to_its_last_chunk(tmp_path, ro
     assert 100 < js.count < 4000
     # a prefix of what was published, without holes
     np.testing.assert_array_equal(js.fields["position"][:, 0], np.arange(js.count))
-    path = bag_reader.rebuild_metadata(bag)
-    meta = check_metadata(yaml.safe_load(path.read_text()))
+    # the analysis reads it as it is, rebuilding the metadata
+    report = analysis.analyze(bag)
+    assert report["truncated"] and report["metadata"] == "rebuilt"
+    assert report["metrics"]["steps"] == data[names.TOPIC_DIAGNOSTICS].count
+    meta = check_metadata(yaml.safe_load((bag / "metadata.yaml").read_text()))
     assert meta["message_count"] == sum(d.count for d in data.values())
 
 

@@ -1,0 +1,445 @@
+"""Analysis of a recorded run from its bag alone.
+
+:func:`analyze` reads a bag (:mod:`ftc_tools.bag_reader`; a bag cut short by
+a killed recorder and one without ``metadata.yaml`` read too, the latter
+gets its metadata rebuilt) and returns a report:
+
+- ``metrics``: the contract's metrics (system.md "JSON metrics") of the
+  controller's trace, rebuilt from the diagnostics topic and computed by
+  ``ftc_controller.core.metrics.summarize``, the one implementation of them;
+- ``violations``: per bound, the intervals of sim time with the state on
+  or outside the bound (the criterion of ``core.metrics``: any joint);
+- ``loop``: achieved rate (JointStates per wall second, from receive times;
+  sim rate from the header stamps), gaps (missing sim steps; receive gaps),
+  JointState -> command latency from receive times (each command paired with
+  the JointState it answers, see :func:`_answered_states`), unanswered
+  JointStates, late answers, dropped messages (JointStates never answered
+  plus commands the simulator refused), the controller's step time
+  (``compute_us``), and the simulator's own counters (``/arm_sim/stats``);
+- ``parameters``: every parameter event (initial values and retunes), with
+  the sim time at which it was received;
+- ``topics``: messages per topic.
+
+:func:`summary` flattens a report into the JSON object of ``--summary-json``
+(system.md: metrics plus ``bag``, ``rate_hz``, ``late_steps``,
+``latency_us`` ``{p50, p99}``, ``dropped``); ``scripts/analyze_bag.py`` and
+``scripts/start_system.py`` both print :func:`format_summary` of the same
+report, so the two always agree on a bag. :func:`figures` draws Figures 3-8
+of the paper (``ftc_tools.figures.paper_figures``) from one or more bags.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ftc_msgs_py import names
+from ftc_msgs_py.layouts import FLAGS
+
+from . import bag_reader
+
+__all__ = ["AnalysisError", "analyze", "summary", "format_summary", "compare_table", "figures",
+           "bag_trace", "loop_statistics", "violation_intervals", "label_of", "figures_dir_for",
+           "SUMMARY_KEYS"]
+
+#: Keys of :func:`summary` beyond the metrics (system.md "JSON metrics", system summary).
+SUMMARY_KEYS = ("bag", "rate_hz", "late_steps", "latency_us", "dropped")
+_MAX_INTERVALS = 200
+
+
+class AnalysisError(RuntimeError):
+    """A bag that holds nothing to analyse; the message says what is missing."""
+
+
+# --- the trace ---------------------------------------------------------------------------------
+
+def bag_trace(bag: bag_reader.Bag) -> dict:
+    """The controller's trace (diagnostics labels) plus ``floored`` from its flags."""
+    diag = bag.topic(names.TOPIC_DIAGNOSTICS)
+    if diag is None or diag.count == 0:
+        return {}
+    trace = bag_reader.trace_from_diagnostics(diag)
+    if "flags" in trace and "floored" not in trace:
+        flags = np.nan_to_num(trace["flags"]).astype(np.int64)
+        trace["floored"] = (flags & FLAGS["margin_floored"]) != 0
+    return trace
+
+
+def violation_intervals(trace: dict) -> dict:
+    """Per bound, the intervals ``[t_start, t_end]`` with the state on or outside it.
+
+    Uses the bounds and the criterion of ``core.metrics`` (``BOUNDS``: any
+    joint on or outside), so the steps of the intervals add up to the
+    metrics' violation counts. Each interval: ``{"start", "end", "steps",
+    "joints" (1-based), "sides" ("lo"/"hi")}``; at most 200 per bound
+    (``truncated`` says when there were more).
+    """
+    from ftc_controller.core.metrics import BOUNDS
+
+    out = {}
+    t = np.asarray(trace.get("t", np.zeros(0)), dtype=float)
+    for name, (state, lo_name, hi_name) in BOUNDS.items():
+        entry = {"intervals": [], "steps": 0, "truncated": False}
+        out[name] = entry
+        if not t.size or state not in trace or lo_name not in trace or hi_name not in trace:
+            continue
+        x = np.asarray(trace[state], dtype=float)
+        with np.errstate(invalid="ignore"):
+            below = x - np.asarray(trace[lo_name], dtype=float) <= 0.0
+            above = np.asarray(trace[hi_name], dtype=float) - x <= 0.0
+        bad = np.any(below | above, axis=-1)
+        entry["steps"] = int(np.sum(bad))
+        if not np.any(bad):
+            continue
+        edges = np.flatnonzero(np.diff(np.concatenate(([0], bad.astype(np.int8), [0]))))
+        for a, b in zip(edges[::2], edges[1::2]):
+            if len(entry["intervals"]) >= _MAX_INTERVALS:
+                entry["truncated"] = True
+                break
+            joints = sorted({int(j) + 1 for j in np.flatnonzero(np.any((below | above)[a:b], axis=0))})
+            sides = [s for s, m in (("lo", below), ("hi", above)) if np.any(m[a:b])]
+            entry["intervals"].append({"start": float(t[a]), "end": float(t[b - 1]),
+                                       "steps": int(b - a), "joints": joints, "sides": sides})
+    return out
+
+
+# --- the loop ----------------------------------------------------------------------------------
+
+def _percentiles_us(x_ns: np.ndarray) -> dict:
+    if x_ns.size == 0:
+        return {"p50": None, "p99": None, "max": None, "n": 0}
+    us = x_ns.astype(float) * 1e-3
+    return {"p50": float(np.percentile(us, 50)), "p99": float(np.percentile(us, 99)),
+            "max": float(np.max(us)), "n": int(us.size)}
+
+
+def _last_stats(bag: bag_reader.Bag, topic: str) -> dict | None:
+    records = bag_reader.stats_records(bag.topic(topic))
+    if not records:
+        return None
+    finals = [r for r in records if r.get("final")]
+    return (finals or records)[-1]
+
+
+def loop_statistics(bag: bag_reader.Bag) -> dict:
+    """Rate, gaps, latency, unanswered and dropped messages of the control loop."""
+    js = bag.topic(names.TOPIC_JOINT_STATES)
+    cmd = bag.topic(names.TOPIC_COMMANDS)
+    sim = _last_stats(bag, names.TOPIC_SIM_STATS)
+    ctl = _last_stats(bag, names.TOPIC_CONTROLLER_STATS)
+    out: dict = {"joint_states": 0, "commands": 0 if cmd is None else cmd.count,
+                 "sim_stats": sim, "controller_stats": ctl}
+    if js is None or js.count == 0:
+        out.update(rate_hz=0.0, sim_rate_hz=0.0, realtime_factor=None, latency_us=_percentiles_us(np.zeros(0)),
+                   unanswered=0, late_answers=0, dropped=0, late_steps=0, missing_steps=0,
+                   max_receive_gap_ms=None, receive_gaps_over_5ms=0)
+        return out
+    log = js.log_time
+    stamp = js.fields["stamp"]
+    n = js.count
+    out["joint_states"] = n
+    wall = (int(log[-1]) - int(log[0])) * 1e-9
+    span = float(stamp[-1] - stamp[0]) if n > 1 else 0.0
+    dstamp = np.diff(stamp)
+    dt = float(np.median(dstamp[dstamp > 0])) if np.any(dstamp > 0) else 0.0
+    out["rate_hz"] = (n - 1) / wall if wall > 0 else 0.0
+    out["sim_rate_hz"] = 1.0 / dt if dt > 0 else 0.0
+    out["sim_time"] = span
+    out["wall_time"] = wall
+    out["realtime_factor"] = span / wall if wall > 0 else None
+    if dt > 0:
+        fwd = dstamp[dstamp > 0]
+        out["missing_steps"] = int(np.sum(np.maximum(np.rint(fwd / dt) - 1, 0)))
+    else:
+        out["missing_steps"] = 0
+    dlog = np.diff(log) * 1e-6
+    out["max_receive_gap_ms"] = float(np.max(dlog)) if dlog.size else None
+    out["receive_gaps_over_5ms"] = int(np.sum(dlog > 5.0))
+
+    c = cmd.log_time if cmd is not None else np.zeros(0, dtype=np.int64)
+    js_index = _answered_states(bag, js, c)
+    answered = js_index >= 0
+    paired = np.flatnonzero(answered)
+    latency = c[js_index[paired]] - log[paired] if paired.size else np.zeros(0, dtype=np.int64)
+    out["latency_us"] = _percentiles_us(latency)
+    out["latency_pairing"] = _PAIRING[0]
+    unanswered = ~answered
+    unanswered[-1] = False  # the last state may be cut off by the stop
+    out["unanswered"] = int(np.sum(unanswered))
+    # answered, but only after the next state had arrived
+    nxt = np.append(log[1:], np.iinfo(np.int64).max)
+    out["late_answers"] = int(np.sum(c[js_index[paired]] >= nxt[paired])) if paired.size else 0
+    refused = int(sim.get("dropped", 0)) if sim else 0
+    out["dropped"] = out["unanswered"] + refused
+    out["commands_refused_by_sim"] = refused
+    if sim and "late_steps" in sim:
+        out["late_steps"] = int(sim["late_steps"])
+        out["late_steps_source"] = "/arm_sim/stats"
+    else:
+        out["late_steps"] = int(np.sum(dlog > 1.5 * dt * 1e3)) if dt > 0 else 0
+        out["late_steps_source"] = "JointState receive intervals > 1.5 dt"
+    if sim and "steps" in sim:
+        out["not_recorded"] = max(0, int(sim["steps"]) + 1 - n)
+    diag = bag.topic(names.TOPIC_DIAGNOSTICS)
+    if diag is not None and diag.count:
+        trace = bag_reader.trace_from_diagnostics(diag)
+        if "compute_us" in trace:
+            cu = trace["compute_us"][np.isfinite(trace["compute_us"])]
+            if cu.size:
+                out["compute_us"] = {"p50": float(np.percentile(cu, 50)),
+                                     "p99": float(np.percentile(cu, 99)), "max": float(np.max(cu))}
+        out["resets"] = bag_reader.diagnostics_resets(diag)
+    return out
+
+
+_PAIRING = ["diagnostics"]
+
+
+def _answered_states(bag: bag_reader.Bag, js: bag_reader.TopicData, c: np.ndarray) -> np.ndarray:
+    """For each JointState, the index of the command that answers it, or -1.
+
+    The controller publishes per step the command and then the diagnostics
+    of the JointState it answers (``t`` = that state's stamp), so with as
+    many diagnostics as commands the i-th command answers the state whose
+    stamp is the i-th diagnostics' ``t`` (the latest such state received
+    before the command: runs may restart at t = 0). Otherwise a state is
+    answered by the first command received after it and before the next.
+    """
+    log = js.log_time
+    n = js.count
+    out = np.full(n, -1, dtype=np.int64)
+    diag = bag.topic(names.TOPIC_DIAGNOSTICS)
+    t = bag_reader._diag_times(diag) if diag is not None and diag.count else None
+    if t is not None and t.size == c.size and c.size:
+        import bisect
+
+        _PAIRING[0] = "diagnostics"
+        by_stamp: dict[int, list[int]] = {}
+        keys = np.rint(js.fields["stamp"] * 1e9).astype(np.int64).tolist()
+        for i, key in enumerate(keys):
+            by_stamp.setdefault(key, []).append(i)
+        logs = log.tolist()
+        for ci, (tk, tc) in enumerate(zip(np.rint(t * 1e9).astype(np.int64).tolist(), c.tolist())):
+            cand = by_stamp.get(tk)
+            if not cand:
+                continue
+            j = bisect.bisect_right([logs[i] for i in cand], tc) - 1
+            if j >= 0 and out[cand[j]] < 0:
+                out[cand[j]] = ci
+        return out
+    _PAIRING[0] = "receive order"
+    idx = np.searchsorted(c, log, side="right")
+    nxt = np.append(log[1:], np.iinfo(np.int64).max)
+    ok = idx < c.size
+    first = np.where(ok, c[np.minimum(idx, max(c.size - 1, 0))], 0) if c.size else np.zeros(n, dtype=np.int64)
+    ok &= first < nxt
+    out[ok] = idx[ok]
+    return out
+
+
+def _sim_time_of(bag: bag_reader.Bag, log_times: np.ndarray) -> np.ndarray:
+    js = bag.topic(names.TOPIC_JOINT_STATES)
+    if js is None or js.count < 2:
+        return np.full(log_times.shape, np.nan)
+    t = np.interp(log_times.astype(float), js.log_time.astype(float), js.fields["stamp"],
+                  left=np.nan, right=np.nan)
+    return t
+
+
+def parameter_events(bag: bag_reader.Bag) -> list[dict]:
+    """Parameter events with the sim time (interpolated from JointStates) of their receipt."""
+    changes = bag_reader.parameter_changes(bag.topic(names.TOPIC_PARAMETER_EVENTS))
+    if not changes:
+        return []
+    t = _sim_time_of(bag, np.array([c["log_time"] for c in changes], dtype=np.int64))
+    for c, ts in zip(changes, t):
+        c["t_sim"] = None if not np.isfinite(ts) else float(ts)
+    return changes
+
+
+def _controller_setting(params: list[dict], name: str):
+    value = None
+    for p in params:
+        if p["node"].lstrip("/") == names.NODE_CONTROLLER and p["name"] == name and p["kind"] != "deleted":
+            value = p["value"]
+    return value
+
+
+# --- the report --------------------------------------------------------------------------------
+
+def analyze(path, *, rebuild_metadata: bool = True, tau_rated=None) -> dict:
+    """The report of one bag (see the module doc).
+
+    ``rebuild_metadata``: write ``metadata.yaml`` when the bag has none
+    (the counts of what the file holds).
+    """
+    from ftc_controller.core.metrics import TAU_RATED, summarize
+
+    path = Path(path)
+    rebuilt = None
+    if rebuild_metadata and path.is_dir() and not (path / "metadata.yaml").is_file():
+        try:
+            rebuilt = bag_reader.rebuild_metadata(path)
+        except (bag_reader.BagReadError, OSError):
+            rebuilt = None
+    bag = bag_reader.open_bag(path)
+    trace = bag_trace(bag)
+    report: dict = {
+        "bag": str(bag.dir),
+        "truncated": bag.truncated,
+        "damage": bag.damage,
+        "metadata": bag.metadata_source if rebuilt is None else "rebuilt",
+        "topics": bag.counts(),
+        "trace_steps": int(trace["t"].size) if trace else 0,
+    }
+    if trace and trace["t"].size:
+        report["metrics"] = summarize(trace, tau_rated=tau_rated or TAU_RATED)
+    else:
+        report["metrics"] = None
+    report["violations"] = violation_intervals(trace) if trace else {}
+    report["loop"] = loop_statistics(bag)
+    params = parameter_events(bag)
+    report["parameters"] = params
+    report["retunes"] = [p for p in params if p["kind"] == "changed"]
+    report["law"] = _controller_setting(params, "law")
+    report["preset"] = _controller_setting(params, "preset")
+    sim = report["loop"].get("sim_stats") or {}
+    report["clock"] = sim.get("clock")
+    report["_trace"] = trace
+    return report
+
+
+def summary(report: dict) -> dict:
+    """The flat JSON object of the system summary (system.md "JSON metrics")."""
+    m = report.get("metrics") or {
+        "IAE": None, "ISE": None, "CE": None,
+        "violations": {"position": 0, "velocity": 0, "tracking": 0},
+        "max_abs_tau": [], "steps": 0, "completed": False}
+    loop = report["loop"]
+    lat = loop.get("latency_us") or {}
+    out = dict(m)
+    out.update({
+        "bag": report["bag"],
+        "rate_hz": loop.get("rate_hz"),
+        "late_steps": loop.get("late_steps"),
+        "latency_us": {"p50": lat.get("p50"), "p99": lat.get("p99")},
+        "dropped": loop.get("dropped"),
+        "sim_rate_hz": loop.get("sim_rate_hz"),
+        "realtime_factor": loop.get("realtime_factor"),
+        "unanswered": loop.get("unanswered"),
+        "missing_steps": loop.get("missing_steps"),
+        "law": report.get("law"),
+        "preset": report.get("preset"),
+        "clock": report.get("clock"),
+        "truncated": report.get("truncated"),
+        "topics": report.get("topics"),
+        "violation_intervals": {k: v["intervals"][:20] for k, v in report.get("violations", {}).items()},
+        "retunes": [{k: p[k] for k in ("t_sim", "node", "name", "value")}
+                    for p in report.get("retunes", [])[:100]],
+    })
+    if "figures" in report:
+        out["figures"] = report["figures"]
+    return out
+
+
+def _fmt(x, spec=".4g"):
+    return "n/a" if x is None else format(x, spec)
+
+
+def format_summary(report: dict) -> str:
+    """The human-readable summary of a report (printed by both CLIs)."""
+    s = summary(report)
+    loop = report["loop"]
+    lines = [f"bag: {report['bag']}" + ("  (cut short: read up to its last complete chunk)"
+                                         if report["truncated"] else "")]
+    who = ", ".join(x for x in (s.get("law"), f"preset {s['preset']}" if s.get("preset") else None,
+                                f"{s['clock']} clock" if s.get("clock") else None) if x)
+    if who:
+        lines.append(f"controller: {who}")
+    m = report.get("metrics")
+    if m is None:
+        lines.append("metrics: no controller diagnostics in the bag")
+    else:
+        v = m["violations"]
+        lines.append(f"steps {m['steps']} ({m['duration']:.3f} s sim), completed {m['completed']}")
+        lines.append(f"IAE {m['IAE']:.6g}   ISE {m['ISE']:.6g}   CE {m['CE']:.6g}   "
+                     f"max|tau| {[round(x, 3) for x in m['max_abs_tau']]}")
+        lines.append(f"violations (steps on/outside the bound): position {v['position']}, "
+                     f"velocity {v['velocity']}, tracking {v['tracking']}")
+        for name, entry in report["violations"].items():
+            if entry["intervals"]:
+                iv = entry["intervals"]
+                shown = ", ".join(f"{i['start']:.3f}-{i['end']:.3f} s" for i in iv[:5])
+                more = f" (+{len(iv) - 5} more)" if len(iv) > 5 else ""
+                lines.append(f"  {name}: {shown}{more}")
+    lat = loop.get("latency_us") or {}
+    lines.append(f"loop: {loop.get('joint_states', 0)} JointStates, achieved {_fmt(loop.get('rate_hz'), '.1f')} Hz "
+                 f"(sim {_fmt(loop.get('sim_rate_hz'), '.1f')} Hz, realtime factor "
+                 f"{_fmt(loop.get('realtime_factor'), '.3f')}), late steps {loop.get('late_steps')}, "
+                 f"missing steps {loop.get('missing_steps')}")
+    lines.append(f"latency JointState->command (receive times): p50 {_fmt(lat.get('p50'), '.0f')} us, "
+                 f"p99 {_fmt(lat.get('p99'), '.0f')} us, max {_fmt(lat.get('max'), '.0f')} us; "
+                 f"unanswered {loop.get('unanswered')}, dropped {loop.get('dropped')}")
+    if "compute_us" in loop:
+        cu = loop["compute_us"]
+        lines.append(f"controller step: p50 {cu['p50']:.0f} us, p99 {cu['p99']:.0f} us")
+    if report.get("retunes"):
+        lines.append("retunes: " + "; ".join(
+            f"{p['name']} = {p['value']} at t = {_fmt(p['t_sim'], '.3f')} s ({p['node']})"
+            for p in report["retunes"][:10])
+            + (f" (+{len(report['retunes']) - 10} more)" if len(report["retunes"]) > 10 else ""))
+    if report.get("figures"):
+        lines.append(f"figures: {Path(report['figures'][0]).parent}/fig3.png .. fig8.png")
+    return "\n".join(lines)
+
+
+def compare_table(a: dict, b: dict, labels=("A", "B")) -> str:
+    """A markdown table of the metrics and loop numbers of two reports, side by side."""
+    sa, sb = summary(a), summary(b)
+
+    def row(name, fa, fb):
+        return f"| {name} | {fa} | {fb} |"
+
+    lines = [f"| | {labels[0]} | {labels[1]} |", "|---|---|---|",
+             row("bag", sa["bag"], sb["bag"]),
+             row("law / preset", f"{sa.get('law')} / {sa.get('preset')}", f"{sb.get('law')} / {sb.get('preset')}")]
+    for key in ("IAE", "ISE", "CE", "steps", "completed", "rate_hz", "late_steps", "dropped", "unanswered"):
+        lines.append(row(key, _fmt(sa.get(key)) if not isinstance(sa.get(key), bool) else sa.get(key),
+                         _fmt(sb.get(key)) if not isinstance(sb.get(key), bool) else sb.get(key)))
+    for bound in ("position", "velocity", "tracking"):
+        lines.append(row(f"violations {bound}", (sa.get("violations") or {}).get(bound),
+                         (sb.get("violations") or {}).get(bound)))
+    for p in ("p50", "p99"):
+        lines.append(row(f"latency {p} [us]", _fmt(sa["latency_us"][p], ".0f"), _fmt(sb["latency_us"][p], ".0f")))
+    lines.append(row("max abs tau", sa.get("max_abs_tau"), sb.get("max_abs_tau")))
+    return "\n".join(lines)
+
+
+def figures(reports: dict, out_dir, *, title: str = "") -> list[Path]:
+    """Figures 3-8 (``ftc_tools.figures.paper_figures``) of one or more reports, overlaid."""
+    from .figures import paper_figures
+
+    traces = {label: r["_trace"] for label, r in reports.items() if r.get("_trace")}
+    if not traces:
+        raise AnalysisError("no controller diagnostics in the bag(s): nothing to draw")
+    return paper_figures(traces, out_dir, title=title)
+
+
+def _bag_name(bag) -> str:
+    p = Path(bag)
+    return p.parent.name if p.name == "bag" and p.parent.name else p.name
+
+
+def label_of(report: dict) -> str:
+    """A short legend label: the law (upper case) and the bag's name."""
+    law = (report.get("law") or "run").upper()
+    return f"{law} {_bag_name(report['bag'])}"
+
+
+def figures_dir_for(bag) -> Path:
+    """Where a bag's figures go by default: next to it (``runs/<stamp>/figures`` for a run)."""
+    p = Path(bag).resolve()
+    if p.is_file():
+        p = p.parent
+    return p.parent / ("figures" if p.name == "bag" else f"{p.name}_figures")

@@ -1,0 +1,180 @@
+"""Analysis from a bag alone: the same metrics as the trace that went in, loop numbers, the CLI."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ftc_msgs_py import names, qos
+from ftc_msgs_py.convert import fill_command, fill_joint_state, make_command, make_joint_state
+from ftc_msgs_py.layouts import DIAGNOSTICS
+from ftc_tools import analysis
+from ftc_tools.bag_writer import BagWriter
+
+ROOT = Path(__file__).resolve().parents[4]
+T0 = 1_750_000_000_000_000_000
+
+
+def _write_run(path, trace, *, latency_ns, skip=(), late=(), retune_at=None, sim_stats=None):
+    """A bag of one run: JointState k at T0 + k ms, its command ``latency_ns[k]`` later.
+
+    ``skip``: steps whose command never comes; ``late``: steps answered only after the
+    next JointState. The diagnostics carry ``trace`` row by row.
+    """
+    from rclpy.serialization import serialize_message
+    from rcl_interfaces.msg import Parameter, ParameterEvent, ParameterValue
+    from std_msgs.msg import Float64MultiArray, String
+
+    w = BagWriter(path)
+    for topic in names.RECORDED_TOPICS:
+        w.add_topic(topic, names.TOPIC_TYPES[topic], qos.bag_qos_dicts(topic))
+    js, cmd = make_joint_state(names.JOINTS), make_command(2)
+    layout = DIAGNOSTICS.to_msg_layout()
+    fields = [b for b, _ in DIAGNOSTICS.blocks]
+    T = trace["t"].size
+    events = []
+
+    def event(kind, name, value, log):
+        e = ParameterEvent(node="/" + names.NODE_CONTROLLER)
+        p = Parameter(name=name, value=ParameterValue(type=4 if isinstance(value, str) else 3))
+        if isinstance(value, str):
+            p.value.string_value = value
+        else:
+            p.value.double_value = value
+        getattr(e, f"{kind}_parameters").append(p)
+        events.append((log, serialize_message(e)))
+
+    event("new", "law", "npftcsc", T0 - 5_000_000)
+    event("new", "preset", "paper", T0 - 5_000_000)
+    if retune_at is not None:
+        event("changed", "k2", 7.0, T0 + int(retune_at * 1e9))
+    msgs = list(events)
+    for k in range(T):
+        log = T0 + k * 1_000_000
+        q, dq = trace["q"][k], trace["dq"][k]
+        fill_joint_state(js, float(trace["t"][k]), np.nan_to_num(q), np.nan_to_num(dq), [0.0, 0.0])
+        msgs.append((log, names.TOPIC_JOINT_STATES, serialize_message(js)))
+        if k in skip:
+            continue
+        t_cmd = log + (1_500_000 if k in late else int(latency_ns[k]))
+        fill_command(cmd, np.nan_to_num(trace["tau"][k]))
+        msgs.append((t_cmd, names.TOPIC_COMMANDS, serialize_message(cmd)))
+        row = {f: trace[f][k] for f in fields if f in trace}
+        diag = Float64MultiArray(layout=layout, data=DIAGNOSTICS.pack(row).tolist())
+        msgs.append((t_cmd + 1000, names.TOPIC_DIAGNOSTICS, serialize_message(diag)))
+    if sim_stats is not None:
+        msgs.append((T0 + T * 1_000_000, names.TOPIC_SIM_STATS, serialize_message(String(data=json.dumps(sim_stats)))))
+    msgs = [(m[0], names.TOPIC_PARAMETER_EVENTS, m[1]) if len(m) == 2 else m for m in msgs]
+    for log, topic, data in sorted(msgs, key=lambda m: m[0]):
+        w.write(topic, data, log)
+    w.close()
+
+
+def _smooth_trace(T, violate=()):
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("_burst", Path(__file__).with_name("_burst_publisher.py"))
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    rows = [mod.diagnostics_values(k * 1e-3) for k in range(T)]
+    trace = {key: np.array([r[key] for r in rows], dtype=float) for key in rows[0]}
+    for a, b in violate:  # push joint 2 onto the upper position bound
+        trace["q"][a:b, 1] = trace["pos_hi"][a:b, 1] + 0.01
+    trace["floored"] = np.zeros(T, dtype=bool)
+    return trace
+
+
+def test_bag_metrics_equal_the_metrics_of_the_trace_that_was_recorded(tmp_path):
+    from ftc_controller.core.metrics import summarize
+    from ftc_controller.core.offline import simulate
+    from ftc_controller.core.scenario import default_scenario_path, load_scenario
+
+    # the paper preset at 1 kHz ends non-finite within 0.2 s: NaN/inf cross the bag as they are
+    sim = simulate(load_scenario(default_scenario_path()), duration=0.3)
+    tr = sim.trace
+    T = tr["t"].size
+    _write_run(tmp_path / "offline", tr, latency_ns=np.full(T, 250_000))
+    report = analysis.analyze(tmp_path / "offline")
+    for key in ("IAE", "ISE", "CE", "violations", "steps", "completed", "first_violation", "floored_steps"):
+        assert report["metrics"][key] == summarize(tr)[key], key
+    assert report["metrics"]["completed"] is False
+    assert report["law"] == "npftcsc" and report["preset"] == "paper"
+
+    smooth = _smooth_trace(2000, violate=[(500, 520), (1500, 1503)])
+    _write_run(tmp_path / "smooth", smooth, latency_ns=np.full(2000, 250_000))
+    report = analysis.analyze(tmp_path / "smooth")
+    expect = summarize(smooth)
+    for key in ("IAE", "ISE", "CE"):
+        assert report["metrics"][key] == pytest.approx(expect[key], rel=1e-12), key
+    assert report["metrics"]["violations"] == {"position": 23, "velocity": 0, "tracking": 0}
+    iv = report["violations"]["position"]["intervals"]
+    assert [(i["start"], i["end"], i["steps"], i["joints"], i["sides"]) for i in iv] == [
+        (0.5, 0.519, 20, [2], ["hi"]), (1.5, 1.502, 3, [2], ["hi"])]
+
+
+def test_loop_statistics_count_latency_unanswered_and_dropped_from_receive_times(tmp_path):
+    T = 1000
+    rng = np.random.default_rng(3)
+    lat = rng.integers(100_000, 600_000, size=T)
+    skip, late = {100, 200, 300}, {400, 401}
+    _write_run(tmp_path / "b", _smooth_trace(T), latency_ns=lat, skip=skip, late=late, retune_at=0.5,
+               sim_stats={"steps": T - 1, "late_steps": 4, "dropped": 2, "final": True, "clock": "realtime"})
+    r = analysis.analyze(tmp_path / "b")
+    loop = r["loop"]
+    # late answers pair with their own state (through the diagnostics' t), 1.5 ms after it
+    expect = np.array([1500.0 if k in late else lat[k] * 1e-3 for k in range(T) if k not in skip])
+    assert loop["latency_us"]["p50"] == pytest.approx(np.percentile(expect, 50))
+    assert loop["latency_us"]["p99"] == pytest.approx(np.percentile(expect, 99))
+    assert loop["latency_us"]["n"] == T - 3 and loop["latency_pairing"] == "diagnostics"
+    assert loop["unanswered"] == 3
+    assert loop["late_answers"] == 2        # answered after the next state arrived
+    assert loop["dropped"] == 3 + 2         # commands missing + commands the sim refused
+    assert loop["late_steps"] == 4 and loop["not_recorded"] == 0
+    assert loop["rate_hz"] == pytest.approx(1000.0, rel=1e-9)
+    assert loop["sim_rate_hz"] == pytest.approx(1000.0, rel=1e-6) and loop["missing_steps"] == 0
+    assert r["clock"] == "realtime"
+    [retune] = r["retunes"]
+    assert (retune["name"], retune["value"], retune["node"]) == ("k2", 7.0, "/ftc_controller")
+    assert retune["t_sim"] == pytest.approx(0.5, abs=1e-9)
+    s = analysis.summary(r)
+    for key in ("IAE", "ISE", "CE", "violations", "max_abs_tau", "steps", "completed", "bag", "rate_hz",
+                "late_steps", "latency_us", "dropped"):
+        assert key in s, key
+    assert set(s["latency_us"]) == {"p50", "p99"}
+
+
+def test_analyze_bag_cli_writes_json_figures_and_a_comparison(tmp_path):
+    _write_run(tmp_path / "a" / "bag", _smooth_trace(1500), latency_ns=np.full(1500, 300_000))
+    _write_run(tmp_path / "b" / "bag", _smooth_trace(1500, violate=[(100, 110)]),
+               latency_ns=np.full(1500, 200_000))
+    out = subprocess.run([sys.executable, str(ROOT / "scripts" / "analyze_bag.py"), str(tmp_path / "a" / "bag"),
+                          "--json", str(tmp_path / "a.json"), "--compare", str(tmp_path / "b" / "bag")],
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert "| violations position | 0 | 10 |" in out.stdout
+    doc = json.loads((tmp_path / "a.json").read_text())
+    assert doc["a"]["latency_us"]["p50"] == pytest.approx(300.0)
+    assert doc["b"]["violations"]["position"] == 10
+    figs = sorted(p.name for p in (tmp_path / "a" / "compare_bag").glob("*.png"))
+    assert figs == [f"fig{i}.png" for i in range(3, 9)]
+    # one bag: figures next to it by default
+    out = subprocess.run([sys.executable, str(ROOT / "scripts" / "analyze_bag.py"), str(tmp_path / "b" / "bag")],
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert "position: 0.100-0.109 s" in out.stdout
+    assert len(list((tmp_path / "b" / "figures").glob("fig*.png"))) == 6
+
+
+def test_analyze_bag_cli_says_what_is_wrong_with_a_bad_bag(tmp_path):
+    out = subprocess.run([sys.executable, str(ROOT / "scripts" / "analyze_bag.py"), str(tmp_path / "none")],
+                         capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2 and "no bag at" in out.stderr
+    w = BagWriter(tmp_path / "nodiag")
+    w.add_topic(names.TOPIC_CLOCK, names.TOPIC_TYPES[names.TOPIC_CLOCK])
+    w.close()
+    out = subprocess.run([sys.executable, str(ROOT / "scripts" / "analyze_bag.py"), str(tmp_path / "nodiag")],
+                         capture_output=True, text=True, timeout=60)
+    assert out.returncode == 1 and "no controller diagnostics" in out.stderr
