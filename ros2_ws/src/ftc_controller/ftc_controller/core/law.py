@@ -247,7 +247,7 @@ def step(t, q, dq, state: ControllerState, config: LawConfig, sample=None, out=N
     """
     if sample is None:
         sample = config.signals.sample(t)
-    if config._fast and _is_vector(q) and _is_vector(dq) and state.xi.ndim == 1:
+    if config._fast and _is_vector(q) and _is_vector(dq) and state.xi.ndim == 1 and _finite(q, dq):
         try:
             return _step(t, q, dq, state, config, sample, out, fast=True)
         except (ArithmeticError, ValueError):
@@ -258,6 +258,11 @@ def step(t, q, dq, state: ControllerState, config: LawConfig, sample=None, out=N
 
 
 # ---------------------------------------------------------------------------- internals
+
+
+def _finite(q, dq) -> bool:
+    """Plain-float check that every measurement is finite (inf - inf is nan too)."""
+    return math.isfinite(sum(q) + sum(dq)) if type(q) is list else bool(np.isfinite(np.sum(q) + np.sum(dq)))
 
 
 def _is_vector(x) -> bool:
