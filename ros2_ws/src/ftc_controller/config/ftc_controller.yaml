@@ -1,0 +1,99 @@
+# Defaults of the ftc_controller node: generated from ftc_controller/schema.py by
+#   python -m ftc_controller.schema --write-docs
+# (do not edit; a test fails when this file is stale). Start with
+#   ftc_controller --ros-args --params-file <this file or a copy>
+# A copy may keep only the parameters it changes. See doc/parameters.md.
+ftc_controller:
+  ros__parameters:
+    # observer finite-time gain: (k1/gamma) sig(D_hat)^p in xi' [1/s] (eq. 6); 0.0 <= k1 <= 10000.0
+    k1: 0.1
+    # virtual control gain: a = -k2 eps_e - eps_e' + eps2; zeta1' = -k2 zeta1 + ... [1/s] (eqs. 13, 16); 0.0 < k2 <= 10000.0
+    k2: 5.0
+    # finite-time gain of zeta1: + k3 sig(v1)^p [1/s] (eq. 13); 0.0 <= k3 <= 10000.0
+    k3: 5.0
+    # torque gain on e2, and zeta2' = -k4 zeta2 + ... [1/s] (eqs. 14, 17); 0.0 < k4 <= 10000.0
+    k4: 2.0
+    # finite-time gain of zeta2: + k5 sig(v2)^p [1/s] (eq. 14); 0.0 <= k5 <= 10000.0
+    k5: 2.0
+    # weight leakage: - k6 w_hat_i [1/s] (eq. 18); 0.0 <= k6 <= 10000.0
+    k6: 2.0
+    # finite-time weight leakage: - k7 sig(w_hat_i)^p (printed as a second 'k5') [1/s] (eq. 18); 0.0 <= k7 <= 10000.0
+    k7: 1.0
+    # command filter time constant: omega a_d' = -(a_d - a) [s] (eq. 15); 0.0 < omega <= 10.0
+    omega: 0.01
+    # disturbance observer gain: D_hat = gamma (x2 - xi) [1/s] (eq. 6); 0.0 < gamma <= 1000000.0
+    gamma: 10.0
+    # finite-time exponent of sig(x)^p = sign(x) |x|^p (eqs. 6, 13, 14, 18); 0.0 < p < 1.0
+    p: 0.6
+    # learning rate of the RBF weights (eq. 18); 0.0 <= eta <= 10000.0
+    eta: 10.0
+    # discretisation of the command filter, eq. 15: 'euler' (paper: a_d += dt (a - a_d)/omega, and a_d' = (a - a_d)/omega in eq. 17) or 'exact' (a_d += (a - a_d)(1 - e^(-dt/omega)), the exact step for a held a, and a_d' = that increment / dt in eq. 17)
+    filter: "euler"
+    # cap on 1/Je, the inverse Jacobian of the tracking map in eps_e' (section 4); inf = no cap (paper) (section 4 (eps_e')); 0.0 < inv_je_max
+    inv_je_max: .inf
+    # initial observer estimate D_hat(0), one value for all joints or one per joint: xi(0) = q'(0) - D_hat0/gamma (paper: 0) [rad/s^2] (eq. 6); -1000000.0 <= d_hat0[i] <= 1000000.0
+    d_hat0: [0.0]
+    # NPFTCSC with the prescribed tracking-error map of Remark 10 (paper); false: eps_e = e1 (Je = 1, Phie_t = 0), observer and finite-time terms kept (Remark 10)
+    tracking_map: true
+    # floor of the map margins x - lo, hi - x as a fraction of the bound width (numerical guard, counted when hit; not in the paper) (eq. 7); 0.0 < margin_floor < 0.01
+    margin_floor: 1.0e-09
+    # joint names, in the order of the model (joint 1 at the base); data[i] of a command is the torque of joints[i]; read-only
+    joints: ["joint1", "joint2"]
+    # npftcsc: the paper's law; npcsc: the baseline (k1 = k3 = k5 = k7 = 0, no observer, identity tracking map) (sections 5-6 of control_law.md)
+    law: "npftcsc"
+    # named gain set; setting it sets its gains and options except those given in the same request
+    preset: "paper"
+    # control rate the law discretises with (dt = 1/rate_hz): the rate of /joint_states [Hz]; 1.0 <= rate_hz <= 100000.0
+    rate_hz: 1000.0
+    # reference y_d(t), one expression per joint or one for all [rad] (section 4)
+    reference: ["0.5*sin(t)", "0.5*sin(t)"]
+    constraints:
+      position:
+        # lower bound of the joint position, one expression per joint or one for all [rad] (eq. 3)
+        lo: ["-0.55 + 0.1*sin(5*t)"]
+        # upper bound of the joint position, one expression per joint or one for all [rad] (eq. 3)
+        hi: ["0.45 + 0.1*sin(t)"]
+      velocity:
+        # lower bound of the joint velocity, one expression per joint or one for all [rad/s] (eq. 3)
+        lo: ["-1 + 0.5*cos(0.5*t)"]
+        # upper bound of the joint velocity, one expression per joint or one for all [rad/s] (eq. 3)
+        hi: ["1 - 0.5*sin(0.5*t)"]
+      tracking:
+        # lower bound of the tracking error e1 (mapped coordinates, Remark 10), one expression per joint or one for all (eq. 3)
+        lo: ["-(2.4*exp(-5*t) + 0.1)"]
+        # upper bound of the tracking error e1 (mapped coordinates, Remark 10), one expression per joint or one for all (eq. 3)
+        hi: ["2.4*exp(-5*t) + 0.1"]
+    rbf:
+      # RBF centres per input dimension of Z = [q, q'] (a full grid: 81 neurons) (eq. 4); 1 <= rbf.grid[i] <= 15
+      grid: [3, 3, 3, 3]
+      # lower corner of the box the RBF grid spans [rad, rad/s] (eq. 4)
+      lo: [-1.0, -1.0, -1.5, -1.5]
+      # upper corner of the box the RBF grid spans [rad, rad/s] (eq. 4)
+      hi: [1.0, 1.0, 1.5, 1.5]
+      # common width b_j of every Gaussian (eq. 4); 0.0 < rbf.width <= 1000.0
+      width: 1.0
+    # saturation of the published torque, per joint (counted and flagged when hit) [N m]; 0.0 < torque_limit[i] <= 10000.0
+    torque_limit: [100.0, 100.0]
+    # wall-clock gap of /joint_states after which the controller disengages; the next state re-initialises the estimates [s]; 0.0 < stale_timeout <= 3600.0
+    stale_timeout: 0.5
+    # run on /clock (declared by rclpy; the node makes true its default)
+    use_sim_time: true
+    model:
+      # mass of link 1: the model of M(q) the law uses (Assumption 3) [kg] (eqs. 1-2, section 4); 0.0 < model.m1 <= 1000.0; read-only
+      m1: 2.3
+      # mass of link 2: the model of M(q) the law uses (Assumption 3) [kg] (eqs. 1-2, section 4); 0.0 < model.m2 <= 1000.0; read-only
+      m2: 0.8
+      # length of link 1: the model of M(q) the law uses (Assumption 3) [m] (eqs. 1-2, section 4); 0.0 < model.l1 <= 1000.0; read-only
+      l1: 1.0
+      # length of link 2: the model of M(q) the law uses (Assumption 3) [m] (eqs. 1-2, section 4); 0.0 < model.l2 <= 1000.0; read-only
+      l2: 1.0
+      # centre of mass of link 1 from joint 1 (not printed; l/2): the model of M(q) the law uses (Assumption 3) [m] (eqs. 1-2, section 4); 0.0 < model.lc1 <= 1000.0; read-only
+      lc1: 0.5
+      # centre of mass of link 2 from joint 2 (not printed; l/2): the model of M(q) the law uses (Assumption 3) [m] (eqs. 1-2, section 4); 0.0 < model.lc2 <= 1000.0; read-only
+      lc2: 0.5
+      # inertia of link 1; 0 = m1 l1^2 / 4 as printed: the model of M(q) the law uses (Assumption 3) [kg m^2] (eqs. 1-2, section 4); 0.0 <= model.I1 <= 1000.0; read-only
+      I1: 0.0
+      # inertia of link 2; 0 = m2 l2^2 / 4 as printed: the model of M(q) the law uses (Assumption 3) [kg m^2] (eqs. 1-2, section 4); 0.0 <= model.I2 <= 1000.0; read-only
+      I2: 0.0
+      # gravity: the model of M(q) the law uses (Assumption 3) [m/s^2] (eqs. 1-2, section 4); -100.0 <= model.g <= 100.0; read-only
+      g: 9.81

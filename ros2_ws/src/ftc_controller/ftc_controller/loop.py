@@ -1,0 +1,313 @@
+"""The controller's per-state logic, without ROS: engage, step, saturate, count.
+
+:class:`ControlLoop` is what the node does with each valid JointState
+``(t, q, dq)``; the node only converts messages and publishes. Keeping it
+free of rclpy lets the benchmark time the whole callback minus DDS, and a
+test compare one node step with ``core.law.step``.
+
+Behaviour (shared/spec/system.md, Assumption 1 of the paper):
+
+- The law's state starts at the first valid state that lies strictly inside
+  the position and velocity bounds at its stamp: ``init_state(t, q, dq)``
+  (``W_hat = 0``, ``zeta = 0``, ``xi = q'``, ``a_d = a(t)``), then one
+  ``step`` answers that same state. Outside the bounds the loop does not
+  engage: no torque, status :data:`NOT_ENGAGED`, the offending joint in
+  :attr:`ControlLoop.outside` (the tracking bound is not an engagement
+  condition: it is wide at the start by design, Remark 10).
+- Engaged, a state that leaves the bounds is a constraint violation: the
+  law floors its map margins (``diag["floored"]``, counted as ``floors``)
+  and the loop keeps publishing, because the law's mapped coordinates are
+  built to push the state back (``eps -> +-inf`` at a bound); stopping the
+  torque there would leave the arm to gravity. It is flagged
+  (``margin_floored``) and counted (``violations``).
+- Stale input: more than ``stale_timeout`` seconds of wall clock without a
+  state disengages (:meth:`ControlLoop.check_stale`, or found at the next
+  state); the next fresh state re-initialises the estimates and engages
+  again (if inside the bounds). After a stale gap any stamp is accepted
+  (a restarted simulator starts again at t = 0).
+- Engaged, a stamp older than the last one is dropped (``time_backwards``),
+  an equal one too (``repeated_stamp``): the law would integrate over a
+  non-positive period.
+- The torque is saturated at ``torque_limit`` (``saturations``, flag
+  ``saturated``). A non-finite torque is never returned: the step is
+  refused (``nonfinite_torque``) and the law re-initialises at the next
+  state.
+- A new RBF layout (:attr:`Settings.rbf_key`) resets ``W_hat`` to zeros at
+  the next step (``rbf_resets``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+
+import numpy as np
+
+from ftc_msgs_py.layouts import DIAGNOSTICS, FLAGS
+
+from .core.law import DIAG_JOINT_FIELDS, init_state, step
+from .settings import Settings
+
+__all__ = ["ControlLoop", "STEPPED", "NOT_ENGAGED", "DROPPED", "DROP_REASONS"]
+
+STEPPED = "stepped"
+NOT_ENGAGED = "not_engaged"
+DROPPED = "dropped"
+
+#: Reasons a state is dropped (the keys of the ``dropped`` counter).
+DROP_REASONS = ("missing_joint", "unknown_joint", "duplicated_joint", "wrong_length",
+                "non_finite", "time_backwards", "repeated_stamp", "nonfinite_torque")
+
+_F_ENGAGED = float(FLAGS["engaged"])
+_F_SATURATED = FLAGS["saturated"]
+_F_FLOORED = FLAGS["margin_floored"]
+_F_OUTSIDE = FLAGS["outside_bounds"]
+
+_TIMES = 1 << 20  # step times kept for the percentiles (about 17 min at 1 kHz)
+
+
+class ControlLoop:
+    """Engagement, stepping and counting for one controller (see the module doc).
+
+    ``settings`` may be replaced at any time between steps (one reference
+    assignment: :meth:`set_settings`); each step reads it once.
+    After :meth:`on_state` returns :data:`STEPPED`, :attr:`tau` holds the
+    saturated torques and :attr:`diag` (a float64 array in the layout of
+    ``ftc_msgs_py.layouts.DIAGNOSTICS``) the diagnostics; after
+    :data:`NOT_ENGAGED` :attr:`diag` holds the measured state, the reference
+    and the bounds (the law's fields NaN).
+    """
+
+    def __init__(self, settings: Settings, *, diag_out: np.ndarray | None = None,
+                 tau_out: np.ndarray | None = None):
+        self._settings = settings
+        n = settings.n
+        self.diag = diag_out if diag_out is not None else np.full(DIAGNOSTICS.size, np.nan)
+        self.tau = tau_out if tau_out is not None else np.zeros(n)
+        if self.diag.shape != (DIAGNOSTICS.size,) or self.tau.shape != (n,):
+            raise ValueError(f"diag/tau buffers must have shapes ({DIAGNOSTICS.size},), ({n},)")
+        self.state = None               # core.law.ControllerState while engaged
+        self._state_rbf_key = None
+        self.last_t: float | None = None
+        self.last_wall: float | None = None
+        self.stale = False
+        self.outside: str | None = None    # why the last state did not engage
+        self.violation: str | None = None  # engaged, this step's state outside its bounds
+        self.last_drop: str | None = None  # reason of the last drop
+        self.counters = {
+            "received": 0, "stepped": 0, "dropped": {r: 0 for r in DROP_REASONS},
+            "saturations": 0, "floors": 0, "violations": 0, "not_engaged": 0,
+            "stale_events": 0, "engagements": 0, "rbf_resets": 0, "period_mismatch": 0,
+        }
+        self._times = np.zeros(_TIMES, dtype=np.float32)
+        self._n_times = 0
+        self._law_slices = [(DIAGNOSTICS.slice(k), k) for k in DIAG_JOINT_FIELDS]
+        starts = [DIAGNOSTICS.slice(k).start for k in DIAG_JOINT_FIELDS]
+        contiguous = all(b - a == n for a, b in zip(starts, starts[1:]))
+        self._joint_block = (slice(starts[0], starts[-1] + n) if contiguous else None)
+        self._joint_shape = (len(DIAG_JOINT_FIELDS), n)
+        self._sl_t = DIAGNOSTICS.slice("t").start
+        self._sl_tau = DIAGNOSTICS.slice("tau")
+        self._sl_w = DIAGNOSTICS.slice("w_norm").start
+        self._sl_us = DIAGNOSTICS.slice("compute_us").start
+        self._sl_flags = DIAGNOSTICS.slice("flags").start
+        self._sample_slices = [(DIAGNOSTICS.slice(k), k) for k in
+                               ("yd", "yd_dot", "pos_lo", "pos_hi", "vel_lo", "vel_hi",
+                                "trk_lo", "trk_hi")]
+
+    # -- settings ----------------------------------------------------------------------------
+
+    @property
+    def settings(self) -> Settings:
+        return self._settings
+
+    def set_settings(self, settings: Settings) -> bool:
+        """Swap in a new bundle (effective at the next state); True if it resets the weights."""
+        resets = self.state is not None and settings.rbf_key != self._state_rbf_key
+        self._settings = settings
+        return resets
+
+    # -- staleness ---------------------------------------------------------------------------
+
+    def check_stale(self, now: float) -> bool:
+        """Disengage if no state came for ``stale_timeout`` s; True when it just went stale."""
+        if self.stale or self.last_wall is None:
+            return False
+        if now - self.last_wall > self._settings.stale_timeout:
+            self._go_stale()
+            return True
+        return False
+
+    def _go_stale(self) -> None:
+        self.stale = True
+        self.state = None
+        self.counters["stale_events"] += 1
+
+    # -- dropping ----------------------------------------------------------------------------
+
+    def drop(self, reason: str) -> str:
+        """Count a state dropped before it reached :meth:`on_state` (bad message)."""
+        self.counters["received"] += 1
+        return self._drop(reason)
+
+    def _drop(self, reason: str) -> str:
+        self.counters["dropped"][reason] += 1
+        self.last_drop = reason
+        return DROPPED
+
+    # -- the step ----------------------------------------------------------------------------
+
+    def on_state(self, t: float, q: np.ndarray, dq: np.ndarray, now: float | None = None,
+                 started_ns: int | None = None) -> str:
+        """Handle one valid state: :data:`STEPPED`, :data:`NOT_ENGAGED` or :data:`DROPPED`.
+
+        ``now``: wall clock [s] (``time.monotonic()``); ``started_ns``:
+        ``perf_counter_ns`` when the callback began (for ``compute_us``).
+        """
+        if started_ns is None:
+            started_ns = time.perf_counter_ns()
+        if now is None:
+            now = time.monotonic()
+        cfg = self._settings                        # read once: never half a retune
+        c = self.counters
+        c["received"] += 1
+        if not self.stale and self.last_wall is not None and now - self.last_wall > cfg.stale_timeout:
+            self._go_stale()
+        fresh = self.stale or self.state is None
+        last_t = self.last_t
+        if not self.stale and last_t is not None and self.state is not None:
+            if t < last_t:
+                return self._drop("time_backwards")
+            if t == last_t:
+                return self._drop("repeated_stamp")
+            if abs((t - last_t) - cfg.law.dt) > 0.5 * cfg.law.dt:
+                c["period_mismatch"] += 1
+        self.last_wall = now
+        self.stale = False
+        self.last_t = t
+        law = cfg.law
+        sample = law.signals.sample(t)
+        outside = _outside(q, dq, sample, cfg.joints)
+        diag = self.diag
+        if fresh:
+            if outside is not None:
+                c["not_engaged"] += 1
+                self.outside = outside
+                self.state = None
+                diag.fill(np.nan)
+                diag[self._sl_t] = t
+                diag[DIAGNOSTICS.slice("q")] = q
+                diag[DIAGNOSTICS.slice("dq")] = dq
+                for sl, name in self._sample_slices:
+                    diag[sl] = getattr(sample, name)
+                diag[self._sl_flags] = _F_OUTSIDE
+                diag[self._sl_us] = (time.perf_counter_ns() - started_ns) * 1e-3
+                return NOT_ENGAGED
+            self.state = init_state(t, q, dq, law, sample)
+            self._state_rbf_key = cfg.rbf_key
+            self.outside = None
+            c["engagements"] += 1
+        elif cfg.rbf_key != self._state_rbf_key:
+            self.state = dataclasses.replace(self.state, W_hat=np.zeros((law.rbf.size, cfg.n)))
+            self._state_rbf_key = cfg.rbf_key
+            c["rbf_resets"] += 1
+        self.violation = outside
+        if outside is not None:
+            c["violations"] += 1
+
+        tau_cmd, next_state, d = step(t, q, dq, self.state, law, sample)
+        saturated = False
+        tau = []
+        for x, lim in zip(tau_cmd.tolist(), cfg.torque_limit.tolist()):
+            if not math.isfinite(x):
+                self.state = None                   # re-initialise at the next state
+                return self._drop("nonfinite_torque")
+            if x > lim:
+                x, saturated = lim, True
+            elif x < -lim:
+                x, saturated = -lim, True
+            tau.append(x)
+        self.state = next_state
+        flags = _F_ENGAGED
+        if saturated:
+            c["saturations"] += 1
+            flags += _F_SATURATED
+        floored = d["floored"]
+        if floored if type(floored) is bool else np.any(floored):
+            c["floors"] += 1
+            flags += _F_FLOORED
+        self.tau[:] = tau
+        self._fill_law_diag(d)
+        diag[self._sl_t] = t
+        diag[self._sl_tau] = tau
+        diag[self._sl_w] = d["w_norm"]
+        diag[self._sl_flags] = flags
+        c["stepped"] += 1
+        elapsed_us = (time.perf_counter_ns() - started_ns) * 1e-3
+        diag[self._sl_us] = elapsed_us
+        self.record_time(elapsed_us)
+        return STEPPED
+
+    def _fill_law_diag(self, d: dict) -> None:
+        """Copy the law's per-joint fields into the diagnostics buffer.
+
+        The layout holds ``DIAG_JOINT_FIELDS`` as one contiguous block in the
+        same order; when the step returned them as rows of one array (its
+        single-run fast path) that array goes in with one copy.
+        """
+        base = getattr(d["q"], "base", None)
+        if (self._joint_block is not None and isinstance(base, np.ndarray)
+                and base.shape == self._joint_shape and base[0] is not None
+                and d["tau_cmd"].base is base and base.flags.c_contiguous):
+            self.diag[self._joint_block] = base.reshape(-1)
+            return
+        for sl, name in self._law_slices:
+            self.diag[sl] = d[name]
+
+    # -- timing ------------------------------------------------------------------------------
+
+    def record_time(self, us: float) -> None:
+        """Keep one step time [us] for the percentiles (a ring of the last 2**20)."""
+        self._times[self._n_times % _TIMES] = us
+        self._n_times += 1
+
+    def set_last_time(self, us: float) -> None:
+        """Replace the last recorded step time (the node adds its message filling)."""
+        if self._n_times:
+            self._times[(self._n_times - 1) % _TIMES] = us
+
+    def step_time_stats(self) -> dict:
+        """``{"p50", "p99", "max", "n"}`` of the recorded step times [us] (None when empty)."""
+        n = min(self._n_times, _TIMES)
+        if n == 0:
+            return {"p50": None, "p99": None, "max": None, "n": 0}
+        t = self._times[:n]
+        p50, p99 = np.percentile(t, [50, 99])
+        return {"p50": round(float(p50), 2), "p99": round(float(p99), 2),
+                "max": round(float(t.max()), 2), "n": int(self._n_times)}
+
+    def stats(self) -> dict:
+        """The counters, the step-time percentiles and the engagement state (JSON-ready)."""
+        c = self.counters
+        out = {k: (dict(v) if isinstance(v, dict) else v) for k, v in c.items()}
+        out["dropped_total"] = sum(c["dropped"].values())
+        out["engaged"] = self.state is not None
+        out["stale"] = self.stale
+        out["step_us"] = self.step_time_stats()
+        out["last_t"] = self.last_t
+        return out
+
+
+def _outside(q, dq, sample, joints) -> str | None:
+    """Text naming the first joint outside (or on) its position or velocity bound, or None."""
+    ql, dql = q.tolist(), dq.tolist()
+    for kind, x, lo, hi, unit in (("position", ql, sample.pos_lo, sample.pos_hi, "rad"),
+                                  ("velocity", dql, sample.vel_lo, sample.vel_hi, "rad/s")):
+        lo = lo.tolist() if hasattr(lo, "tolist") else lo
+        hi = hi.tolist() if hasattr(hi, "tolist") else hi
+        for i, xi in enumerate(x):
+            if not lo[i] < xi < hi[i]:
+                return (f"{joints[i]} {kind} {xi:.6g} {unit} is not inside "
+                        f"({lo[i]:.6g}, {hi[i]:.6g})")
+    return None

@@ -1,0 +1,300 @@
+"""The ``ftc_controller`` node: one law step per ``/joint_states`` message.
+
+A thin adapter (style.md): the law is ``ftc_controller.core.law``, the
+per-state logic (engagement, staleness, saturation, counters) is
+:class:`ftc_controller.loop.ControlLoop`, the parameters are
+:mod:`ftc_controller.schema` on :mod:`ftc_controller.params`. This module
+converts messages and publishes.
+
+Topics (``ftc_msgs_py.names``; QoS ``ftc_msgs_py.qos``):
+
+- subscribes ``/joint_states`` (``sensor_msgs/JointState``), matched by
+  joint name, any order (``ftc_msgs_py.convert.joint_state_arrays``);
+- publishes ``/effort_controller/commands`` (``std_msgs/Float64MultiArray``,
+  ``data[i]`` = torque of ``joints[i]``) and ``/ftc_controller/diagnostics``
+  (labelled layout ``ftc_msgs_py.layouts.DIAGNOSTICS``, set once on a reused
+  message) for each state it steps; diagnostics alone (flag
+  ``outside_bounds``) while it waits for a state inside the bounds;
+- publishes ``/ftc_controller/stats`` (``std_msgs/String``, JSON of the
+  counters) once a second and at exit.
+
+Event-driven: the subscription callback validates, steps and publishes
+(no timer, no queue: the lowest latency). A wall-clock timer (10 Hz) only
+watches for stale input and sends the stats. Runs on
+``rclpy.experimental.EventsExecutor``, spun with ``spin_once`` in the main
+thread (rclpy 7.1's ``EventsExecutor.spin()`` neither fires timers nor
+returns on a signal here); SIGINT/SIGTERM stop the loop, the final stats are
+published, then the node shuts down.
+
+Run: ``ftc_controller [--ros-args --params-file config/ftc_controller.yaml]``.
+"""
+
+from __future__ import annotations
+
+import array
+import json
+import math
+import signal
+import sys
+import time
+
+import numpy as np
+
+from ftc_msgs_py import names, qos
+from ftc_msgs_py.convert import JointStateError, joint_state_arrays
+from ftc_msgs_py.layouts import DIAGNOSTICS
+
+from .loop import DROPPED, NOT_ENGAGED, STEPPED, ControlLoop
+from .settings import Settings, build_settings
+
+__all__ = ["ControllerNode", "main", "classify_drop"]
+
+_STATS_PERIOD = 1.0
+_WATCH_PERIOD = 0.1
+
+
+def classify_drop(error: JointStateError) -> str:
+    """The ``dropped`` counter key of a ``JointStateError`` (from its message)."""
+    text = str(error)
+    for prefix, reason in (("duplicated", "duplicated_joint"), ("missing", "missing_joint"),
+                           ("unknown", "unknown_joint"), ("non-finite", "non_finite")):
+        if text.startswith(prefix):
+            return reason
+    return "wrong_length"
+
+
+class ControllerNode:
+    """The controller node (composition: owns an rclpy ``Node``; see the module doc).
+
+    ``context``, ``cli_args``: as for ``rclpy.node.Node`` (tests run it in
+    their own context). Raises ``params.StartupError`` when the start-up
+    parameters cannot run the controller.
+    """
+
+    def __init__(self, *, context=None, cli_args=None):
+        from rclpy.clock import Clock, ClockType
+        from rclpy.node import Node
+        from sensor_msgs.msg import JointState
+        from std_msgs.msg import Float64MultiArray, String
+
+        from . import params
+
+        self.node = Node(names.NODE_CONTROLLER, context=context, cli_args=cli_args,
+                         start_parameter_services=False)
+        self.log = self.node.get_logger()
+        values = params.declare_all(self.node)
+        signals = values.pop("__signals__")
+        settings = build_settings(values, signals=signals)
+        n = settings.n
+
+        # reused messages; the loop writes into numpy views of these buffers
+        self._cmd = Float64MultiArray()
+        self._cmd_buf = array.array("d", [0.0] * n)
+        self._cmd.data = self._cmd_buf
+        self._diag = Float64MultiArray()
+        self._diag.layout = DIAGNOSTICS.to_msg_layout()
+        self._diag_buf = array.array("d", [math.nan] * DIAGNOSTICS.size)
+        self._diag.data = self._diag_buf
+        self.loop = ControlLoop(settings,
+                                diag_out=np.frombuffer(self._diag_buf, dtype=np.float64),
+                                tau_out=np.frombuffer(self._cmd_buf, dtype=np.float64))
+        self._last_q = None
+        self._last_dq = None
+        self._param_changes = 0
+        self._last_change = None
+        self._throttle: dict = {}
+
+        self.gate = params.ParameterGate(self.node, values, settings, on_accept=self._on_params,
+                                         state=self._latest_state)
+        self._param_service = params.AtomicParameterService(self.node, self.gate)
+
+        self.pub_cmd = self.node.create_publisher(Float64MultiArray, names.TOPIC_COMMANDS,
+                                                  qos.profile(names.TOPIC_COMMANDS))
+        self.pub_diag = self.node.create_publisher(Float64MultiArray, names.TOPIC_DIAGNOSTICS,
+                                                   qos.profile(names.TOPIC_DIAGNOSTICS))
+        self.pub_stats = self.node.create_publisher(String, names.TOPIC_CONTROLLER_STATS,
+                                                    qos.profile(names.TOPIC_CONTROLLER_STATS))
+        self._stats_msg = String()
+        self.sub = self.node.create_subscription(JointState, names.TOPIC_JOINT_STATES,
+                                                 self._on_joint_state,
+                                                 qos.profile(names.TOPIC_JOINT_STATES))
+        self._wall = Clock(clock_type=ClockType.STEADY_TIME)
+        self._ticks = 0
+        self.timer = self.node.create_timer(_WATCH_PERIOD, self._on_watch, clock=self._wall)
+        self.log.info(
+            f"ready: law {values['law']}, preset {values['preset']}, joints {list(settings.joints)}, "
+            f"{settings.law.rbf.size} RBF neurons, dt {settings.law.dt:g} s, torque_limit "
+            f"{settings.torque_limit.tolist()} N m, use_sim_time "
+            f"{self.node.get_parameter('use_sim_time').value}; waiting for {names.TOPIC_JOINT_STATES}")
+
+    # -- the control path --------------------------------------------------------------------
+
+    def compute(self, msg, started_ns: int | None = None) -> str:
+        """Validate ``msg``, step, fill the reused messages: everything but publishing."""
+        if started_ns is None:
+            started_ns = time.perf_counter_ns()
+        loop = self.loop
+        try:
+            t, q, dq = joint_state_arrays(msg, loop.settings.joints)
+        except JointStateError as exc:
+            reason = classify_drop(exc)
+            loop.drop(reason)
+            self._say(reason, f"dropping a JointState: {exc}", warn=True)
+            return DROPPED
+        status = loop.on_state(t, q, dq, time.monotonic(), started_ns)
+        self._last_q, self._last_dq = q, dq
+        if status == STEPPED:
+            # the generated setter copies an array.array (a memcpy); the loop wrote the buffers
+            self._cmd.data = self._cmd_buf
+            self._diag.data = self._diag_buf
+        elif status == NOT_ENGAGED:
+            self._diag.data = self._diag_buf
+        return status
+
+    def _on_joint_state(self, msg) -> None:
+        started = time.perf_counter_ns()
+        status = self.compute(msg, started)
+        loop = self.loop
+        if status == STEPPED:
+            self.pub_cmd.publish(self._cmd)
+            self.pub_diag.publish(self._diag)
+            if loop.violation is not None:
+                self._say("violation", f"constraint violation while engaged at t = "
+                          f"{loop.last_t:.4f} s: {loop.violation}; still publishing (the mapped "
+                          "law pushes back; margins floored and counted)", warn=True)
+        elif status == NOT_ENGAGED:
+            self.pub_diag.publish(self._diag)
+            self._say("not_engaged", f"not engaged at t = {loop.last_t:.4f} s: {loop.outside}; "
+                      "no command until the state is inside its position and velocity bounds "
+                      "(Assumption 1)", warn=True)
+        elif loop.last_drop in ("time_backwards", "repeated_stamp"):
+            d = loop.counters["dropped"]
+            self._say("time", f"dropping a JointState whose stamp does not advance past "
+                      f"t = {loop.last_t:.6f} s ({d['time_backwards']} backwards, "
+                      f"{d['repeated_stamp']} repeated so far)", warn=True)
+        elif loop.last_drop == "nonfinite_torque":
+            self._say("nonfinite", "the law gave a non-finite torque: command dropped, "
+                      "re-initialising at the next state", warn=True)
+
+    def _latest_state(self):
+        return self.loop.last_t, self._last_q, self._last_dq
+
+    # -- parameters --------------------------------------------------------------------------
+
+    def _on_params(self, settings: Settings, changes: dict, rbf_changed: bool) -> None:
+        resets = self.loop.set_settings(settings)       # one reference assignment
+        self._param_changes += 1
+        text = ", ".join(f"{k}: {_short(a)} -> {_short(b)}" for k, (a, b) in sorted(changes.items()))
+        self._last_change = {"wall_time": time.time(), "changed": sorted(changes),
+                             "rbf_reset": bool(rbf_changed and resets)}
+        self.log.info(f"parameters changed ({text}); effective at the next step")
+        if rbf_changed:
+            self.log.warning(f"RBF layout changed ({settings.law.rbf.size} neurons): the weights "
+                             "W_hat are reset to zero at the next step")
+
+    # -- wall-clock watch: staleness and stats -----------------------------------------------
+
+    def _on_watch(self) -> None:
+        if self.loop.check_stale(time.monotonic()):
+            self.log.warning(
+                f"{names.TOPIC_JOINT_STATES} stale: nothing for more than "
+                f"{self.loop.settings.stale_timeout:g} s; stopped publishing commands. The next "
+                "state re-initialises the estimates (W_hat, xi, zeta, a_d) before engaging")
+        self._ticks += 1
+        if self._ticks % round(_STATS_PERIOD / _WATCH_PERIOD) == 0:
+            self.publish_stats()
+
+    def stats(self, *, final: bool = False) -> dict:
+        out = {"node": names.NODE_CONTROLLER, "wall_time": round(time.time(), 3)}
+        out.update(self.loop.stats())
+        v = self.gate.values
+        out.update({"law": v["law"], "preset": v["preset"], "param_changes": self._param_changes,
+                    "last_param_change": self._last_change, "final": final})
+        return out
+
+    def publish_stats(self, *, final: bool = False) -> None:
+        self._stats_msg.data = json.dumps(self.stats(final=final), allow_nan=False,
+                                          default=_json_default)
+        self.pub_stats.publish(self._stats_msg)
+
+    # -- logging -----------------------------------------------------------------------------
+
+    def _say(self, key: str, text: str, *, warn: bool = False, period: float = 1.0) -> None:
+        """Log ``text`` at most once per ``period`` seconds per ``key`` (wall clock)."""
+        now = time.monotonic()
+        last = self._throttle.get(key)
+        if last is not None and now - last < period:
+            return
+        self._throttle[key] = now
+        (self.log.warning if warn else self.log.info)(text)
+
+    def destroy(self) -> None:
+        self.node.destroy_node()
+
+
+def _short(v) -> str:
+    s = repr(v)
+    return s if len(s) <= 60 else s[:57] + "..."
+
+
+def _json_default(o):
+    if isinstance(o, (np.floating, np.integer)):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    return str(o)
+
+
+def main(args=None) -> int:
+    """Console entry ``ftc_controller``: spin until SIGINT/SIGTERM; exit 2 on bad parameters."""
+    from ftc_msgs_py.dds import ensure_local_dds
+
+    ensure_local_dds()
+    import rclpy
+    from rclpy.experimental import EventsExecutor
+    from rclpy.signals import SignalHandlerOptions
+
+    from .params import StartupError
+
+    rclpy.init(args=args if args is not None else sys.argv,
+               signal_handler_options=SignalHandlerOptions.NO)
+    stop = {"signal": None}
+
+    def on_signal(signum, _frame):
+        stop["signal"] = signum
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    try:
+        controller = ControllerNode()
+    except StartupError as exc:
+        sys.stderr.write(f"[ftc_controller] error: invalid parameters: {exc}\n")
+        rclpy.try_shutdown()
+        return 2
+    executor = EventsExecutor()
+    executor.add_node(controller.node)
+    code = 0
+    try:
+        while stop["signal"] is None and rclpy.ok():
+            executor.spin_once(timeout_sec=0.25)
+    except Exception as exc:  # pragma: no cover - logged, then a clean shutdown
+        controller.log.error(f"executor failed: {exc!r}")
+        code = 1
+    finally:
+        if stop["signal"] is not None:
+            controller.log.info(f"{signal.Signals(stop['signal']).name}: stopping")
+        try:
+            controller.publish_stats(final=True)
+            from rclpy.duration import Duration
+
+            controller.pub_stats.wait_for_all_acked(Duration(seconds=0.5))
+        except Exception:  # the context may already be gone
+            pass
+        executor.shutdown()
+        controller.destroy()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

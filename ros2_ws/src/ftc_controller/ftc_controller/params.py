@@ -1,0 +1,297 @@
+"""The schema on a live rclpy node: declarations, whole-request validation, atomic swap.
+
+- :func:`descriptor` turns a :class:`~ftc_controller.schema.ParamSpec` into
+  a ``ParameterDescriptor`` (description with unit and equation,
+  ``FloatingPointRange``/``IntegerRange`` for numbers, ``read_only``,
+  additional constraints for what a ROS range cannot say).
+- :func:`declare_all` declares every parameter; the gains and options not
+  given at start-up come from the start-up ``preset`` (the preset rule).
+- :class:`ParameterGate` holds the accepted values. Its pre-set callback
+  applies the preset rule to a request, its on-set callback validates the
+  whole resulting set (:func:`ftc_controller.schema.check`) and builds the
+  new :class:`~ftc_controller.settings.Settings`, its post-set callback
+  hands that bundle to the node in one call. rclpy commits the values only
+  when the on-set callback accepts, so values and settings change together.
+- :class:`AtomicParameterService` replaces rclpy's parameter services so
+  that a multi-parameter ``set_parameters`` request, too, applies all of
+  its parameters or none (rclpy applies them one by one), and so that a
+  wrong type is refused with a message that says what to write.
+"""
+
+from __future__ import annotations
+
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                ParameterType, SetParametersResult)
+from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
+                              ParameterNotDeclaredException)
+from rclpy.parameter import Parameter
+from rclpy.parameter_service import ParameterService
+
+from . import schema
+from .settings import Settings, build_settings
+
+__all__ = ["ROS_TYPES", "descriptor", "declare_all", "StartupError", "ParameterGate",
+           "AtomicParameterService", "normalize"]
+
+#: schema type -> ROS ParameterType.
+ROS_TYPES = {
+    "bool": ParameterType.PARAMETER_BOOL,
+    "integer": ParameterType.PARAMETER_INTEGER,
+    "double": ParameterType.PARAMETER_DOUBLE,
+    "string": ParameterType.PARAMETER_STRING,
+    "integer array": ParameterType.PARAMETER_INTEGER_ARRAY,
+    "double array": ParameterType.PARAMETER_DOUBLE_ARRAY,
+    "string array": ParameterType.PARAMETER_STRING_ARRAY,
+}
+_TYPE_WORDS = {
+    ParameterType.PARAMETER_NOT_SET: "no value", ParameterType.PARAMETER_BOOL: "a bool",
+    ParameterType.PARAMETER_INTEGER: "an integer", ParameterType.PARAMETER_DOUBLE: "a double",
+    ParameterType.PARAMETER_STRING: "a string", ParameterType.PARAMETER_BYTE_ARRAY: "a byte array",
+    ParameterType.PARAMETER_BOOL_ARRAY: "a bool array",
+    ParameterType.PARAMETER_INTEGER_ARRAY: "an integer array",
+    ParameterType.PARAMETER_DOUBLE_ARRAY: "a double array",
+    ParameterType.PARAMETER_STRING_ARRAY: "a string array",
+}
+
+
+class StartupError(RuntimeError):
+    """The start-up parameters (file or ``-p``) cannot run the controller; says why."""
+
+
+def normalize(spec: schema.ParamSpec, value):
+    """A parameter value as the schema holds it (arrays as lists of Python scalars)."""
+    if spec.is_array and value is not None and not isinstance(value, (str, bytes)):
+        return list(value)
+    return value
+
+
+def descriptor(spec: schema.ParamSpec) -> ParameterDescriptor:
+    """The ``ParameterDescriptor`` of one schema entry."""
+    d = ParameterDescriptor(name=spec.name, type=ROS_TYPES[spec.type],
+                            description=spec.ros_description(), read_only=spec.read_only,
+                            additional_constraints=spec.constraints_text())
+    if spec.range is not None and not spec.is_array:
+        lo, hi = spec.range
+        if spec.type == "double":
+            d.floating_point_range = [FloatingPointRange(from_value=float(lo), to_value=float(hi),
+                                                         step=0.0)]
+        elif spec.type == "integer":
+            d.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=0)]
+    return d
+
+
+def _type_error(spec: schema.ParamSpec, pvalue_type: int, value) -> str:
+    hint = ""
+    if spec.type == "double" and pvalue_type == ParameterType.PARAMETER_INTEGER:
+        hint = f" (write {value}.0 for a double)"
+    elif spec.type == "double array" and pvalue_type == ParameterType.PARAMETER_INTEGER_ARRAY:
+        hint = " (write every item with a decimal point, e.g. [1.0, 2.0])"
+    elif spec.type == "string array" and pvalue_type == ParameterType.PARAMETER_STRING:
+        hint = f" (write a list, e.g. ['{value}'])"
+    return (f"{spec.name}: wrong type: expected {_TYPE_WORDS[ROS_TYPES[spec.type]]}, got "
+            f"{_TYPE_WORDS.get(pvalue_type, str(pvalue_type))} {value!r}{hint}")
+
+
+def declare_all(node) -> dict:
+    """Declare every schema parameter on ``node``; returns the values (``StartupError``).
+
+    ``preset`` is declared first; the gains and options then default to that
+    preset's values (the preset rule at start-up), everything else to the
+    schema's default; start-up overrides (``--params-file``, ``-p``) win.
+    ``use_sim_time`` (declared by rclpy) is set true unless given.
+    """
+    errors: list[str] = []
+    overrides = dict(getattr(node, "_parameter_overrides", {}) or {})
+
+    def declare(spec: schema.ParamSpec, default):
+        try:
+            node.declare_parameter(spec.name, default, descriptor(spec))
+        except InvalidParameterTypeException:
+            given = overrides.get(spec.name)
+            errors.append(_type_error(spec, given.type_.value, given.value) if given is not None
+                          else f"{spec.name}: wrong type")
+        except InvalidParameterValueException as exc:
+            errors.append(f"{spec.name}: {exc}")
+
+    declare(schema.SPECS["preset"], schema.DEFAULT_PRESET)
+    preset = node.get_parameter("preset").value if node.has_parameter("preset") else None
+    try:
+        preset_values = schema.preset_values(preset)
+    except (ValueError, TypeError):
+        errors.append(f"preset: unknown preset {preset!r} "
+                      f"(known: {', '.join(schema.SPECS['preset'].choices)})")
+        preset_values = schema.preset_values(schema.DEFAULT_PRESET)
+    for spec in schema.PARAMETERS:
+        if spec.rclpy or spec.name == "preset":
+            continue
+        default = preset_values[spec.name] if spec.name in schema.PRESET_KEYS else spec.default
+        declare(spec, list(default) if spec.is_array else default)
+    if "use_sim_time" not in overrides:
+        node.set_parameters([Parameter("use_sim_time", Parameter.Type.BOOL, True)])
+    unknown = sorted(k for k in overrides if k not in schema.SPECS
+                     and not k.startswith("qos_overrides."))
+    if unknown:
+        node.get_logger().warning(f"ignoring unknown parameter(s) {unknown} "
+                                  f"(see doc/parameters.md)")
+    if errors:
+        raise StartupError("; ".join(errors))
+    values = {s.name: normalize(s, node.get_parameter(s.name).value)
+              for s in schema.PARAMETERS if not s.rclpy}
+    checked = schema.check(values)
+    if not checked.ok:
+        raise StartupError(checked.reason)
+    values["__signals__"] = checked.signals
+    return values
+
+
+class ParameterGate:
+    """Accepted values, whole-request validation and the settings swap (see module doc).
+
+    ``on_accept(settings, changes, rbf_changed)`` is called after rclpy has
+    committed a request; ``state()`` returns ``(t, q, dq)`` of the latest
+    state (``None``s before the first) for the rules that look at it.
+    """
+
+    def __init__(self, node, values: dict, settings: Settings, *, on_accept, state):
+        self._node = node
+        self.values = {k: v for k, v in values.items() if k in schema.SPECS}
+        self.settings = settings
+        self._on_accept = on_accept
+        self._state = state
+        self._pending = None
+        node.add_pre_set_parameters_callback(self.pre_set)
+        node.add_on_set_parameters_callback(self.on_set)
+        node.add_post_set_parameters_callback(self.post_set)
+
+    # rclpy callbacks ------------------------------------------------------------------------
+
+    def pre_set(self, parameters: list[Parameter]) -> list[Parameter]:
+        """The preset rule: a ``preset`` in the request brings its gains and options along."""
+        names = {p.name for p in parameters}
+        if "preset" not in names:
+            return parameters
+        preset = next(p.value for p in parameters if p.name == "preset")
+        request = {p.name: p.value for p in parameters}
+        expanded = schema.expand_request(self.values, request)
+        extra = [Parameter(k, value=v) for k, v in expanded.items() if k not in names]
+        return list(parameters) + extra if isinstance(preset, str) else parameters
+
+    def evaluate(self, request: dict) -> tuple[str | None, dict | None, Settings | None]:
+        """``(error, values, settings)`` of applying ``request`` (name -> value) to the values."""
+        changes = {k: normalize(schema.SPECS[k], v) for k, v in request.items()
+                   if k in schema.SPECS and not schema.SPECS[k].rclpy}
+        if not changes:
+            return None, None, None
+        values = {**self.values, **changes}
+        changed = {k for k, v in changes.items() if self.values.get(k) != v}
+        t, q, dq = self._state()
+        checked = schema.check(values, t=0.0 if t is None else t, q=q, dq=dq,
+                               changed=changed, names=list(changes))
+        if not checked.ok:
+            return checked.reason, None, None
+        try:
+            settings = build_settings(values, signals=checked.signals, previous=self.settings)
+        except (ValueError, TypeError) as exc:
+            return str(exc), None, None
+        return None, values, settings
+
+    def on_set(self, parameters: list[Parameter]) -> SetParametersResult:
+        """Validate the whole request; keep the new bundle for :meth:`post_set`."""
+        self._pending = None
+        try:
+            err, values, settings = self.evaluate({p.name: p.value for p in parameters})
+        except Exception as exc:  # validation must never take the node down
+            err, values, settings = f"cannot validate the request: {exc!r}", None, None
+        if err:
+            return SetParametersResult(successful=False, reason=err)
+        if values is not None:
+            self._pending = (values, settings)
+        return SetParametersResult(successful=True)
+
+    def post_set(self, parameters: list[Parameter]) -> None:
+        """rclpy committed the request: swap the bundle in (one assignment in the node)."""
+        if self._pending is None:
+            return
+        values, settings = self._pending
+        self._pending = None
+        before = self.values
+        changes = {k: (before.get(k), v) for k, v in values.items() if before.get(k) != v}
+        rbf_changed = settings.rbf_key != self.settings.rbf_key
+        self.values, self.settings = values, settings
+        self._on_accept(settings, changes, rbf_changed)
+
+    # service-side pre-check -----------------------------------------------------------------
+
+    def unchanged(self, msg) -> bool:
+        """True if the ``rcl_interfaces/Parameter`` message sets its current value."""
+        spec = schema.SPECS.get(msg.name)
+        if spec is None or spec.rclpy or msg.value.type != ROS_TYPES[spec.type]:
+            return False
+        return normalize(spec, Parameter.from_parameter_msg(msg).value) == self.values.get(msg.name)
+
+    def precheck(self, msgs) -> str | None:
+        """Names, read-only and types of a request's ``rcl_interfaces/Parameter`` messages."""
+        for p in msgs:
+            spec = schema.SPECS.get(p.name)
+            if spec is None:
+                if not self._node.has_parameter(p.name):
+                    return f"{p.name}: no such parameter on {self._node.get_fully_qualified_name()}"
+                continue
+            if spec.read_only and not self.unchanged(p):
+                return (f"{p.name}: read-only (fixed at start-up: give it with --params-file "
+                        f"or -p {p.name}:=VALUE)")
+            if p.value.type != ROS_TYPES[spec.type]:
+                value = Parameter.from_parameter_msg(p).value
+                if p.value.type in (ParameterType.PARAMETER_DOUBLE_ARRAY,
+                                    ParameterType.PARAMETER_INTEGER_ARRAY):
+                    value = list(value)
+                return _type_error(spec, p.value.type, value)
+            err = spec.check(normalize(spec, Parameter.from_parameter_msg(p).value))
+            if err:
+                return err
+        return None
+
+
+class AtomicParameterService(ParameterService):
+    """rclpy's parameter services, with ``set_parameters`` all-or-nothing per request.
+
+    A multi-parameter ``set_parameters`` request is applied as one
+    ``set_parameters_atomically``: every result then carries the same
+    outcome, and a refusal's reason names the parameter at fault. Setting a
+    read-only parameter to the value it has is accepted as a no-op (so a
+    ``dump`` loads back); any other value is refused.
+    """
+
+    def __init__(self, node, gate: ParameterGate):
+        self._gate = gate
+        super().__init__(node)
+
+    def _apply(self, msgs) -> SetParametersResult:
+        node = self._get_node()
+        err = self._gate.precheck(msgs)
+        if err:
+            return SetParametersResult(successful=False, reason=err)
+        # a read-only parameter "set" to its current value (a dump loaded back) is a no-op
+        msgs = [p for p in msgs if not (p.name in schema.SPECS and schema.SPECS[p.name].read_only
+                                        and self._gate.unchanged(p))]
+        if not msgs:
+            return SetParametersResult(successful=True)
+        try:
+            return node.set_parameters_atomically([Parameter.from_parameter_msg(p) for p in msgs])
+        except ParameterNotDeclaredException as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        except Exception as exc:  # a request never crashes the node
+            return SetParametersResult(successful=False, reason=f"cannot set: {exc!r}")
+
+    def _set_parameters_callback(self, request, response):
+        if not request.parameters:
+            return response
+        result = self._apply(request.parameters)
+        response.results = [SetParametersResult(successful=result.successful, reason=result.reason)
+                            for _ in request.parameters]
+        return response
+
+    def _set_parameters_atomically_callback(self, request, response):
+        response.result = self._apply(request.parameters)
+        return response
+
