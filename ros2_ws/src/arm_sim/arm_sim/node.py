@@ -49,6 +49,7 @@ import json
 import math
 import os
 import signal
+import sys
 import threading
 import time
 from pathlib import Path
@@ -78,6 +79,7 @@ __all__ = ["ArmSimNode", "main"]
 
 _SETTLE_S = 0.25          # after the first matches, for the remaining endpoints to match
 _STATS_PERIOD_S = 1.0
+_SWITCH_INTERVAL_S = 2e-4
 _SPIN_SLICE_S = 0.05      # executor slice: how soon a signal or the end of a run is seen
 _WARN_THROTTLE_S = 1.0
 _TYPES = {
@@ -263,7 +265,8 @@ class ArmSimNode(Node):
             try:
                 os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(prio))
             except (OSError, AttributeError) as exc:
-                self.get_logger().warning(f"realtime_priority {prio}: {exc}; normal scheduling")
+                self.get_logger().info(f"realtime_priority {prio} not permitted ({exc}): "
+                                       "normal scheduling")
         stats = self.stats
         with self._lock:
             pacer = Pacer(self._dt)
@@ -401,6 +404,9 @@ def main(args=None) -> int:
     statistics still go out before shutdown.
     """
     dds.ensure_local_dds()
+    # a thread waiting for the GIL waits up to the switch interval (5 ms by default) when
+    # another one runs Python: keep the stepping thread's worst case well under a period
+    sys.setswitchinterval(_SWITCH_INTERVAL_S)
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = threading.Event()
 

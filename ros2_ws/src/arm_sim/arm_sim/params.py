@@ -103,8 +103,9 @@ PARAMETERS: tuple[Param, ...] = (
     Param("gui", "bool", False, "", "open the pybullet GUI (needs a display)"),
     Param("stats_file", "string", "", "",
           "write the final run statistics as JSON to this path at shutdown; '' = none"),
-    Param("realtime_priority", "int", 0, "",
-          "realtime clock: SCHED_FIFO priority (1-99) of the stepping thread when permitted; "
+    Param("realtime_priority", "int", 50, "",
+          "realtime clock: SCHED_FIFO priority (1-99) of the stepping thread when the OS "
+          "permits (else normal scheduling, logged); 50 as ros2_control's controller_manager; "
           "0 keeps the normal scheduler"),
 )
 _BY_NAME = {p.name: p for p in PARAMETERS}

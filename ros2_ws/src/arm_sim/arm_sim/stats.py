@@ -25,8 +25,8 @@ Keys of :meth:`RunStats.as_dict` (counts since the run started or was reset):
                             (zero torque applied until the next valid command)
 ``timed_out_steps``         steps taken with zero torque because of that
 ``disturbance_nonfinite``   steps where d(t) was not finite (that joint got 0)
-``answer_latency_us``       ``{"p50", "p99", "max"}``: JointState published to the first
-                            valid command received after it, over the last 60 s
+``answer_latency_us``       ``{"p50", "p99", "max", "count"}``: JointState published to the
+                            first valid command received after it (10 us bins; max exact)
 ``resets``                  ``~/reset`` calls
 ``final``                   true in the message published at shutdown
 ==========================  =======================================================
@@ -36,10 +36,12 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["RunStats", "LATENCY_WINDOW"]
+__all__ = ["RunStats", "LATENCY_BIN_S", "LATENCY_BINS"]
 
-#: Answer latencies kept for the percentiles (60 s at 1 kHz).
-LATENCY_WINDOW = 60_000
+#: Answer latencies go into a histogram (a snapshot then costs microseconds, not the
+#: milliseconds of a percentile over a long array, which would stall the stepping thread).
+LATENCY_BIN_S = 1e-5
+LATENCY_BINS = 10_000  # 0 .. 100 ms; later answers land in the last bin
 
 
 class RunStats:
@@ -49,7 +51,7 @@ class RunStats:
         self.n = n_joints
         self.clock = clock
         self.target_rate_hz = float(target_rate_hz)
-        self._lat = np.zeros(LATENCY_WINDOW)
+        self._hist = np.zeros(LATENCY_BINS, dtype=np.int64)
         self.resets = 0
         self.clear()
 
@@ -69,24 +71,34 @@ class RunStats:
         self.late_steps = 0
         self.resyncs = 0
         self.max_late = 0.0
+        self._hist[:] = 0
         self._lat_n = 0
+        self._lat_max = 0.0
 
     def add_latency(self, seconds: float) -> None:
-        self._lat[self._lat_n % LATENCY_WINDOW] = seconds
+        i = int(seconds / LATENCY_BIN_S)
+        self._hist[i if i < LATENCY_BINS else LATENCY_BINS - 1] += 1
         self._lat_n += 1
+        if seconds > self._lat_max:
+            self._lat_max = seconds
 
     @property
     def dropped(self) -> int:
         return self.dropped_nonfinite + self.dropped_length
 
     def latency_us(self) -> dict:
-        n = min(self._lat_n, LATENCY_WINDOW)
+        """Percentiles of the answer latency: the upper edge of the bin holding them [us]."""
+        n = self._lat_n
         if n == 0:
             return {"p50": None, "p99": None, "max": None, "count": 0}
-        lat = self._lat[:n] * 1e6
-        p50, p99 = np.percentile(lat, (50, 99))
-        return {"p50": round(float(p50), 1), "p99": round(float(p99), 1),
-                "max": round(float(lat.max()), 1), "count": int(self._lat_n)}
+        cum = np.cumsum(self._hist)
+        edge = LATENCY_BIN_S * 1e6
+
+        def pct(p):
+            return round(float((np.searchsorted(cum, p * n) + 1) * edge), 1)
+
+        return {"p50": pct(0.5), "p99": pct(0.99), "max": round(float(self._lat_max) * 1e6, 1),
+                "count": int(n)}
 
     def as_dict(self, *, dt: float, wall_time: float, final: bool = False) -> dict:
         """The JSON object of the module doc."""

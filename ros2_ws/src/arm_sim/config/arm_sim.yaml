@@ -29,4 +29,4 @@ arm_sim:
     duration: 0.0                # [s] sim time, then exit; 0 = until shut down
     gui: false
     stats_file: ""               # final run statistics as JSON; "" = none
-    realtime_priority: 0         # SCHED_FIFO priority of the stepping thread; 0 = normal
+    realtime_priority: 50        # SCHED_FIFO priority of the stepping thread if permitted; 0 = normal

@@ -50,3 +50,19 @@ def test_a_long_stall_reanchors_instead_of_bursting():
 def test_pacer_rejects_a_non_positive_period():
     with pytest.raises(ValueError, match="period"):
         Pacer(0.0)
+
+
+def test_latency_percentiles_come_from_10us_bins():
+    from arm_sim.stats import RunStats
+
+    stats = RunStats(2, "lockstep", 1000.0)
+    for us in range(1, 1001):  # 1 .. 1000 us, uniform
+        stats.add_latency(us * 1e-6)
+    lat = stats.latency_us()
+    # exact p50 = 500 us, p99 = 990 us; reported as the upper edge of their 10 us bin
+    assert lat["count"] == 1000 and lat["max"] == 1000.0
+    assert 500.0 <= lat["p50"] <= 510.0 and 990.0 <= lat["p99"] <= 1000.0
+    stats.add_latency(5.0)  # beyond the histogram: counted in the last bin, max exact
+    assert stats.latency_us()["max"] == 5e6
+    stats.clear()
+    assert stats.latency_us()["count"] == 0

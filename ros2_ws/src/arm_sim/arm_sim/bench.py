@@ -1,0 +1,231 @@
+"""Benchmarks of the simulator node: ``python -m arm_sim.bench {realtime,lockstep} ...``.
+
+``realtime``: the node alone (no controller) for ``--duration`` s at 1 kHz; prints the
+achieved rate, late steps (> 0.5 ms past the deadline) and the node's CPU (psutil,
+sampled over the run, start-up excluded) as JSON.
+
+``lockstep``: the node in lockstep against a minimal echo controller process
+(``python -m arm_sim.bench echo``: answers every JointState with a PD torque from
+its callback) for ``--duration`` s of sim time; prints steps per wall second and the
+real-time factor, and both processes' CPU.
+
+Each run claims a free ROS domain (``ftc_msgs_py.dds``) and keeps DDS on loopback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+__all__ = ["main", "run_realtime", "run_lockstep", "echo_main"]
+
+_READY_MARK = "clock at"  # the node's first log line: parameters loaded, Sim built
+
+
+def _start(args, env, log_path):
+    log = open(log_path, "w")
+    return subprocess.Popen(args, env=env, stdout=log, stderr=subprocess.STDOUT), log
+
+
+def _wait_for_text(path: Path, text: str, timeout: float) -> None:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if text in path.read_text(errors="replace"):
+            return
+        time.sleep(0.05)
+    raise TimeoutError(f"{text!r} not in {path} after {timeout} s")
+
+
+class _CpuMeter:
+    """CPU share of one process over an interval, sampled (survives the process exiting)."""
+
+    def __init__(self, pid: int):
+        import psutil
+
+        self._p = psutil.Process(pid)
+        self.first = self.last = None
+
+    def sample(self) -> None:
+        try:
+            t = self._p.cpu_times()
+        except Exception:  # noqa: BLE001 - the process has exited: keep the last sample
+            return
+        s = (time.monotonic(), t.user + t.system)
+        if self.first is None:
+            self.first = s
+        self.last = s
+
+    @property
+    def pct(self) -> float | None:
+        if self.first is None or self.last is None or self.last[0] <= self.first[0]:
+            return None
+        return round(100.0 * (self.last[1] - self.first[1]) / (self.last[0] - self.first[0]), 1)
+
+
+def _env() -> dict:
+    from ftc_msgs_py.dds import claim_free_domain
+
+    env = dict(os.environ)
+    env.pop("ROS_DOMAIN_ID", None)
+    claim_free_domain(env, respect_user=False)
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
+
+
+def _sim_args(params: dict) -> list[str]:
+    args = [sys.executable, "-m", "arm_sim.node", "--ros-args"]
+    for k, v in params.items():
+        args += ["-p", f"{k}:={json.dumps(v) if not isinstance(v, bool) else str(v).lower()}"]
+    return args
+
+
+def _run_measured(procs: dict, tmp: Path, stats_path: Path, duration: float) -> dict:
+    meters = {name: _CpuMeter(p.pid) for name, (p, _) in procs.items()}
+    sim = procs["arm_sim"][0]
+    deadline = time.monotonic() + duration + 60.0
+    while sim.poll() is None and time.monotonic() < deadline:
+        for m in meters.values():
+            m.sample()
+        time.sleep(0.25)
+    if sim.poll() is None:
+        sim.terminate()
+    sim.wait(timeout=15)
+    stats = json.loads(stats_path.read_text())
+    return {"stats": stats, "cpu_pct": {name: m.pct for name, m in meters.items()}}
+
+
+def run_realtime(duration: float = 20.0, *, priority: int = 0) -> dict:
+    """The node alone in realtime for ``duration`` s; see the module doc."""
+    env = _env()
+    with tempfile.TemporaryDirectory(prefix="arm_sim_bench_") as d:
+        tmp = Path(d)
+        stats_path = tmp / "stats.json"
+        log_path = tmp / "sim.log"
+        params = {"clock": "realtime", "duration": float(duration), "wait_for_controller": 0.0,
+                  "stats_file": str(stats_path), "realtime_priority": int(priority)}
+        sim, log = _start(_sim_args(params), env, log_path)
+        try:
+            _wait_for_text(log_path, _READY_MARK, 60.0)
+            time.sleep(0.3)
+            out = _run_measured({"arm_sim": (sim, log)}, tmp, stats_path, duration)
+        finally:
+            if sim.poll() is None:
+                sim.kill()
+            log.close()
+    s = out["stats"]
+    return {"mode": "realtime", "duration_s": duration, "priority": priority,
+            "rate_hz": s["rate_hz"], "steps": s["steps"], "late_steps": s["late_steps"],
+            "late_pct": s["late_pct"], "max_late_us": s["max_late_us"],
+            "resyncs": s["resyncs"], "cpu_pct": out["cpu_pct"]["arm_sim"]}
+
+
+def run_lockstep(duration: float = 20.0) -> dict:
+    """The node in lockstep against the echo controller for ``duration`` sim seconds."""
+    env = _env()
+    with tempfile.TemporaryDirectory(prefix="arm_sim_bench_") as d:
+        tmp = Path(d)
+        stats_path = tmp / "stats.json"
+        echo, echo_log = _start([sys.executable, "-m", "arm_sim.bench", "echo"], env,
+                                tmp / "echo.log")
+        params = {"clock": "lockstep", "duration": float(duration), "wait_for_controller": 30.0,
+                  "stats_file": str(stats_path)}
+        sim, sim_log = _start(_sim_args(params), env, tmp / "sim.log")
+        try:
+            _wait_for_text(tmp / "sim.log", "controller found", 60.0)
+            out = _run_measured({"arm_sim": (sim, sim_log), "echo": (echo, echo_log)}, tmp,
+                                stats_path, duration)
+        finally:
+            for p in (sim, echo):
+                if p.poll() is None:
+                    p.terminate()
+                    try:
+                        p.wait(timeout=10)
+                    except subprocess.TimeoutExpired:
+                        p.kill()
+            sim_log.close()
+            echo_log.close()
+    s = out["stats"]
+    return {"mode": "lockstep", "duration_s": duration, "steps": s["steps"],
+            "steps_per_s": s["rate_hz"], "realtime_factor": s["realtime_factor"],
+            "lockstep_timeouts": s["lockstep_timeouts"], "answer_latency_us": s["answer_latency_us"],
+            "cpu_pct": out["cpu_pct"]}
+
+
+def echo_main() -> int:
+    """A minimal controller: one PD command per JointState, published from the callback."""
+    import threading
+
+    import rclpy
+    from rclpy.experimental import EventsExecutor
+    from rclpy.signals import SignalHandlerOptions
+    from rclpy.task import Future
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+
+    from ftc_msgs_py import convert, dds, names, qos
+
+    dds.ensure_local_dds()
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    import signal
+
+    stop = threading.Event()
+    for s in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(s, lambda *_: stop.set())
+    node = rclpy.create_node("arm_sim_bench_echo")
+    pub = node.create_publisher(Float64MultiArray, names.TOPIC_COMMANDS,
+                                qos.profile(names.TOPIC_COMMANDS))
+    cmd = convert.make_command(2)
+
+    def on_state(msg):
+        q, dq = msg.position, msg.velocity
+        convert.fill_command(cmd, (20.0 * (0.3 - q[0]) - 4.0 * dq[0] + 15.0,
+                                   10.0 * (0.2 - q[1]) - 2.0 * dq[1] + 3.0))
+        pub.publish(cmd)
+
+    node.create_subscription(JointState, names.TOPIC_JOINT_STATES, on_state,
+                             qos.profile(names.TOPIC_JOINT_STATES))
+    ex = EventsExecutor()
+    ex.add_node(node)
+    never = Future()
+    try:
+        while not stop.is_set():
+            ex.spin_until_future_complete(never, timeout_sec=0.05)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    sub = parser.add_subparsers(dest="mode", required=True)
+    rt = sub.add_parser("realtime", help="the node alone at 1 kHz")
+    rt.add_argument("--duration", type=float, default=20.0)
+    rt.add_argument("--priority", type=int, default=0, help="realtime_priority parameter")
+    rt.add_argument("--json", type=Path, default=None)
+    ls = sub.add_parser("lockstep", help="the node against the echo controller")
+    ls.add_argument("--duration", type=float, default=20.0)
+    ls.add_argument("--json", type=Path, default=None)
+    sub.add_parser("echo", help="(internal) the echo controller process")
+    args = parser.parse_args(argv)
+    if args.mode == "echo":
+        return echo_main()
+    if args.mode == "realtime":
+        result = run_realtime(args.duration, priority=args.priority)
+    else:
+        result = run_lockstep(args.duration)
+    text = json.dumps(result, indent=2)
+    print(text)
+    if args.json:
+        args.json.write_text(text + "\n", encoding="utf-8")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
