@@ -4,7 +4,7 @@ __all__ = [
     "JOINTS", "NODE_SIM", "NODE_CONTROLLER", "NODE_RECORDER",
     "TOPIC_JOINT_STATES", "TOPIC_COMMANDS", "TOPIC_CLOCK", "TOPIC_DIAGNOSTICS",
     "TOPIC_PARAMETER_EVENTS", "TOPIC_SIM_STATS", "TOPIC_CONTROLLER_STATS",
-    "TOPIC_TYPES", "RECORDED_TOPICS",
+    "TOPIC_TYPES", "RECORDED_TOPICS", "TOPIC_RECORDER_STATUS", "RECORDER_STATUS_TYPE",
 ]
 
 #: Joint names, in the order of the paper's model (joint 1 at the base).
@@ -28,6 +28,11 @@ TOPIC_PARAMETER_EVENTS = "/parameter_events"
 TOPIC_SIM_STATS = "/arm_sim/stats"
 #: std_msgs/String holding a JSON object: the controller's counters (1 Hz and at exit).
 TOPIC_CONTROLLER_STATS = "/ftc_controller/stats"
+
+#: std_msgs/String holding a JSON object: the recorder's matched publishers and message counts
+#: per topic (2 Hz and at exit). Not itself recorded (not in TOPIC_TYPES).
+TOPIC_RECORDER_STATUS = "/ftc_recorder/status"
+RECORDER_STATUS_TYPE = "std_msgs/msg/String"
 
 #: ROS type name of every topic above (the form rosbag2 writes in metadata).
 TOPIC_TYPES = {
