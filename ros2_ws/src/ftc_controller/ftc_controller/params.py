@@ -20,6 +20,8 @@
 
 from __future__ import annotations
 
+import array
+
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 ParameterType, SetParametersResult)
 from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
@@ -266,14 +268,25 @@ class AtomicParameterService(ParameterService):
         self._gate = gate
         super().__init__(node)
 
+    def _read_only_unchanged(self, msg) -> bool:
+        node = self._get_node()
+        if not node.has_parameter(msg.name) or not node.describe_parameter(msg.name).read_only:
+            return False
+        if msg.value.type != node.get_parameter(msg.name).type_.value:
+            return False
+        new = Parameter.from_parameter_msg(msg).value
+        old = node.get_parameter(msg.name).value
+        listy = (list, tuple, array.array)
+        return (list(new) if isinstance(new, listy) else new) == \
+            (list(old) if isinstance(old, listy) else old)
+
     def _apply(self, msgs) -> SetParametersResult:
         node = self._get_node()
+        # a read-only parameter "set" to its current value (a dump loaded back) is a no-op
+        msgs = [p for p in msgs if not self._read_only_unchanged(p)]
         err = self._gate.precheck(msgs)
         if err:
             return SetParametersResult(successful=False, reason=err)
-        # a read-only parameter "set" to its current value (a dump loaded back) is a no-op
-        msgs = [p for p in msgs if not (p.name in schema.SPECS and schema.SPECS[p.name].read_only
-                                        and self._gate.unchanged(p))]
         if not msgs:
             return SetParametersResult(successful=True)
         try:
