@@ -6,6 +6,11 @@ the logic is ``ftc_tools.analyze_bag`` (see its ``--help``). Examples::
 
     python scripts/analyze_bag.py runs/20250101-120000/bag
     python scripts/analyze_bag.py runs/A/bag --compare runs/B/bag --json out/ab.json
+
+``--replay-controller [--params FILE] [--set NAME=VALUE ...] [--replay-out DIR]`` re-runs
+the law on the recorded joint states instead (``ftc_tools.replay``, docs/replay.md)::
+
+    python scripts/analyze_bag.py runs/A/bag --replay-controller --set k2=7.0
 """
 
 import sys
@@ -17,4 +22,8 @@ _bootstrap.ensure()
 from ftc_tools.analyze_bag import main  # noqa: E402
 
 if __name__ == "__main__":
+    if "--replay-controller" in sys.argv[1:]:
+        from ftc_tools.replay import main as replay_main
+
+        sys.exit(replay_main(sys.argv[1:]))
     sys.exit(main(sys.argv[1:]))
