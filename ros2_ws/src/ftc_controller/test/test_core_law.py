@@ -222,7 +222,10 @@ def test_options_change_only_what_they_name(busy_state):
     s0 = law.init_state(0.0, q, dq, cfg)
     _, _, d0 = law.step(0.0, q, dq, s0, cfg)
     assert d0["D_hat"] == pytest.approx([0.5, -1.0])        # D_hat = gamma (dq - xi)
-    assert config().options == {"filter": "euler", "inv_je_max": math.inf, "d_hat0": 0.0, "margin_floor": 1e-9}
+    plain_tau, _, pd = law.step(t, q, dq, st, config(options={"tracking_map": False}))
+    assert pd["eps_e"] == pytest.approx(pd["e1"]) and pd["D_hat"] == pytest.approx(bd["D_hat"])
+    assert config().options == {"filter": "euler", "inv_je_max": math.inf, "d_hat0": 0.0,
+                                "tracking_map": True, "margin_floor": 1e-9}
 
 
 @pytest.mark.parametrize("kwargs, key", [
@@ -232,6 +235,7 @@ def test_options_change_only_what_they_name(busy_state):
     ({"gains": {"p": 1.5}}, "gains.p"),
     ({"options": {"filter": "rk4"}}, "options.filter"),
     ({"options": {"bogus": 1}}, "options.bogus"),
+    ({"options": {"tracking_map": "yes"}}, "options.tracking_map"),
     ({"law_name": "pid"}, "law"),
     ({"dt": 0.0}, "dt"),
 ])

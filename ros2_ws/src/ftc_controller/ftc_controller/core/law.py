@@ -116,6 +116,11 @@ class LawConfig:
         """True for NPFTCSC (observer, finite-time terms, tracking map)."""
         return self.law == "npftcsc"
 
+    @property
+    def tracking_map(self) -> bool:
+        """True when ``eps_e = Phie^-1(e1)``: NPFTCSC unless the option ``tracking_map`` is off."""
+        return self.ftc and bool(self.options["tracking_map"])
+
 
 @dataclass
 class ControllerState:
@@ -123,6 +128,8 @@ class ControllerState:
 
     ``W_hat`` ``(..., l, n)`` (column i = w_hat_i, eq. 18), ``xi`` (eq. 6),
     ``zeta1``, ``zeta2`` (eqs. 13-14), ``a_d`` (eq. 15), each ``(..., n)``.
+    :func:`step` never writes into the arrays of a state it is given (a next
+    state may share an unchanged array with its predecessor).
     """
 
     W_hat: np.ndarray
@@ -199,7 +206,7 @@ def init_state(t, q, dq, config: LawConfig, sample=None) -> ControllerState:
     cols = _sample_columns(sample, fast=False)
     a = []
     for i in range(_N):
-        *_, a_i, _ = _joint_terms(config.ftc, q[..., i], dq[..., i], [c[i] for c in cols],
+        *_, a_i, _ = _joint_terms(config.tracking_map, q[..., i], dq[..., i], [c[i] for c in cols],
                                   g["k2"], config.options["inv_je_max"], config.options["margin_floor"])
         a.append(a_i)
     a_d = np.broadcast_to(np.stack(np.broadcast_arrays(*a), axis=-1), shape + (_N,)).copy()
@@ -350,7 +357,7 @@ def _step(t, q, dq, state, config, sample, out, *, fast):
     else:
         tau = np.stack(np.broadcast_arrays(*tau_c), axis=-1)
         shape = tau.shape
-        next_state = ControllerState(W_n, *(np.broadcast_to(allj[k], shape).copy() for k in _NEXT))
+        next_state = ControllerState(W_n, *(_full(allj[k], shape) for k in _NEXT))
         values = [q, dq] + [cols[k] for k in _SAMPLE_DIAG] + list(allj[:_NDIAG]) + [tau]
         diag = {}
         for j, (name, value) in enumerate(zip(DIAG_JOINT_FIELDS, values)):
@@ -382,7 +389,7 @@ def _elementwise(config, g, q, dq, s, xi, z1, z2, a_d, Wphi):
     k1, k2, k3, k4, k5, omega, gamma, p = (g[name] for name in ("k1", "k2", "k3", "k4", "k5", "omega",
                                                                  "gamma", "p"))
     eps1, eps_r, e1, eps_e, eps2, J2, P2t, a, floored = _joint_terms(
-        ftc, q, dq, s, k2, opts["inv_je_max"], opts["margin_floor"])
+        config.tracking_map, q, dq, s, k2, opts["inv_je_max"], opts["margin_floor"])
     if opts["filter"] == "exact":                   # eq. 15, exact step for a held a
         decay = math.exp(-dt / omega) if type(omega) is float else np.exp(-dt / omega)
         a_d_n = a + (a_d - a) * decay
@@ -403,9 +410,10 @@ def _elementwise(config, g, q, dq, s, xi, z1, z2, a_d, Wphi):
             u, xi_n, z1_n, z2_n, a_d_n, v2 / J2, floored)
 
 
-def _joint_terms(ftc, q, dq, s, k2, inv_je_max, floor):
+def _joint_terms(tracking_map, q, dq, s, k2, inv_je_max, floor):
     """Eqs. 7-9 and 16 for one joint: the mapped states and the virtual control ``a``.
 
+    ``tracking_map`` False: ``eps_e = e1`` (``Je = 1``, ``Phie_t = 0``).
     ``s`` is the joint's column of the sample in :data:`SAMPLE_FIELDS` order.
     Returns ``(eps1, eps_r, e1, eps_e, eps2, J2, Phi2_t, a, floored)``.
     """
@@ -417,7 +425,7 @@ def _joint_terms(ftc, q, dq, s, k2, inv_je_max, floor):
     eps_r_dot = (yd_dot - P1tr) / J1r
     e1 = eps1 - eps_r                                              # eq. 9
     floored = f1 | fr | f2
-    if ftc:                                                        # tracking map (Remark 10)
+    if tracking_map:                                               # tracking map (Remark 10)
         eps_e, Je, Pet, fe = _invert(e1, tl, th, tdl, tdh, floor)
         inv_je = 1.0 / Je
         if inv_je_max != math.inf:
@@ -447,8 +455,9 @@ def _sample_columns(sample, fast):
     return [_columns(getattr(sample, name), fast) for name in SAMPLE_FIELDS]
 
 
-def _stack(cols):
-    return np.stack(np.broadcast_arrays(*cols), axis=-1)
+def _full(x, shape):
+    """``x`` as an array of ``shape`` (fresh results pass through; broadcast ones are copied)."""
+    return x if x.shape == shape else np.broadcast_to(x, shape).copy()
 
 
 def _expand(g, k):
@@ -500,6 +509,9 @@ def _checked_options(options: dict) -> dict:
     d0 = np.asarray(out["d_hat0"], dtype=float)
     if d0.ndim > 1 or (d0.ndim == 1 and d0.shape[0] != _N) or not np.all(np.isfinite(d0)):
         raise ValueError(f"options.d_hat0: must be one finite number or {_N}, got {out['d_hat0']!r}")
+    if not isinstance(out["tracking_map"], (bool, int, float)) or out["tracking_map"] not in (0, 1):
+        raise ValueError(f"options.tracking_map: must be true or false, got {out['tracking_map']!r}")
+    out["tracking_map"] = bool(out["tracking_map"])
     floor = out["margin_floor"]
     if isinstance(floor, bool) or not isinstance(floor, (int, float)) or not 0.0 < floor < 0.01:
         raise ValueError(f"options.margin_floor: must be in (0, 0.01), got {floor!r}")

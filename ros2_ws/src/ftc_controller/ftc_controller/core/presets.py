@@ -46,6 +46,9 @@ OPTIONS = {
     "d_hat0": (0.0,
                "initial observer estimate D_hat(0), one value for all joints or one "
                "per joint: xi(0) = q'(0) - D_hat0/gamma (paper: 0)"),
+    "tracking_map": (True,
+                     "NPFTCSC with the prescribed tracking-error map of Remark 10 (paper); false: "
+                     "eps_e = e1 (Je = 1, Phie_t = 0), observer and finite-time terms kept"),
     "margin_floor": (1e-9,
                      "floor of the map margins x - lo, hi - x as a fraction of the "
                      "bound width (numerical guard, counted when hit; not in the paper)"),
