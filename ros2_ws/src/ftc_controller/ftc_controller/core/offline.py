@@ -103,11 +103,13 @@ class SimResult:
 
 
 def plant_params(model: ArmModel | None = None, models=None) -> tuple:
-    """``(p1, p2, p3, p4, p5, g)`` of one model (floats) or of many (each ``(B,)``)."""
-    if models is not None:
-        arr = np.array([list(m.p) + [m.g] for m in models], dtype=float)
-        return tuple(arr[:, j] for j in range(6))
-    return tuple(float(v) for v in model.p) + (float(model.g),)
+    """Constants of :func:`accel`: ``(p2, p3, p1 - p2, p4 g, p5 g)`` of one model (floats) or many (``(B,)``)."""
+    if models is None:
+        models = [model]
+    arr = np.array([[m.p[1], m.p[2], m.p[0] - m.p[1], m.p[3] * m.g, m.p[4] * m.g] for m in models], dtype=float)
+    if model is not None and len(models) == 1:
+        return tuple(float(v) for v in arr[0])
+    return tuple(arr[:, j] for j in range(arr.shape[1]))
 
 
 def accel(P, q1, q2, w1, w2, u1, u2, xp=math):
@@ -116,17 +118,17 @@ def accel(P, q1, q2, w1, w2, u1, u2, xp=math):
     ``P`` from :func:`plant_params`; arguments are floats (``xp=math``) or
     arrays (``xp=numpy``); ``u`` is the torque plus the disturbance.
     """
-    p1, p2, p3, p4, p5, g = P
+    p2, p3, p12, p4g, p5g = P
     c2 = xp.cos(q2)
     h = p3 * xp.sin(q2)
-    g12 = p5 * g * xp.cos(q1 + q2)
-    m11 = p1 + p2 + 2.0 * p3 * c2
-    m12 = p2 + p3 * c2
+    g12 = p5g * xp.cos(q1 + q2)
+    m12 = p2 + p3 * c2                     # M = [[p1 + p2 + 2 p3 c2, p2 + p3 c2], [p2 + p3 c2, p2]]
+    m11 = p12 + 2.0 * m12
     # C q' = [-h w2 w1 - h (w1 + w2) w2,  h w1^2],  G = [p4 g cos q1 + g12, g12]
-    r1 = u1 + h * w2 * (2.0 * w1 + w2) - p4 * g * xp.cos(q1) - g12
+    r1 = u1 + h * w2 * (w1 + w1 + w2) - p4g * xp.cos(q1) - g12
     r2 = u2 - h * w1 * w1 - g12
-    det = m11 * p2 - m12 * m12
-    return (p2 * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det
+    inv = 1.0 / (m11 * p2 - m12 * m12)
+    return (p2 * r1 - m12 * r2) * inv, (m11 * r2 - m12 * r1) * inv
 
 
 def rk4_step(P, x, u0, um, u1, h, xp=math):
@@ -342,7 +344,7 @@ def _run_batch(config, model, scenario, t, substeps, batch, progress):
     if "floored" in full:
         full["floored"] = np.zeros((T, B), dtype=bool)
     # metrics in chunks: the per-run fields they need, kept only for the chunk
-    chunk = min(T, 2000)
+    chunk = min(T, 500)
     mbuf = {f: np.full((chunk, B, _N), np.nan) for f in ("q", "dq", "e1", "tau")}
     mbuf["floored"] = np.zeros((chunk, B), dtype=bool)
     totals = None
