@@ -8,7 +8,7 @@ package_name = 'arm_sim'
 
 # Data files are globbed so that the list follows the tree: ament_python
 # installs them under share/arm_sim/ (found again by ftc_msgs_py.paths).
-data_dirs = ['config', 'urdf']
+data_dirs = ['config', 'urdf', 'doc']
 data_files = [
     ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
     ('share/' + package_name, ['package.xml']),

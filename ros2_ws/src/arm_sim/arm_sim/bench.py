@@ -153,7 +153,8 @@ def run_lockstep(duration: float = 20.0) -> dict:
     s = out["stats"]
     return {"mode": "lockstep", "duration_s": duration, "steps": s["steps"],
             "steps_per_s": s["rate_hz"], "realtime_factor": s["realtime_factor"],
-            "lockstep_timeouts": s["lockstep_timeouts"], "answer_latency_us": s["answer_latency_us"],
+            "lockstep_timeouts": s["lockstep_timeouts"],
+            "answer_latency_us": s["answer_latency_us"],
             "cpu_pct": out["cpu_pct"]}
 
 

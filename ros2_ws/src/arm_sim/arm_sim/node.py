@@ -54,7 +54,6 @@ import threading
 import time
 from pathlib import Path
 
-import numpy as np
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.duration import Duration
@@ -114,9 +113,12 @@ class ArmSimNode(Node):
         cfg = load_config(values)
         self.cfg: SimConfig = cfg
         self._disturbance = _disturbance(cfg.disturbance, cfg.n)
+        # scalar closures of the expressions: the 1 kHz path evaluates them without numpy
+        self._d_fns = (tuple(e.float_fn for e in self._disturbance.exprs)
+                       if self._disturbance is not None else ())
         self._dt = cfg.dt
         self._lockstep = cfg.clock == "lockstep"
-        self._limit = np.asarray(cfg.torque_limit)
+        self._limit = tuple(float(x) for x in cfg.torque_limit)
         self._zero = (0.0,) * cfg.n
         self.stats = RunStats(cfg.n, cfg.clock, cfg.rate_hz)
         self._lock = threading.Lock()
@@ -237,14 +239,12 @@ class ArmSimNode(Node):
         """One physics step with ``tau + d(t_k)``; publish state ``k + 1``."""
         t = self._k * self._dt
         total = list(tau)
-        if self._disturbance is not None:
-            d = self._disturbance.value(t)
-            for i in range(len(total)):
-                di = float(d[i])
-                if math.isfinite(di):
-                    total[i] += di
-                else:
-                    self.stats.disturbance_nonfinite += 1
+        for i, fn in enumerate(self._d_fns):
+            di = fn(t)
+            if math.isfinite(di):
+                total[i] += di
+            else:
+                self.stats.disturbance_nonfinite += 1
         q, dq = self.sim.step(total)
         self._last_step_at = time.monotonic()
         self._k += 1
@@ -292,27 +292,37 @@ class ArmSimNode(Node):
     def _on_command(self, msg: Float64MultiArray) -> None:
         now = time.monotonic()
         n = self.cfg.n
-        try:
-            tau = convert.command_array(msg, n)
-        except ValueError as exc:
+        data = msg.data
+        # the same checks as convert.command_array, in plain Python for two joints (numpy
+        # costs more than the check here); the bad path asks command_array for its message
+        if len(data) != n or not all(math.isfinite(x) for x in data):
+            try:
+                convert.command_array(msg, n)
+                reason = "invalid command"
+            except ValueError as exc:
+                reason = str(exc)
             with self._lock:
-                if len(msg.data) != n:
+                if len(data) != n:
                     self.stats.dropped_length += 1
                 else:
                     self.stats.dropped_nonfinite += 1
-            self.get_logger().warning(f"dropping command on {names.TOPIC_COMMANDS}: {exc}",
+            self.get_logger().warning(f"dropping command on {names.TOPIC_COMMANDS}: {reason}",
                                       throttle_duration_sec=_WARN_THROTTLE_S)
             return
-        lim = self._limit
-        over = np.abs(tau) > lim
+        tau = [float(x) for x in data]
         with self._lock:
             stats = self.stats
-            if over.any():
-                tau = np.clip(tau, -lim, lim)
-                stats.saturated += 1
-                for i in np.flatnonzero(over):
+            clipped = False
+            for i, lim in enumerate(self._limit):
+                if tau[i] > lim:
+                    tau[i], clipped = lim, True
                     stats.saturated_by_joint[i] += 1
-            tau = tuple(tau.tolist())
+                elif tau[i] < -lim:
+                    tau[i], clipped = -lim, True
+                    stats.saturated_by_joint[i] += 1
+            if clipped:
+                stats.saturated += 1
+            tau = tuple(tau)
             stats.commands += 1
             self._cmd = (tau, now, self._k)
             self._timed_out = False

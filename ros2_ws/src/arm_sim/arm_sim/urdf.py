@@ -74,7 +74,8 @@ def _link(name: str, mass: float, length: float, lc: float, inertia: float, colo
     <inertial>
       <origin xyz="{_num(lc)} 0 0" rpy="0 0 0"/>
       <mass value="{_num(mass)}"/>
-      <inertia ixx="{_num(axial)}" ixy="0" ixz="0" iyy="{_num(inertia)}" iyz="0" izz="{_num(inertia)}"/>
+      <inertia ixx="{_num(axial)}" ixy="0" ixz="0" iyy="{_num(inertia)}" iyz="0" \
+izz="{_num(inertia)}"/>
     </inertial>
     <visual>
       <origin xyz="{_num(length / 2)} 0 0" rpy="0 0 0"/>

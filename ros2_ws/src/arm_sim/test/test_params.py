@@ -54,3 +54,10 @@ def test_every_bad_parameter_is_named_with_its_value():
     # the model is only built from valid numbers; its own check names model.l1
     with pytest.raises(ConfigError, match="model.l1"):
         load_config({"model.l1": -1.0})
+
+
+def test_parameters_doc_is_generated_from_the_schema():
+    from arm_sim.params import doc_path, doc_text
+
+    # regenerate with: python -m arm_sim.params
+    assert doc_path().read_text(encoding="utf-8") == doc_text()

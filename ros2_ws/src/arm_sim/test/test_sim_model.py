@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from arm_sim.sim import Sim
-from ftc_controller.core.model import ArmModel, coriolis_matrix, forward_dynamics, gravity, mass_matrix
+from ftc_controller.core.model import (ArmModel, coriolis_matrix, forward_dynamics, gravity,
+                                        mass_matrix)
 
 LCS = (0.5, 1.0)  # lc = l/2 (default) and lc = l (the reading that gives the paper's CE)
 
