@@ -107,6 +107,9 @@ class ControlLoop:
         contiguous = all(b - a == n for a, b in zip(starts, starts[1:]))
         self._joint_block = (slice(starts[0], starts[-1] + n) if contiguous else None)
         self._joint_shape = (len(DIAG_JOINT_FIELDS), n)
+        # the law writes its per-joint diagnostics straight into this view of the buffer
+        self._joint_out = (self.diag[self._joint_block].reshape(self._joint_shape)
+                           if contiguous else None)
         self._sl_t = DIAGNOSTICS.slice("t").start
         self._sl_tau = DIAGNOSTICS.slice("tau")
         self._sl_w = DIAGNOSTICS.slice("w_norm").start
@@ -216,7 +219,7 @@ class ControlLoop:
         if outside is not None:
             c["violations"] += 1
 
-        tau_cmd, next_state, d = step(t, q, dq, self.state, law, sample)
+        tau_cmd, next_state, d = step(t, q, dq, self.state, law, sample, self._joint_out)
         saturated = False
         tau = []
         for x, lim in zip(tau_cmd.tolist(), cfg.torque_limit.tolist()):
@@ -250,17 +253,13 @@ class ControlLoop:
         return STEPPED
 
     def _fill_law_diag(self, d: dict) -> None:
-        """Copy the law's per-joint fields into the diagnostics buffer.
+        """The law's per-joint fields into the diagnostics buffer.
 
         The layout holds ``DIAG_JOINT_FIELDS`` as one contiguous block in the
-        same order; when the step returned them as rows of one array (its
-        single-run fast path) that array goes in with one copy.
+        same order, passed to the step as its ``out``: then there is nothing
+        to copy. Otherwise (a layout that is not contiguous) field by field.
         """
-        base = getattr(d["q"], "base", None)
-        if (self._joint_block is not None and isinstance(base, np.ndarray)
-                and base.shape == self._joint_shape and base[0] is not None
-                and d["tau_cmd"].base is base and base.flags.c_contiguous):
-            self.diag[self._joint_block] = base.reshape(-1)
+        if self._joint_out is not None and d["q"].base is self._joint_out.base:
             return
         for sl, name in self._law_slices:
             self.diag[sl] = d[name]

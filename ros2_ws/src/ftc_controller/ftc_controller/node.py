@@ -41,7 +41,7 @@ import time
 import numpy as np
 
 from ftc_msgs_py import names, qos
-from ftc_msgs_py.convert import JointStateError, joint_state_arrays
+from ftc_msgs_py.convert import JointStateError, joint_state_arrays, stamp_to_sec
 from ftc_msgs_py.layouts import DIAGNOSTICS
 
 from .loop import DROPPED, NOT_ENGAGED, STEPPED, ControlLoop
@@ -134,13 +134,25 @@ class ControllerNode:
         if started_ns is None:
             started_ns = time.perf_counter_ns()
         loop = self.loop
-        try:
-            t, q, dq = joint_state_arrays(msg, loop.settings.joints)
-        except JointStateError as exc:
-            reason = classify_drop(exc)
-            loop.drop(reason)
-            self._say(reason, f"dropping a JointState: {exc}", warn=True)
-            return DROPPED
+        joints = loop.settings.joints
+        pos, vel, name = msg.position, msg.velocity, msg.name
+        # fast path: the names exactly in the order of ``joints`` (what the simulator and
+        # joint_state_broadcaster send), lengths right, every value finite; anything else
+        # (another order, missing, extra, duplicated, non-finite) goes through convert
+        if (len(name) == len(joints) and len(pos) == len(joints) and len(vel) == len(joints)
+                and tuple(name) == joints and all(map(math.isfinite, pos))
+                and all(map(math.isfinite, vel))):
+            t = stamp_to_sec(msg.header.stamp)
+            q = np.array(pos, dtype=float)
+            dq = np.array(vel, dtype=float)
+        else:
+            try:
+                t, q, dq = joint_state_arrays(msg, joints)
+            except JointStateError as exc:
+                reason = classify_drop(exc)
+                loop.drop(reason)
+                self._say(reason, f"dropping a JointState: {exc}", warn=True)
+                return DROPPED
         status = loop.on_state(t, q, dq, time.monotonic(), started_ns)
         self._last_q, self._last_dq = q, dq
         if status == STEPPED:

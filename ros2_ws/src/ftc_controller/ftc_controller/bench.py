@@ -1,0 +1,168 @@
+"""Benchmark of the controller step: the node's whole callback minus DDS, in process.
+
+``python -m ftc_controller.bench [--steps N] [--json FILE] [--profile]``
+
+Times :meth:`ftc_controller.node.ControllerNode.compute` (validate and
+match the JointState by name, sample the time signals, engagement checks,
+the law step, saturation, filling the command and diagnostics messages) on
+a real node in its own context with nothing subscribed, driven by states
+along the paper's reference (inside every bound, so every step runs the
+whole law), with the paper's 81-neuron layout. It also times the parts on
+the same inputs, so the core law's share is visible:
+
+- ``law_step_us``: ``core.law.step`` alone (the core-law helper's part);
+- ``sample_us``: ``TimeSignals.sample`` (the expressions helper's part);
+- ``convert_us``: ``ftc_msgs_py.convert.joint_state_arrays`` (the full
+  by-name matching; the node takes a checked fast path when the names come
+  in the order of ``joints``, as here).
+
+Prints JSON: ``controller_step_us`` (``{"p50", "p99"}``), the parts, and
+the machine's load average (the numbers are only as quiet as the machine).
+:func:`controller_step_us` is the function ``scripts/bench.py`` can call.
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import json
+import os
+import sys
+import time
+
+import numpy as np
+
+__all__ = ["controller_step_us", "main"]
+
+
+def _states(steps: int, dt: float):
+    """(t, q, dq) along y_d = 0.5 sin t with a small offset: inside every paper bound."""
+    for k in range(steps):
+        t = k * dt
+        q = [0.5 * np.sin(t) + 0.01, 0.5 * np.sin(t) - 0.01]
+        dq = [0.5 * np.cos(t), 0.5 * np.cos(t)]
+        yield t, q, dq
+
+
+def _pct(samples_ns) -> dict:
+    a = np.asarray(samples_ns, dtype=float) / 1e3
+    return {"p50": round(float(np.percentile(a, 50)), 2), "p99": round(float(np.percentile(a, 99)), 2)}
+
+
+def controller_step_us(steps: int = 20000, warmup: int = 1000, *, profile: bool = False,
+                       overrides: dict | None = None) -> dict:
+    """Time ``steps`` controller steps (after ``warmup``); see the module doc for the keys."""
+    from ftc_msgs_py.dds import ensure_local_dds
+
+    ensure_local_dds()
+    import rclpy
+    from rclpy.context import Context
+
+    from ftc_msgs_py.convert import joint_state_arrays, make_joint_state, sec_to_stamp
+
+    from .core.law import init_state, step
+    from .loop import STEPPED
+    from .node import ControllerNode
+
+    ctx = Context()
+    args = ["--ros-args"]
+    for k, v in (overrides or {}).items():
+        args += ["-p", f"{k}:={v}"]
+    rclpy.init(context=ctx, args=args)
+    try:
+        controller = ControllerNode(context=ctx)
+        law = controller.loop.settings.law
+        joints = controller.loop.settings.joints
+        msg = make_joint_state(joints)
+        total = []
+        statuses = {}
+        profiler = None
+        if profile:
+            import cProfile
+
+            profiler = cProfile.Profile()
+        gc.collect()
+        for k, (t, q, dq) in enumerate(_states(warmup + steps, law.dt)):
+            sec_to_stamp(t, msg.header.stamp)
+            msg.position = q
+            msg.velocity = dq
+            if profiler is not None and k == warmup:
+                profiler.enable()
+            t0 = time.perf_counter_ns()
+            status = controller.compute(msg, t0)
+            t1 = time.perf_counter_ns()
+            if k >= warmup:
+                total.append(t1 - t0)
+                statuses[status] = statuses.get(status, 0) + 1
+        if profiler is not None:
+            profiler.disable()
+        # the parts, on the same inputs
+        law_ns, sample_ns, validate_ns = [], [], []
+        state = None
+        for t, q, dq in _states(steps, law.dt):
+            sec_to_stamp(t, msg.header.stamp)
+            msg.position = q
+            msg.velocity = dq
+            a = time.perf_counter_ns()
+            _, qa, dqa = joint_state_arrays(msg, joints)
+            b = time.perf_counter_ns()
+            sample = law.signals.sample(t)
+            c = time.perf_counter_ns()
+            if state is None:
+                state = init_state(t, qa, dqa, law, sample)
+            d = time.perf_counter_ns()
+            _, state, _ = step(t, qa, dqa, state, law, sample)
+            e = time.perf_counter_ns()
+            validate_ns.append(b - a)
+            sample_ns.append(c - b)
+            law_ns.append(e - d)
+        out = {
+            "controller_step_us": _pct(total),
+            "law_step_us": _pct(law_ns),
+            "sample_us": _pct(sample_ns),
+            "convert_us": _pct(validate_ns),
+            "steps": steps,
+            "stepped": statuses.get(STEPPED, 0),
+            "neurons": law.rbf.size,
+            "preset": controller.gate.values["preset"],
+            "law": law.law,
+            "loadavg_1min": round(os.getloadavg()[0], 2),
+            "cpus": os.cpu_count(),
+        }
+        if profiler is not None:
+            import io
+            import pstats
+
+            buf = io.StringIO()
+            pstats.Stats(profiler, stream=buf).sort_stats("tottime").print_stats(20)
+            out["profile"] = buf.getvalue()
+        controller.destroy()
+        return out
+    finally:
+        rclpy.shutdown(context=ctx)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m ftc_controller.bench", description=__doc__.split("\n")[0])
+    ap.add_argument("--steps", type=int, default=20000)
+    ap.add_argument("--warmup", type=int, default=1000)
+    ap.add_argument("--json", default=None, help="also write the result to this file")
+    ap.add_argument("--profile", action="store_true", help="print a cProfile of the timed steps")
+    ap.add_argument("-p", action="append", default=[], metavar="NAME:=VALUE",
+                    help="parameter override, e.g. -p preset:=paper")
+    a = ap.parse_args(argv)
+    overrides = dict(item.split(":=", 1) for item in a.p)
+    result = controller_step_us(a.steps, a.warmup, profile=a.profile, overrides=overrides)
+    profile = result.pop("profile", None)
+    text = json.dumps(result, indent=2)
+    print(text)
+    if profile:
+        print(profile, file=sys.stderr)
+    if a.json:
+        with open(a.json, "w") as f:
+            f.write(text + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
