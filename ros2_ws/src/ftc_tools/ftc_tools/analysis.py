@@ -153,6 +153,9 @@ def loop_statistics(bag: bag_reader.Bag) -> dict:
         out["missing_steps"] = int(np.sum(np.maximum(np.rint(fwd / dt) - 1, 0)))
     else:
         out["missing_steps"] = 0
+    # states before the first one recorded (a recorder that matched the simulator late)
+    out["recorded_from"] = float(stamp[0])
+    out["unrecorded_start_steps"] = int(round(stamp[0] / dt)) if dt > 0 else 0
     dlog = np.diff(log) * 1e-6
     out["max_receive_gap_ms"] = float(np.max(dlog)) if dlog.size else None
     out["receive_gaps_over_5ms"] = int(np.sum(dlog > 5.0))
@@ -196,6 +199,13 @@ def loop_statistics(bag: bag_reader.Bag) -> dict:
 _PAIRING = ["diagnostics"]
 
 
+def _diag_field(diag: bag_reader.TopicData, name: str) -> np.ndarray | None:
+    for label, size, stride in diag.fields.get("dims") or []:
+        if label == name and size == 1:
+            return diag.fields["data"][:, stride]
+    return None
+
+
 def _answered_states(bag: bag_reader.Bag, js: bag_reader.TopicData, c: np.ndarray) -> np.ndarray:
     """For each JointState, the index of the command that answers it, or -1.
 
@@ -211,6 +221,11 @@ def _answered_states(bag: bag_reader.Bag, js: bag_reader.TopicData, c: np.ndarra
     out = np.full(n, -1, dtype=np.int64)
     diag = bag.topic(names.TOPIC_DIAGNOSTICS)
     t = bag_reader._diag_times(diag) if diag is not None and diag.count else None
+    if t is not None and t.size != c.size:
+        # diagnostics of states the controller did not step (not engaged) have no command
+        flags = _diag_field(diag, "flags")
+        if flags is not None:
+            t = t[(np.nan_to_num(flags).astype(np.int64) & FLAGS["engaged"]) != 0]
     if t is not None and t.size == c.size and c.size:
         import bisect
 
@@ -258,11 +273,14 @@ def parameter_events(bag: bag_reader.Bag) -> list[dict]:
     return changes
 
 
-def _controller_setting(params: list[dict], name: str):
+def _controller_setting(params: list[dict], name: str, stats: dict | None = None):
+    """The controller's last value of ``name``: parameter events, else its stats."""
     value = None
     for p in params:
         if p["node"].lstrip("/") == names.NODE_CONTROLLER and p["name"] == name and p["kind"] != "deleted":
             value = p["value"]
+    if value is None and stats:
+        value = stats.get(name)
     return value
 
 
@@ -302,8 +320,9 @@ def analyze(path, *, rebuild_metadata: bool = True, tau_rated=None) -> dict:
     params = parameter_events(bag)
     report["parameters"] = params
     report["retunes"] = [p for p in params if p["kind"] == "changed"]
-    report["law"] = _controller_setting(params, "law")
-    report["preset"] = _controller_setting(params, "preset")
+    ctl = report["loop"].get("controller_stats")
+    report["law"] = _controller_setting(params, "law", ctl)
+    report["preset"] = _controller_setting(params, "preset", ctl)
     sim = report["loop"].get("sim_stats") or {}
     report["clock"] = sim.get("clock")
     report["_trace"] = trace
@@ -373,12 +392,19 @@ def format_summary(report: dict) -> str:
                 shown = ", ".join(f"{i['start']:.3f}-{i['end']:.3f} s" for i in iv[:5])
                 more = f" (+{len(iv) - 5} more)" if len(iv) > 5 else ""
                 lines.append(f"  {name}: {shown}{more}")
+    if loop.get("unrecorded_start_steps"):
+        lines.append(f"warning: the bag starts at t = {loop['recorded_from']:.3f} s: the first "
+                     f"{loop['unrecorded_start_steps']} states were not recorded")
+    diag_t0 = (report.get("_trace") or {}).get("t")
+    if diag_t0 is not None and diag_t0.size and loop.get("joint_states") and \
+            diag_t0[0] - loop.get("recorded_from", 0.0) > 0.0105:
+        lines.append(f"warning: the controller's diagnostics start at t = {diag_t0[0]:.3f} s")
     lat = loop.get("latency_us") or {}
     lines.append(f"loop: {loop.get('joint_states', 0)} JointStates, achieved {_fmt(loop.get('rate_hz'), '.1f')} Hz "
                  f"(sim {_fmt(loop.get('sim_rate_hz'), '.1f')} Hz, realtime factor "
                  f"{_fmt(loop.get('realtime_factor'), '.3f')}), late steps {loop.get('late_steps')}, "
                  f"missing steps {loop.get('missing_steps')}")
-    lines.append(f"latency JointState->command (receive times): p50 {_fmt(lat.get('p50'), '.0f')} us, "
+    lines.append(f"latency JointState->command ({loop.get('latency_source', 'receive times')}): p50 {_fmt(lat.get('p50'), '.0f')} us, "
                  f"p99 {_fmt(lat.get('p99'), '.0f')} us, max {_fmt(lat.get('max'), '.0f')} us; "
                  f"unanswered {loop.get('unanswered')}, dropped {loop.get('dropped')}")
     if "compute_us" in loop:

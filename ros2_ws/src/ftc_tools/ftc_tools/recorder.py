@@ -24,8 +24,13 @@ bag. ``log_time`` (and ``publish_time``, which an rclpy subscription does
 not report) is the receive wall time in ns since the epoch, as rosbag2's
 recorder; the publisher's own stamps stay inside the messages.
 
-At the end the bag is finalised (summary, ``metadata.yaml``) and one JSON
-line is printed on stdout: ``{"recorder": {"bag": ..., "message_count": N,
+While it runs it publishes its status on ``/ftc_recorder/status``
+(``std_msgs/String``, JSON ``{"bag", "matched": {topic: publishers matched},
+"counts": {topic: messages taken}, "final"}``) twice a second and whenever
+a match changes: the launcher starts the run only once every publisher is
+matched here. At the end the bag is finalised (summary, ``metadata.yaml``),
+a last status with ``"final": true`` is published, and one JSON line is
+printed on stdout: ``{"recorder": {"bag": ..., "message_count": N,
 "counts": {topic: n}}}``. Exit code 0; 2 for bad parameters; 1 if the bag
 could not be written.
 """
@@ -78,9 +83,15 @@ class Recorder:
         writer = BagWriter(self.bag_dir, compression=compression, chunk_size=chunk_size,
                            flush_interval=flush_interval, custom_data=custom_data)
         self.queue = QueuedBagWriter(writer)
-        self._subs = []
+        self._subs: dict[str, object] = {}
         self._pending: list[str] = []
-        self.last_message = time.monotonic()
+        from std_msgs.msg import String
+
+        self._status_msg = String()
+        self._status_pub = node.create_publisher(String, names.TOPIC_RECORDER_STATUS,
+                                                 qos.profile(names.TOPIC_RECORDER_STATUS))
+        self._matched: dict[str, int] = {}
+        self._status_at = 0.0
         for topic in dict.fromkeys(topics):
             type_name = names.TOPIC_TYPES.get(topic)
             if type_name is None:
@@ -89,6 +100,7 @@ class Recorder:
                 self._subscribe(topic, type_name)
         if self._pending:
             node.create_timer(0.5, self._discover)
+        node.create_timer(0.1, self._watch)
 
     def _subscribe(self, topic: str, type_name: str) -> None:
         cls = message_class(type_name)
@@ -100,8 +112,8 @@ class Recorder:
             now = clock()
             put(_topic, data, now, now)
 
-        self._subs.append(self.node.create_subscription(
-            cls, topic, on_message, qos.recorder_profile(topic), raw=True))
+        self._subs[topic] = self.node.create_subscription(
+            cls, topic, on_message, qos.recorder_profile(topic), raw=True)
 
     def _discover(self) -> None:
         if not self._pending:
@@ -121,15 +133,43 @@ class Recorder:
     def counts(self) -> dict[str, int]:
         return dict(self.queue.writer.counts)
 
+    def matched(self) -> dict[str, int]:
+        """Publishers matched per recorded topic."""
+        return {t: sub.get_publisher_count() for t, sub in self._subs.items()}
+
+    def status(self, *, final: bool = False) -> dict:
+        counts = self.counts
+        return {"node": names.NODE_RECORDER, "bag": str(self.bag_dir), "matched": self._matched,
+                "counts": counts, "backlog": self.queue.backlog, "final": final}
+
+    def publish_status(self, *, final: bool = False) -> None:
+        self._status_msg.data = json.dumps(self.status(final=final))
+        self._status_pub.publish(self._status_msg)
+        self._status_at = time.monotonic()
+
+    def _watch(self) -> None:
+        matched = self.matched()
+        if matched != self._matched or time.monotonic() - self._status_at >= 0.5:
+            self._matched = matched
+            self.publish_status()
+
     def received(self) -> int:
         """Messages taken so far (written or queued)."""
         return sum(self.queue.writer.counts.values()) + self.queue.backlog
 
     def close(self) -> dict:
-        for sub in self._subs:
+        for sub in self._subs.values():
             self.node.destroy_subscription(sub)
         self._subs.clear()
-        return self.queue.close()
+        doc = self.queue.close()
+        try:
+            self.publish_status(final=True)
+            from rclpy.duration import Duration
+
+            self._status_pub.wait_for_all_acked(Duration(seconds=0.5))
+        except Exception:  # noqa: BLE001 - the context may be going away
+            pass
+        return doc
 
 
 def _declare(node, name, default, description):

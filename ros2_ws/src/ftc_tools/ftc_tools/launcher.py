@@ -1,0 +1,625 @@
+"""The system launcher behind ``scripts/start_system.py``.
+
+Starts the recorder, the simulator and the controller as child processes
+(``python -m ftc_tools.recorder`` / ``arm_sim.node`` / ``ftc_controller.node``
+with ``--ros-args``), each in a session of its own so that a Ctrl-C in the
+terminal reaches the launcher only, and its output in
+``<out>/logs/<name>.log``. Start-up, so that no first message is lost:
+
+1. the recorder, until its subscriptions on every recorded topic are in the
+   graph and its status (``/ftc_recorder/status``) comes in;
+2. the controller, until its endpoints are in the graph and the recorder
+   reports its publishers matched;
+3. the simulator, until its endpoints are in the graph and the recorder
+   reports its publishers matched; then the start signal: the simulator is
+   started with ``wait_for_start:=true`` and the launcher calls its
+   ``/arm_sim/start`` service (``std_srvs/Trigger``) when it exists. A
+   simulator without that service starts by itself once it has matched a
+   command publisher and a JointState subscriber (``wait_for_controller``)
+   plus a settling delay, which leaves a race with the recorder; the
+   analysis reports a bag that starts late (``loop.recorded_from``).
+
+The launcher waits for the first diagnostics before it reports the run as
+started.
+
+During the run it shows the elapsed sim and wall time, the live tracking
+error ``|q - y_d|`` and the violations so far (from the diagnostics, with
+the criterion of ``core.metrics``). The simulator ends the run after
+``--duration`` s of sim time (``duration`` parameter); ``--duration 0`` runs
+until Ctrl-C. Stopping is ordered, each child by SIGINT (SIGTERM, then
+SIGKILL, if it does not exit): simulator, controller, recorder (which
+drains what is in flight and finalises the bag). A child that dies early
+stops the others; the summary names it, its exit code and its last log lines.
+
+The summary is :func:`ftc_tools.analysis.format_summary` of the bag, the
+same code as ``scripts/analyze_bag.py``; figures go next to the bag
+(``<out>/figures``), the summary JSON to ``<out>/summary.json`` and to
+``--summary-json``. With ``--no-record`` the metrics come from the
+diagnostics the launcher received and the loop numbers from the simulator's
+statistics file.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ftc_msgs_py import dds, names, qos
+
+__all__ = ["main", "Child", "SystemRun", "parse_args"]
+
+_LOG_TAIL = 12
+
+
+@dataclass
+class Child:
+    """One child process and its log."""
+
+    name: str
+    cmd: list[str]
+    log_path: Path
+    proc: subprocess.Popen | None = None
+    expected_exit: bool = False
+    stop_sent: bool = False
+    _log: object = field(default=None, repr=False)
+
+    def start(self, env: dict) -> None:
+        self.log_path.parent.mkdir(parents=True, exist_ok=True)
+        self._log = open(self.log_path, "w", encoding="utf-8")
+        self._log.write("$ " + " ".join(self.cmd) + "\n")
+        self._log.flush()
+        self.proc = subprocess.Popen(self.cmd, env=env, stdout=self._log, stderr=subprocess.STDOUT,
+                                     stdin=subprocess.DEVNULL, start_new_session=True)
+
+    @property
+    def running(self) -> bool:
+        return self.proc is not None and self.proc.poll() is None
+
+    @property
+    def returncode(self):
+        return None if self.proc is None else self.proc.poll()
+
+    def signal(self, sig) -> None:
+        if self.running:
+            try:
+                self.proc.send_signal(sig)
+            except ProcessLookupError:
+                pass
+
+    def stop(self, timeout: float = 8.0) -> int | None:
+        """SIGINT, then SIGTERM, then SIGKILL, until the process has exited."""
+        if self.proc is None:
+            return None
+        for sig, wait in ((signal.SIGINT, timeout), (signal.SIGTERM, 3.0), (signal.SIGKILL, 3.0)):
+            if not self.running:
+                break
+            self.stop_sent = True
+            self.signal(sig)
+            try:
+                self.proc.wait(timeout=wait)
+            except subprocess.TimeoutExpired:
+                continue
+        self.close_log()
+        return self.returncode
+
+    def close_log(self) -> None:
+        if self._log is not None and not self._log.closed:
+            self._log.close()
+
+    def tail(self, n: int = _LOG_TAIL) -> list[str]:
+        try:
+            lines = self.log_path.read_text(encoding="utf-8", errors="replace").splitlines()
+        except OSError:
+            return []
+        return lines[-n:]
+
+    def last_errors(self, n: int = _LOG_TAIL) -> list[str]:
+        """The last log lines, from the first error/traceback among them if any."""
+        lines = self.tail(200)
+        for i, line in enumerate(lines):
+            if "Traceback" in line or "[ERROR]" in line or "error:" in line.lower():
+                return lines[i:][-n:]
+        return lines[-n:]
+
+
+class _Monitor:
+    """The launcher's own node: graph checks, live diagnostics, progress."""
+
+    def __init__(self, *, keep_all: bool):
+        import rclpy
+        from rclpy.experimental import EventsExecutor
+        from std_msgs.msg import Float64MultiArray
+
+        self.context = rclpy.context.Context()
+        rclpy.init(context=self.context, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+        self.node = rclpy.create_node("ftc_launcher", context=self.context, start_parameter_services=False)
+        self._raw: list[bytes] = []
+        self._sub = self.node.create_subscription(
+            Float64MultiArray, names.TOPIC_DIAGNOSTICS, self._raw.append,
+            qos.recorder_profile(names.TOPIC_DIAGNOSTICS), raw=True)
+        from std_msgs.msg import String
+
+        self.recorder_status: dict | None = None
+        self._status_sub = self.node.create_subscription(
+            String, names.TOPIC_RECORDER_STATUS, self._on_status, qos.profile(names.TOPIC_RECORDER_STATUS))
+        self.executor = EventsExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self._future = rclpy.task.Future()
+        self.keep_all = keep_all
+        self.dims = None
+        self.rows: list[np.ndarray] = []
+        self.count = 0
+        self.violations = {"position": 0, "velocity": 0, "tracking": 0}
+        self.last: dict | None = None
+        self.first_at: float | None = None
+
+    def _on_status(self, msg) -> None:
+        try:
+            self.recorder_status = json.loads(msg.data)
+        except ValueError:
+            pass
+
+    def diagnostics_matched(self) -> bool:
+        """Our own diagnostics subscription has matched the controller (``--no-record``)."""
+        return self._sub.get_publisher_count() > 0
+
+    def recorder_matched(self, topics) -> bool:
+        """The recorder reports at least one matched publisher on every topic of ``topics``."""
+        st = self.recorder_status or {}
+        matched = st.get("matched") or {}
+        return all(matched.get(t, 0) > 0 for t in topics)
+
+    def call_trigger(self, service: str, timeout: float = 5.0) -> str | None:
+        """Call a ``std_srvs/Trigger`` service if it exists; its message, or None if absent."""
+        from std_srvs.srv import Trigger
+
+        names_types = dict(self.node.get_service_names_and_types())
+        if service not in names_types:
+            return None
+        client = self.node.create_client(Trigger, service)
+        try:
+            if not client.wait_for_service(timeout_sec=timeout):
+                return None
+            future = client.call_async(Trigger.Request())
+            t0 = time.monotonic()
+            while not future.done() and time.monotonic() - t0 < timeout:
+                self.executor.spin_until_future_complete(future, timeout_sec=0.1)
+            res = future.result() if future.done() else None
+            return None if res is None else f"{'ok' if res.success else 'refused'}: {res.message}"
+        finally:
+            self.node.destroy_client(client)
+
+    def spin(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while True:
+            left = end - time.monotonic()
+            if left <= 0:
+                break
+            self.executor.spin_until_future_complete(self._future, timeout_sec=min(left, 0.1))
+        self._digest()
+
+    def _digest(self) -> None:
+        """Decode what arrived: counts, violations so far, the latest step."""
+        if not self._raw:
+            return
+        from ftc_controller.core.metrics import BOUNDS
+
+        from . import cdr
+
+        batch, self._raw[:] = list(self._raw), []
+        rows = []
+        for b in batch:
+            try:
+                dims, _off, data = cdr.decode_float64_multiarray(b)
+            except cdr.CdrError:
+                continue
+            if self.dims is None:
+                self.dims = dims
+                self.first_at = time.monotonic()
+            if dims != self.dims:
+                continue
+            rows.append(data)
+        if not rows:
+            return
+        block = np.vstack(rows)
+        self.count += block.shape[0]
+        f = {label: block[:, stride:stride + size] for label, size, stride in self.dims}
+        with np.errstate(invalid="ignore"):
+            for name, (state, lo, hi) in BOUNDS.items():
+                if state in f and lo in f and hi in f:
+                    bad = np.any((f[state] - f[lo] <= 0) | (f[hi] - f[state] <= 0), axis=-1)
+                    self.violations[name] += int(np.sum(bad))
+        self.last = {k: v[-1] for k, v in f.items()}
+        if self.keep_all:
+            self.rows.append(block)
+
+    def has(self, topic: str, node: str, kind: str) -> bool:
+        infos = (self.node.get_publishers_info_by_topic(topic) if kind == "pub"
+                 else self.node.get_subscriptions_info_by_topic(topic))
+        return any(i.node_name == node for i in infos)
+
+    def trace(self) -> dict:
+        """The trace of every diagnostics message received (``--no-record``)."""
+        from . import bag_reader
+
+        if not self.rows or self.dims is None:
+            return {}
+        data = bag_reader.TopicData(names.TOPIC_DIAGNOSTICS, names.TOPIC_TYPES[names.TOPIC_DIAGNOSTICS],
+                                    np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64),
+                                    {"dims": self.dims, "data": np.vstack(self.rows)})
+        return bag_reader.trace_from_diagnostics(data)
+
+    def close(self) -> None:
+        import rclpy
+
+        try:
+            self.executor.shutdown()
+            self.node.destroy_node()
+        finally:
+            rclpy.try_shutdown(context=self.context)
+
+
+def parse_args(argv) -> argparse.Namespace:
+    p = argparse.ArgumentParser(
+        prog="start_system.py",
+        description="Start simulator, controller and recorder for the paper's scenario, stop them "
+                    "cleanly and print the summary.")
+    p.add_argument("--duration", type=float, default=20.0,
+                   help="sim seconds to run (default 20, the paper's scenario); 0 = until Ctrl-C")
+    p.add_argument("--params", metavar="FILE",
+                   help="ROS parameter file (ftc_controller: ros__parameters: ..., arm_sim: ...)")
+    p.add_argument("--preset", metavar="NAME", help="controller gain preset (e.g. paper)")
+    p.add_argument("--lockstep", action="store_true",
+                   help="simulator waits for each command (deterministic, may run faster than real time)")
+    p.add_argument("--no-record", action="store_true", help="do not record a bag")
+    p.add_argument("--summary-json", metavar="FILE", help="also write the summary JSON here")
+    p.add_argument("--out", metavar="DIR", help="where the run goes (default runs/<timestamp>/)")
+    p.add_argument("--no-figures", action="store_true", help="do not draw Figures 3-8")
+    p.add_argument("--start-timeout", type=float, default=60.0,
+                   help="seconds to wait for each node to come up (default 60)")
+    args = p.parse_args(argv)
+    if not (args.duration >= 0 and np.isfinite(args.duration)):
+        p.error(f"--duration must be >= 0 (got {args.duration})")
+    if args.params and not Path(args.params).is_file():
+        p.error(f"--params: no such file {args.params}")
+    return args
+
+
+def _default_out() -> Path:
+    from ftc_msgs_py.paths import repo_root
+
+    try:
+        base = repo_root() / "runs"
+    except FileNotFoundError:
+        base = Path.cwd() / "runs"
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    out = base / stamp
+    k = 1
+    while out.exists():
+        out = base / f"{stamp}-{k}"
+        k += 1
+    return out
+
+
+class SystemRun:
+    """One run of the system (see the module doc)."""
+
+    def __init__(self, args: argparse.Namespace, *, out: Path, env: dict, say=print):
+        self.args = args
+        self.out = out
+        self.env = env
+        self.say = say
+        self.bag = None if args.no_record else out / "bag"
+        self.sim_stats_file = out / "arm_sim_stats.json"
+        py = sys.executable
+        params = ["--params-file", str(Path(args.params).resolve())] if args.params else []
+        self.children: dict[str, Child] = {}
+        if not args.no_record:
+            self.children["recorder"] = Child("recorder", [
+                py, "-m", "ftc_tools.recorder", "--bag", str(self.bag)], out / "logs" / "recorder.log")
+        self.children["arm_sim"] = Child("arm_sim", [
+            py, "-m", "arm_sim.node", "--ros-args", *params,
+            "-p", f"clock:={'lockstep' if args.lockstep else 'realtime'}",
+            "-p", f"duration:={float(args.duration)}",
+            "-p", f"stats_file:={self.sim_stats_file}",
+            "-p", f"wait_for_controller:={float(args.start_timeout)}",
+            "-p", "wait_for_start:=true"], out / "logs" / "arm_sim.log")
+        ctl = [py, "-m", "ftc_controller.node", "--ros-args", *params]
+        if args.preset:
+            ctl += ["-p", f"preset:={args.preset}"]
+        self.children["ftc_controller"] = Child("ftc_controller", ctl, out / "logs" / "ftc_controller.log")
+        self.stop_requested: str | None = None
+        self.failed: dict | None = None
+        self.monitor: _Monitor | None = None
+        self.wall_start = None
+        self.start_signal = None
+
+    # -- signals ----------------------------------------------------------------------------------
+    def request_stop(self, why: str) -> None:
+        if self.stop_requested is None:
+            self.stop_requested = why
+
+    # -- start-up ---------------------------------------------------------------------------------
+    def _died(self) -> Child | None:
+        for c in self.children.values():
+            if c.proc is not None and not c.running and not c.expected_exit:
+                return c
+        return None
+
+    def _wait_for(self, what: str, ready, timeout: float) -> bool:
+        t0 = time.monotonic()
+        while not ready():
+            if self.stop_requested:
+                return False
+            dead = self._died()
+            if dead is not None:
+                self._fail(dead)
+                return False
+            if time.monotonic() - t0 > timeout:
+                self.failed = {"node": what, "exit_code": None,
+                               "error": f"{what} not up after {timeout:g} s",
+                               "last_lines": self.children[what].tail() if what in self.children else []}
+                return False
+            self.monitor.spin(0.05)
+        return True
+
+    def _sim_done(self) -> bool:
+        """The simulator ended its run by itself (``--duration`` reached)."""
+        sim = self.children["arm_sim"]
+        if sim.proc is not None and sim.returncode == 0 and self.args.duration > 0:
+            sim.expected_exit = True
+            return True
+        return False
+
+    def _fail(self, child: Child) -> None:
+        if self.failed is None:
+            self.failed = {"node": child.name, "exit_code": child.returncode,
+                           "error": f"{child.name} exited with code {child.returncode}",
+                           "last_lines": child.last_errors(), "log": str(child.log_path)}
+
+    def start(self) -> bool:
+        """Recorder, controller, simulator; the run starts once every endpoint has matched."""
+        m = self.monitor
+        timeout = float(self.args.start_timeout)
+        recording = "recorder" in self.children
+        if recording:
+            self.children["recorder"].start(self.env)
+            if not self._wait_for("recorder", lambda: m.recorder_status is not None and all(
+                    m.has(t, names.NODE_RECORDER, "sub") for t in names.RECORDED_TOPICS), timeout):
+                return False
+        self.children["ftc_controller"].start(self.env)
+        ctl_topics = (names.TOPIC_COMMANDS, names.TOPIC_DIAGNOSTICS, names.TOPIC_CONTROLLER_STATS)
+        if not self._wait_for("ftc_controller", lambda: (
+                m.has(names.TOPIC_JOINT_STATES, names.NODE_CONTROLLER, "sub")
+                and all(m.has(t, names.NODE_CONTROLLER, "pub") for t in ctl_topics)
+                and (m.recorder_matched(ctl_topics) if recording else m.diagnostics_matched())), timeout):
+            return False
+        self.children["arm_sim"].start(self.env)
+        sim_topics = (names.TOPIC_JOINT_STATES, names.TOPIC_CLOCK, names.TOPIC_SIM_STATS)
+        if not self._wait_for("arm_sim", lambda: (
+                all(m.has(t, names.NODE_SIM, "pub") for t in sim_topics)
+                and m.has(names.TOPIC_COMMANDS, names.NODE_SIM, "sub")
+                and (not recording or m.recorder_matched(sim_topics))), timeout):
+            return False
+        # the start signal (simulator parameter wait_for_start, service ~/start); a simulator
+        # without it has started by itself once it saw the controller (wait_for_controller)
+        answer = m.call_trigger(f"/{names.NODE_SIM}/start", timeout=5.0)
+        self.start_signal = answer if answer is not None else "none (the simulator starts by itself)"
+        ok = self._wait_for("ftc_controller", lambda: m.count > 0 or self._sim_done(), timeout)
+        if ok:
+            self.wall_start = m.first_at or time.monotonic()
+        return ok
+
+    # -- the run ----------------------------------------------------------------------------------
+    def _progress_line(self) -> str:
+        m = self.monitor
+        last = m.last or {}
+        t = float(last["t"][0]) if "t" in last else 0.0
+        wall = time.monotonic() - (self.wall_start or time.monotonic())
+        e = ""
+        if "q" in last and "yd" in last:
+            e = "|q-yd| [" + ", ".join(f"{abs(a - b):.4f}" for a, b in zip(last["q"], last["yd"])) + "] rad"
+        v = m.violations
+        total = f"/{self.args.duration:g}" if self.args.duration > 0 else ""
+        return (f"t = {t:6.2f}{total} s sim, {wall:6.2f} s wall, {m.count} steps, {e}, violations "
+                f"pos {v['position']} vel {v['velocity']} trk {v['tracking']}")
+
+    def run(self) -> None:
+        tty = sys.stdout.isatty()
+        last_print = 0.0
+        if self.args.duration == 0:
+            dom = self.env.get("ROS_DOMAIN_ID")
+            self.say(f"running until Ctrl-C. Retune live from another terminal, e.g.\n"
+                     f"  ROS_DOMAIN_ID={dom} python scripts/ftc_param.py set /ftc_controller k2 7.0\n"
+                     f"  ROS_DOMAIN_ID={dom} python scripts/ftc_param.py list /ftc_controller")
+        sim = self.children["arm_sim"]
+        while self.stop_requested is None:
+            self.monitor.spin(0.1)
+            if not sim.running:
+                if self._sim_done():
+                    self.request_stop("duration")
+                else:
+                    self._fail(sim)
+                    self.request_stop("child-exit")
+                break
+            dead = self._died()
+            if dead is not None:
+                self._fail(dead)
+                self.request_stop("child-exit")
+                break
+            now = time.monotonic()
+            if now - last_print >= (0.5 if tty else 2.0):
+                last_print = now
+                line = self._progress_line()
+                if tty:
+                    sys.stdout.write("\r" + line[:160].ljust(160))
+                    sys.stdout.flush()
+                else:
+                    self.say(line)
+        if tty:
+            sys.stdout.write("\n")
+        self.monitor.spin(0.05)
+
+    def stop(self) -> dict:
+        """Stop every child in order; their exit codes."""
+        codes = {}
+        for name in ("arm_sim", "ftc_controller"):
+            c = self.children[name]
+            if c.running:
+                c.expected_exit = True
+                codes[name] = c.stop()
+            else:
+                codes[name] = c.returncode
+                c.close_log()
+            if name == "arm_sim" and self.monitor is not None:
+                self.monitor.spin(0.3)  # the controller's last answers and stats reach the recorder
+        if "recorder" in self.children:
+            r = self.children["recorder"]
+            if self.monitor is not None:
+                self.monitor.spin(0.2)
+            if r.running:
+                r.expected_exit = True
+                codes["recorder"] = r.stop(timeout=20.0)
+            else:
+                codes["recorder"] = r.returncode
+                r.close_log()
+        return codes
+
+
+def _no_record_report(run: SystemRun) -> dict:
+    """A report like ``analysis.analyze`` from the live diagnostics and the simulator's stats file."""
+    from ftc_controller.core.metrics import summarize
+
+    from . import analysis
+
+    trace = run.monitor.trace()
+    try:
+        sim = json.loads(run.sim_stats_file.read_text())
+    except (OSError, ValueError):
+        sim = {}
+    lat = sim.get("answer_latency_us") or {}
+    loop = {"rate_hz": sim.get("rate_hz"), "sim_rate_hz": sim.get("target_rate_hz"),
+            "realtime_factor": sim.get("realtime_factor"), "late_steps": sim.get("late_steps"),
+            "latency_us": {"p50": lat.get("p50"), "p99": lat.get("p99"), "max": lat.get("max")},
+            "latency_source": "the simulator's answer latency, no bag",
+            "dropped": sim.get("dropped"), "unanswered": sim.get("stale_steps"),
+            "joint_states": sim.get("steps"), "sim_stats": sim or None, "missing_steps": None}
+    return {"bag": None, "truncated": False, "damage": [], "metadata": "none", "topics": {},
+            "metrics": summarize(trace) if trace else None,
+            "violations": analysis.violation_intervals(trace) if trace else {},
+            "loop": loop, "parameters": [], "retunes": [], "law": None, "preset": run.args.preset,
+            "clock": sim.get("clock"), "_trace": trace, "trace_steps": int(trace["t"].size) if trace else 0}
+
+
+def main(argv=None) -> int:
+    args = parse_args(sys.argv[1:] if argv is None else argv)
+    from . import analysis
+
+    env = dict(os.environ)
+    dds.ensure_local_dds(env)
+    user_domain = bool(env.get("ROS_DOMAIN_ID", "").strip())
+    domain = dds.claim_free_domain(env)
+    os.environ["ROS_DOMAIN_ID"] = str(domain)
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = env["ROS_AUTOMATIC_DISCOVERY_RANGE"]
+    env["PYTHONUNBUFFERED"] = "1"
+    out = Path(args.out).resolve() if args.out else _default_out()
+    out.mkdir(parents=True, exist_ok=True)
+    run = SystemRun(args, out=out, env=env)
+    print(f"[start_system] run in {out} (ROS_DOMAIN_ID={domain}"
+          f"{', yours' if user_domain else ', claimed'}); "
+          f"{'lockstep' if args.lockstep else 'realtime'} clock, "
+          f"{'until Ctrl-C' if args.duration == 0 else f'{args.duration:g} s'}", flush=True)
+
+    def on_signal(signum, _frame):
+        if run.stop_requested is None:
+            run.request_stop("ctrl-c" if signum == signal.SIGINT else "sigterm")
+            print("\n[start_system] stopping (again to force) ...", flush=True)
+        else:  # a second Ctrl-C: no more waiting for clean exits
+            for c in run.children.values():
+                c.signal(signal.SIGKILL if c.stop_sent else signal.SIGTERM)
+
+    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    codes = {}
+    try:
+        run.monitor = _Monitor(keep_all=args.no_record)
+        if run.start():
+            print(f"[start_system] running ({run.monitor.count} steps so far)", flush=True)
+            run.run()
+        elif run.stop_requested is None and run.failed is None:
+            run.failed = {"node": "?", "exit_code": None, "error": "start-up did not complete",
+                          "last_lines": []}
+    finally:
+        codes = run.stop()
+        for s, h in old.items():
+            signal.signal(s, h)
+
+    # -- the summary --------------------------------------------------------------------------------
+    report = None
+    if run.bag is not None and run.bag.exists():
+        try:
+            report = analysis.analyze(run.bag)
+        except Exception as exc:  # noqa: BLE001 - say why, keep the run's other results
+            print(f"[start_system] the bag {run.bag} could not be analysed: {exc}", file=sys.stderr)
+    elif run.bag is None and run.monitor is not None:
+        report = _no_record_report(run)
+    if run.monitor is not None:
+        run.monitor.close()
+    summary = analysis.summary(report) if report is not None else {
+        "IAE": None, "ISE": None, "CE": None, "violations": {"position": 0, "velocity": 0, "tracking": 0},
+        "max_abs_tau": [], "steps": 0, "completed": False, "bag": None, "rate_hz": None,
+        "late_steps": None, "latency_us": {"p50": None, "p99": None}, "dropped": None}
+    if report is not None and report.get("_trace") and not args.no_figures:
+        try:
+            figs = analysis.figures({analysis.label_of(report): report}, out / "figures",
+                                    title=f"{analysis.label_of(report)}")
+            report["figures"] = summary["figures"] = [str(p) for p in figs]
+        except Exception as exc:  # noqa: BLE001
+            print(f"[start_system] figures failed: {exc}", file=sys.stderr)
+    summary["run"] = {
+        "out": str(out), "domain_id": domain, "clock": "lockstep" if args.lockstep else "realtime",
+        "duration_requested": args.duration, "preset": args.preset, "params": args.params,
+        "stopped_by": run.stop_requested or ("failure" if run.failed else "start-up"),
+        "start_signal": run.start_signal,
+        "exit_codes": codes, "logs": {n: str(c.log_path) for n, c in run.children.items()},
+    }
+    if run.failed:
+        summary["run"]["failed"] = run.failed
+    text = json.dumps(summary, indent=2, default=float) + "\n"
+    (out / "summary.json").write_text(text, encoding="utf-8")
+    if args.summary_json:
+        Path(args.summary_json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.summary_json).write_text(text, encoding="utf-8")
+
+    print()
+    print("=" * 72)
+    if report is not None:
+        print(analysis.format_summary(report))
+    if run.failed:
+        f = run.failed
+        print(f"FAILED: {f['error']}" + (f" (log {f['log']})" if f.get("log") else ""))
+        for line in f.get("last_lines", []):
+            print(f"  | {line}")
+    print(f"stopped by: {summary['run']['stopped_by']}; exit codes "
+          + ", ".join(f"{k} {v}" for k, v in codes.items()))
+    if run.bag is not None:
+        print(f"bag: {run.bag}  (python scripts/analyze_bag.py {run.bag})")
+    print(f"summary: {out / 'summary.json'}" + (f" and {args.summary_json}" if args.summary_json else ""))
+    print("=" * 72)
+    dds.release_domain(domain)
+    if run.failed:
+        return 1
+    bad = [n for n, c in codes.items() if c not in (0, None) and not (n != "recorder" and c in (-2, 130))]
+    return 1 if bad else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,158 @@
+"""scripts/start_system.py end to end: real simulator, controller and recorder processes."""
+
+import json
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+from _rosbag2_schema import check_metadata
+from ftc_msgs_py import names
+from ftc_tools import bag_reader
+
+pytestmark = pytest.mark.ros
+
+ROOT = Path(__file__).resolve().parents[4]
+START = [sys.executable, str(ROOT / "scripts" / "start_system.py")]
+
+
+class _Launcher:
+    """start_system.py as a child, its output collected by a thread."""
+
+    def __init__(self, args, env):
+        self.proc = subprocess.Popen(START + args, env=env, stdout=subprocess.PIPE,
+                                     stderr=subprocess.STDOUT, text=True)
+        self.lines: list[str] = []
+        self._thread = threading.Thread(target=self._read, daemon=True)
+        self._thread.start()
+
+    def _read(self):
+        for line in self.proc.stdout:
+            self.lines.append(line)
+
+    def wait_for(self, text, timeout=90):
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < timeout:
+            if any(text in line for line in self.lines):
+                return
+            if self.proc.poll() is not None:
+                break
+            time.sleep(0.1)
+        raise AssertionError(f"{text!r} not seen; output:\n" + "".join(self.lines[-40:]))
+
+    def finish(self, timeout=120):
+        code = self.proc.wait(timeout=timeout)
+        self._thread.join(timeout=5)
+        return code, "".join(self.lines)
+
+
+def _child_pid(launcher_pid, module):
+    import psutil
+
+    for child in psutil.Process(launcher_pid).children(recursive=True):
+        if module in " ".join(child.cmdline()):
+            return child.pid
+    raise AssertionError(f"no child running {module}")
+
+
+def _check_bag_against_run(out: Path):
+    """The bag: valid metadata, every message decoded by rosbags, counts consistent with the nodes."""
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+    from test_bag_format import _rosbags_deserialize
+
+    bag = out / "bag"
+    meta = check_metadata(yaml.safe_load((bag / "metadata.yaml").read_text()))
+    counts = {e["topic_metadata"]["name"]: e["message_count"] for e in meta["topics_with_message_count"]}
+    rec_line = [l for l in (out / "logs" / "recorder.log").read_text().splitlines() if l.startswith('{"recorder"')]
+    assert json.loads(rec_line[-1])["recorder"]["counts"] == counts
+    store = get_typestore(Stores.EMPTY)
+    seen = dict.fromkeys(counts, 0)
+    with Reader(bag) as reader:
+        for conn in reader.connections:
+            store.register(get_types_from_msg(conn.msgdef.data, conn.msgtype))
+        for conn, _t, raw in reader.messages():
+            _rosbags_deserialize(store, raw, conn.msgtype)
+            seen[conn.topic] += 1
+    assert seen == counts
+    b = bag_reader.open_bag(bag)
+    assert not b.truncated and b.counts() == counts
+    # every state the simulator published from the first recorded one on is in the bag
+    sim = json.loads((out / "arm_sim_stats.json").read_text())
+    js = b.topic(names.TOPIC_JOINT_STATES)
+    first = round(js.fields["stamp"][0] * 1000)
+    assert js.count == sim["steps"] + 1 - first
+    assert counts[names.TOPIC_CLOCK] == js.count
+    assert counts[names.TOPIC_SIM_STATS] >= 1 and counts[names.TOPIC_CONTROLLER_STATS] >= 1
+    return counts
+
+
+def _assert_same_metrics(summary, analyzed):
+    for key in ("IAE", "ISE", "CE", "violations", "max_abs_tau", "steps", "completed", "bag",
+                "rate_hz", "late_steps", "latency_us", "dropped"):
+        assert summary[key] == analyzed[key], key
+
+
+@pytest.mark.parametrize("clock", ["realtime", "lockstep"])
+def test_a_short_run_records_a_bag_whose_analysis_equals_the_runs_summary(tmp_path, ros_env, clock):
+    out = tmp_path / "run"
+    args = ["--duration", "2", "--out", str(out), "--summary-json", str(tmp_path / "s.json")]
+    if clock == "lockstep":
+        args += ["--lockstep", "--no-figures"]
+    code, text = _Launcher(args, ros_env).finish()
+    assert code == 0, text
+    summary = json.loads((tmp_path / "s.json").read_text())
+    assert summary == json.loads((out / "summary.json").read_text())
+    assert summary["run"]["stopped_by"] == "duration" and summary["run"]["clock"] == clock
+    assert summary["run"]["exit_codes"] == {"recorder": 0, "arm_sim": 0, "ftc_controller": 0}
+    assert summary["steps"] > 0 and summary["bag"] == str(out / "bag")
+    assert "IAE" in text and "latency JointState->command" in text
+    _check_bag_against_run(out)
+    res = subprocess.run([sys.executable, str(ROOT / "scripts" / "analyze_bag.py"), str(out / "bag"),
+                          "--json", str(tmp_path / "a.json"), "--no-figures"],
+                         capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+    _assert_same_metrics(summary, json.loads((tmp_path / "a.json").read_text()))
+    if clock == "realtime":
+        assert sorted(p.name for p in (out / "figures").glob("*.png")) == [f"fig{i}.png" for i in range(3, 9)]
+
+
+def test_ctrl_c_mid_run_stops_everything_and_finalises_the_bag(tmp_path, ros_env):
+    out = tmp_path / "run"
+    run = _Launcher(["--duration", "0", "--out", str(out), "--no-figures"], ros_env)
+    run.wait_for("[start_system] running")
+    run.wait_for("ftc_param.py set /ftc_controller")  # --duration 0 says how to retune
+    time.sleep(1.5)
+    run.proc.send_signal(signal.SIGINT)
+    code, text = run.finish()
+    assert code == 0, text
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["run"]["stopped_by"] == "ctrl-c"
+    assert summary["run"]["exit_codes"] == {"recorder": 0, "arm_sim": 0, "ftc_controller": 0}
+    counts = _check_bag_against_run(out)
+    assert counts[names.TOPIC_JOINT_STATES] > 500
+
+
+def test_a_killed_child_stops_the_others_and_the_summary_names_it(tmp_path, ros_env):
+    out = tmp_path / "run"
+    run = _Launcher(["--duration", "0", "--out", str(out), "--no-figures"], ros_env)
+    run.wait_for("[start_system] running")
+    time.sleep(1.0)
+    import os
+
+    os.kill(_child_pid(run.proc.pid, "ftc_controller.node"), signal.SIGKILL)
+    code, text = run.finish()
+    assert code == 1, text
+    summary = json.loads((out / "summary.json").read_text())
+    failed = summary["run"]["failed"]
+    assert failed["node"] == "ftc_controller" and failed["exit_code"] == -signal.SIGKILL
+    assert failed["last_lines"] and "ftc_controller" in "\n".join(failed["last_lines"])
+    assert "FAILED: ftc_controller exited with code -9" in text
+    assert summary["run"]["exit_codes"]["recorder"] == 0 and summary["run"]["exit_codes"]["arm_sim"] == 0
+    bag = bag_reader.open_bag(out / "bag")
+    assert not bag.truncated and bag.counts()[names.TOPIC_JOINT_STATES] > 0
