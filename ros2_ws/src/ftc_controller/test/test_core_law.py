@@ -225,7 +225,8 @@ def test_options_change_only_what_they_name(busy_state):
     plain_tau, _, pd = law.step(t, q, dq, st, config(options={"tracking_map": False}))
     assert pd["eps_e"] == pytest.approx(pd["e1"]) and pd["D_hat"] == pytest.approx(bd["D_hat"])
     assert config().options == {"filter": "euler", "inv_je_max": math.inf, "d_hat0": 0.0,
-                                "tracking_map": True, "margin_floor": 1e-9}
+                                "tracking_map": True, "omega_rate": 0.0, "tau_limit": (math.inf, math.inf),
+                                "margin_floor": 1e-9}
 
 
 @pytest.mark.parametrize("kwargs, key", [

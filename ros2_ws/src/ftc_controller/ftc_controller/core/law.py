@@ -46,6 +46,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .discrete import filter_time_constant, saturate
 from .mapping import _invert
 from .model import ArmModel
 from .observer import estimate, initial_xi, sig, xi_rate
@@ -206,8 +207,8 @@ def init_state(t, q, dq, config: LawConfig, sample=None) -> ControllerState:
     cols = _sample_columns(sample, fast=False)
     a = []
     for i in range(_N):
-        *_, a_i, _ = _joint_terms(config.tracking_map, q[..., i], dq[..., i], [c[i] for c in cols],
-                                  g["k2"], config.options["inv_je_max"], config.options["margin_floor"])
+        a_i = _joint_terms(config.tracking_map, q[..., i], dq[..., i], [c[i] for c in cols],
+                           g["k2"], config.options["inv_je_max"], config.options["margin_floor"])[7]
         a.append(a_i)
     a_d = np.broadcast_to(np.stack(np.broadcast_arrays(*a), axis=-1), shape + (_N,)).copy()
     dq_b = np.broadcast_to(dq, shape + (_N,))
@@ -317,6 +318,13 @@ def _step(t, q, dq, state, config, sample, out, *, fast):
     m11 = p1 + p2 + 2.0 * p3 * c2
     m12 = p2 + p3 * c2
     tau_c = [m11 * u[0] + m12 * u[1], m12 * u[0] + p2 * u[1]]
+    limit = config.options["tau_limit"]
+    xi_fix = None
+    if limit[0] != math.inf or limit[1] != math.inf:
+        # the law's own torque limit (issue 7): the observer (eq. 6) integrates M^-1 of the clipped torque
+        tau_c, u_sat, _ = saturate(tau_c, limit, m11, m12, p2)
+        if config.ftc:
+            xi_fix = [dt * (u_sat[0] - u[0]), dt * (u_sat[1] - u[1])]
 
     # eq. 18: w_hat_i' = eta (v2_i / J2_i phi - k6 w_hat_i - k7 sig(w_hat_i)^p), forward Euler
     if fast:
@@ -346,6 +354,8 @@ def _step(t, q, dq, state, config, sample, out, *, fast):
     if fast:
         tau = np.array(tau_c)
         next_state = ControllerState(W_n, *(np.array([j[k] for j in joints]) for k in _NEXT))
+        if xi_fix is not None:
+            next_state.xi += xi_fix
         # one (n, 25) array, rows of DIAG_JOINT_FIELDS as (n,) views of its transpose
         joint = np.array([(qc[i], dqc[i]) + tuple(scols[k][i] for k in _SAMPLE_DIAG)
                           + joints[i][:_NDIAG] + (tau_c[i],) for i in range(_N)]).T
@@ -358,6 +368,8 @@ def _step(t, q, dq, state, config, sample, out, *, fast):
         tau = np.stack(np.broadcast_arrays(*tau_c), axis=-1)
         shape = tau.shape
         next_state = ControllerState(W_n, *(_full(allj[k], shape) for k in _NEXT))
+        if xi_fix is not None:
+            next_state.xi += np.stack(np.broadcast_arrays(*xi_fix), axis=-1)
         values = [q, dq] + [cols[k] for k in _SAMPLE_DIAG] + list(allj[:_NDIAG]) + [tau]
         diag = {}
         for j, (name, value) in enumerate(zip(DIAG_JOINT_FIELDS, values)):
@@ -388,8 +400,10 @@ def _elementwise(config, g, q, dq, s, xi, z1, z2, a_d, Wphi):
     ftc = config.ftc
     k1, k2, k3, k4, k5, omega, gamma, p = (g[name] for name in ("k1", "k2", "k3", "k4", "k5", "omega",
                                                                  "gamma", "p"))
-    eps1, eps_r, e1, eps_e, eps2, J2, P2t, a, floored = _joint_terms(
+    eps1, eps_r, e1, eps_e, eps2, J2, P2t, a, floored, J1, inv_je = _joint_terms(
         config.tracking_map, q, dq, s, k2, opts["inv_je_max"], opts["margin_floor"])
+    if opts["omega_rate"] > 0.0:                    # eq. 15, time constant stretched to the rate (issue 7)
+        omega = filter_time_constant(omega, J1, J2, inv_je, dt, opts["omega_rate"])
     if opts["filter"] == "exact":                   # eq. 15, exact step for a held a
         decay = math.exp(-dt / omega) if type(omega) is float else np.exp(-dt / omega)
         a_d_n = a + (a_d - a) * decay
@@ -415,7 +429,8 @@ def _joint_terms(tracking_map, q, dq, s, k2, inv_je_max, floor):
 
     ``tracking_map`` False: ``eps_e = e1`` (``Je = 1``, ``Phie_t = 0``).
     ``s`` is the joint's column of the sample in :data:`SAMPLE_FIELDS` order.
-    Returns ``(eps1, eps_r, e1, eps_e, eps2, J2, Phi2_t, a, floored)``.
+    Returns ``(eps1, eps_r, e1, eps_e, eps2, J2, Phi2_t, a, floored, J1, inv_je)``
+    (``inv_je``: the ``1/Je`` used in ``eps_e'``, after any cap; 1 without the map).
     """
     yd, yd_dot, pl, ph, pdl, pdh, vl, vh, vdl, vdh, tl, th, tdl, tdh = s
     eps1, J1, P1t, f1 = _invert(q, pl, ph, pdl, pdh, floor)        # eq. 7, position map
@@ -435,8 +450,9 @@ def _joint_terms(tracking_map, q, dq, s, k2, inv_je_max, floor):
     else:                                                          # NPCSC: eps_e = e1, Je = 1, Phie_t = 0
         eps_e = e1
         eps_e_dot = eps1_dot - eps_r_dot
+        inv_je = 1.0
     a = -k2 * eps_e - eps_e_dot + eps2                             # eq. 16
-    return eps1, eps_r, e1, eps_e, eps2, J2, P2t, a, floored
+    return eps1, eps_r, e1, eps_e, eps2, J2, P2t, a, floored, J1, inv_je
 
 
 def _columns(x, fast):
@@ -512,6 +528,18 @@ def _checked_options(options: dict) -> dict:
     if not isinstance(out["tracking_map"], (bool, int, float)) or out["tracking_map"] not in (0, 1):
         raise ValueError(f"options.tracking_map: must be true or false, got {out['tracking_map']!r}")
     out["tracking_map"] = bool(out["tracking_map"])
+    kappa = out["omega_rate"]
+    if isinstance(kappa, bool) or not isinstance(kappa, (int, float)) or not (math.isfinite(kappa) and kappa >= 0):
+        raise ValueError(f"options.omega_rate: must be a finite number >= 0 (0: off), got {kappa!r}")
+    out["omega_rate"] = float(kappa)
+    lim = out["tau_limit"]
+    try:
+        arr = np.broadcast_to(np.asarray(lim, dtype=float), (_N,)) if np.ndim(lim) <= 1 else None
+    except (TypeError, ValueError):
+        arr = None
+    if isinstance(lim, bool) or arr is None or np.any(np.isnan(arr)) or np.any(arr <= 0):
+        raise ValueError(f"options.tau_limit: must be one positive number or {_N} (inf: no limit), got {lim!r}")
+    out["tau_limit"] = tuple(float(v) for v in arr)
     floor = out["margin_floor"]
     if isinstance(floor, bool) or not isinstance(floor, (int, float)) or not 0.0 < floor < 0.01:
         raise ValueError(f"options.margin_floor: must be in (0, 0.01), got {floor!r}")

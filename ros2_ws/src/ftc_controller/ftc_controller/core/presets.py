@@ -49,6 +49,15 @@ OPTIONS = {
     "tracking_map": (True,
                      "NPFTCSC with the prescribed tracking-error map of Remark 10 (paper); false: "
                      "eps_e = e1 (Je = 1, Phie_t = 0), observer and finite-time terms kept"),
+    "omega_rate": (0.0,
+                   "kappa > 0: stretch eq. 15's time constant per joint to omega_k = max(omega, "
+                   "J2 dt / (kappa J1 Je)), so that the command filter's fast mode (rate "
+                   "J2 / (J1 Je omega)) keeps rate x dt <= kappa at the control period "
+                   "(core.discrete, issue 7); 0 = the constant omega (paper)"),
+    "tau_limit": (math.inf,
+                  "the law's own torque limit per joint [N m] (one value or one per joint): the "
+                  "torque is clipped inside the law and the observer of eq. 6 integrates M^-1 of "
+                  "the clipped torque (no windup when the actuator saturates); inf = none (paper)"),
     "margin_floor": (1e-9,
                      "floor of the map margins x - lo, hi - x as a fraction of the "
                      "bound width (numerical guard, counted when hit; not in the paper)"),
@@ -66,6 +75,15 @@ PRESETS = {
         "gains": {"k1": 0.1, "k2": 5.0, "k3": 5.0, "k4": 2.0, "k5": 2.0, "k6": 2.0,
                   "k7": 1.0, "omega": 0.01, "gamma": 10.0, "p": 3.0 / 5.0, "eta": 10.0},
         "options": dict(OPTION_DEFAULTS),
+    },
+    # issue 7, docs/robust_preset.md (scripts/ablation.py measures every change)
+    "robust_1khz": {
+        "description": "the paper's law run at 1 kHz: rate-aware command filter (omega_rate 0.25), "
+                       "observer gain 200, k4 8, torque limited inside the law to the actuator's "
+                       "[60, 30] N m with the observer seeing the clipped torque; other gains as printed",
+        "gains": {"k1": 0.1, "k2": 5.0, "k3": 5.0, "k4": 8.0, "k5": 2.0, "k6": 2.0,
+                  "k7": 1.0, "omega": 0.01, "gamma": 200.0, "p": 3.0 / 5.0, "eta": 10.0},
+        "options": {**OPTION_DEFAULTS, "omega_rate": 0.25, "tau_limit": [60.0, 30.0]},
     },
 }
 

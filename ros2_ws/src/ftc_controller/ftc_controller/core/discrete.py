@@ -1,0 +1,120 @@
+"""Discrete-time aids of the ``robust_1khz`` preset (issue 7; ``docs/robust_preset.md``).
+
+The law of [1] is designed in continuous time. Run once per control period
+``dt`` with the torque held, two of its loops need care; the two functions
+here are the options of :mod:`.law` that give it (each off by default, so
+the ``paper`` preset is the printed law).
+
+**The command filter's boundary layer** (eq. 15). With ``u = a - a_d``, eq.
+16 makes ``a`` depend on the measured velocity ``x2`` through ``eps2`` and
+``eps_e'``: ``da/dx2 = 1/J2 - 1/(J1 Je)``. Eq. 17 sets ``x2' = J2 a_d' +
+...`` with ``a_d' = u / omega``. Together::
+
+    u' = -(J2 / (J1 Je omega)) u + (slow terms)
+
+a mode of rate ``lambda = J2 / (J1 Je omega)``, not ``1 / omega``: the
+plant's own gain ``1/(J1 Je)`` multiplies the filter. In continuous time
+it is the fast boundary layer of Remark 11; sampled at ``dt`` with the
+torque held it is ``u_{k+1} = u_k - lambda dt u_{k-d}`` (``d`` the steps of
+delay), which diverges once ``lambda dt > 2`` (``d = 0``), ``> 1``
+(``d = 1``). With the paper's ``omega = 0.01`` and the tracking bound at
+``+-0.1`` (``Je = 0.05``, ``J1 ~ 0.25``, ``J2 ~ 0.5``) ``lambda dt ~ 4`` at
+1 kHz. :func:`filter_time_constant` stretches ``omega`` just enough that
+``lambda dt <= kappa``:
+
+    omega_k = max(omega, J2 dt / (kappa J1 Je))
+
+``kappa = 0.25`` puts the mode's poles at 0.75 (no delay), a double pole at
+0.5 (one step of delay) and keeps it stable up to four steps of delay.
+
+**Torque saturation seen by the observer** (eq. 6). The observer integrates
+``M^-1 tau``; if the actuator clips ``tau`` and the observer integrates the
+unclipped one, ``D_hat`` absorbs the difference as a "disturbance" and
+feeds it back (windup). :func:`saturate` clips the torque inside the law
+and returns the ``M^-1 tau`` the observer should integrate instead.
+
+References
+----------
+[1] Lou, Wen, Shavetov, Mathematics 13(15) 2336, 2025, eqs. 6, 15-17, Remark 11.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["filter_time_constant", "boundary_layer_rate", "saturate"]
+
+
+def boundary_layer_rate(omega, J1, J2, inv_je=1.0):
+    """Rate ``lambda = J2 / (J1 Je omega)`` [1/s] of the command filter's fast mode (eqs. 15-17).
+
+    Parameters
+    ----------
+    omega : float or array_like
+        Filter time constant of eq. 15 [s].
+    J1, J2 : float or array_like
+        Jacobians ``dPhi/deps`` of the position and velocity maps (eq. 7) at
+        the current state.
+    inv_je : float or array_like
+        ``1/Je`` as the law uses it (after any cap; 1 for the identity map
+        of NPCSC).
+    """
+    return J2 * inv_je / (J1 * omega)
+
+
+def filter_time_constant(omega, J1, J2, inv_je, dt, kappa):
+    """Eq. 15's time constant, stretched so that the fast mode keeps ``lambda dt <= kappa``.
+
+    ``omega_k = max(omega, J2 dt inv_je / (kappa J1))`` (module doc). Floats
+    in, float out (the single-run fast path); arrays broadcast.
+
+    Parameters
+    ----------
+    omega : float or array_like
+        The preset's (smallest) time constant [s].
+    J1, J2, inv_je : float or array_like
+        As in :func:`boundary_layer_rate`.
+    dt : float
+        Control period [s].
+    kappa : float or array_like
+        Target ``lambda dt`` of the sampled mode, ``> 0``.
+    """
+    stretched = J2 * dt * inv_je / (kappa * J1)
+    if type(stretched) is float and type(omega) is float:
+        return omega if omega >= stretched else stretched
+    return np.maximum(omega, stretched)
+
+
+def saturate(tau, limit, m11, m12, m22):
+    """Clip ``tau`` to ``+-limit`` per joint; return it and ``M^-1`` of it (eqs. 6, 17).
+
+    Parameters
+    ----------
+    tau : list of two floats or arrays
+        The law's torque per joint.
+    limit : sequence of two floats
+        Actuator limit per joint [N m] (``inf``: no limit on that joint).
+    m11, m12, m22 : floats or arrays
+        Entries of the controller's ``M(q)`` (Assumption 3).
+
+    Returns
+    -------
+    tau_sat : list
+        ``[clip(tau_1), clip(tau_2)]``.
+    minv_tau : list
+        ``M^-1 tau_sat`` (closed-form 2 x 2), what the observer integrates.
+    clipped : bool or ndarray of bool
+        True where a joint's torque was clipped.
+    """
+    t1, t2 = tau
+    l1, l2 = float(limit[0]), float(limit[1])
+    if type(t1) is float and type(t2) is float:
+        s1 = -l1 if t1 < -l1 else (l1 if t1 > l1 else t1)
+        s2 = -l2 if t2 < -l2 else (l2 if t2 > l2 else t2)
+        clipped = s1 != t1 or s2 != t2
+    else:
+        s1 = np.clip(t1, -l1, l1)
+        s2 = np.clip(t2, -l2, l2)
+        clipped = (s1 != t1) | (s2 != t2)
+    det = m11 * m22 - m12 * m12
+    return [s1, s2], [(m22 * s1 - m12 * s2) / det, (m11 * s2 - m12 * s1) / det], clipped
