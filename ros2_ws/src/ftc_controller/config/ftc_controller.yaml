@@ -35,6 +35,10 @@ ftc_controller:
     d_hat0: [0.0]
     # NPFTCSC with the prescribed tracking-error map of Remark 10 (paper); false: eps_e = e1 (Je = 1, Phie_t = 0), observer and finite-time terms kept (Remark 10)
     tracking_map: true
+    # kappa > 0: stretch eq. 15's time constant per joint to omega_k = max(omega, J2 dt / (kappa J1 Je)), so that the command filter's fast mode (rate J2 / (J1 Je omega)) keeps rate x dt <= kappa at the control period (core.discrete, issue 7); 0 = the constant omega (paper) (eq. 15); 0.0 <= omega_rate <= 10.0
+    omega_rate: 0.0
+    # the law's own torque limit per joint [N m] (one value or one per joint): the torque is clipped inside the law and the observer of eq. 6 integrates M^-1 of the clipped torque (no windup when the actuator saturates); inf = none (paper) [N m] (eqs. 6, 17); 0.0 < tau_limit[i]
+    tau_limit: [.inf]
     # floor of the map margins x - lo, hi - x as a fraction of the bound width (numerical guard, counted when hit; not in the paper) (eq. 7); 0.0 < margin_floor < 0.01
     margin_floor: 1.0e-09
     # joint names, in the order of the model (joint 1 at the base); data[i] of a command is the torque of joints[i]; read-only

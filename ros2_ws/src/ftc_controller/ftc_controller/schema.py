@@ -267,7 +267,14 @@ _OPTION_SPECS = {
                    range=(-1e6, 1e6)),
     "margin_floor": dict(type="double", unit="", eq="eq. 7", range=(0.0, 0.01), lo_open=True,
                          hi_open=True),
+    # issue 7 (core.discrete): the robust_1khz preset's options
+    "omega_rate": dict(type="double", unit="", eq="eq. 15", range=(0.0, 10.0)),
+    "tau_limit": dict(type="double array", unit="N m", eq="eqs. 6, 17", length="joints|1",
+                      range=(0.0, math.inf), lo_open=True),
 }
+
+#: Options whose core value is one number or one per joint (a double array parameter).
+_ARRAY_OPTIONS = ("d_hat0", "tau_limit")
 
 
 def _option_specs() -> list[ParamSpec]:
@@ -369,7 +376,7 @@ def preset_values(name: str) -> dict:
 
 def to_param_value(key: str, value):
     """A gain/option value of the core as the ROS parameter holds it."""
-    if key == "d_hat0":
+    if key in _ARRAY_OPTIONS:
         return [float(v) for v in value] if hasattr(value, "__iter__") else [float(value)]
     if isinstance(value, int) and not isinstance(value, bool) and key in _presets.GAIN_NAMES:
         return float(value)
@@ -378,7 +385,7 @@ def to_param_value(key: str, value):
 
 def from_param_value(key: str, value):
     """A ROS parameter value as the core takes it (inverse of :func:`to_param_value`)."""
-    if key == "d_hat0":
+    if key in _ARRAY_OPTIONS:
         items = [float(v) for v in value]
         return items[0] if len(items) == 1 else items
     return value
