@@ -76,8 +76,8 @@ ftc_controller:
       hi: [1.0, 1.0, 1.5, 1.5]
       # common width b_j of every Gaussian (eq. 4); 0.0 < rbf.width <= 1000.0
       width: 1.0
-    # saturation of the published torque, per joint (counted and flagged when hit) [N m]; 0.0 < torque_limit[i] <= 10000.0
-    torque_limit: [100.0, 100.0]
+    # saturation of the published torque, per joint (counted and flagged when hit); the default is the simulator's actuator limit (arm_sim torque_limit), which the robust_1khz preset also gives the law as tau_limit [N m]; 0.0 < torque_limit[i] <= 10000.0
+    torque_limit: [60.0, 30.0]
     # wall-clock gap of /joint_states after which the controller disengages; the next state re-initialises the estimates [s]; 0.0 < stale_timeout <= 3600.0
     stale_timeout: 0.5
     # run on /clock (declared by rclpy; the node makes true its default)

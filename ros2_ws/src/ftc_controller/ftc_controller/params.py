@@ -161,6 +161,7 @@ class ParameterGate:
         self._on_accept = on_accept
         self._state = state
         self._pending = None
+        self.note = ""          # what an accepted request did besides setting (for its reason)
         node.add_pre_set_parameters_callback(self.pre_set)
         node.add_on_set_parameters_callback(self.on_set)
         node.add_post_set_parameters_callback(self.post_set)
@@ -219,6 +220,8 @@ class ParameterGate:
         before = self.values
         changes = {k: (before.get(k), v) for k, v in values.items() if before.get(k) != v}
         rbf_changed = settings.rbf_key != self.settings.rbf_key
+        self.note = ("RBF layout changed: the weights W_hat are reset to zero at the next step"
+                     if rbf_changed else "")
         self.values, self.settings = values, settings
         self._on_accept(settings, changes, rbf_changed)
 
@@ -289,8 +292,13 @@ class AtomicParameterService(ParameterService):
             return SetParametersResult(successful=False, reason=err)
         if not msgs:
             return SetParametersResult(successful=True)
+        self._gate.note = ""
         try:
-            return node.set_parameters_atomically([Parameter.from_parameter_msg(p) for p in msgs])
+            result = node.set_parameters_atomically([Parameter.from_parameter_msg(p) for p in msgs])
+            if result.successful and self._gate.note:
+                # shown by ros2 param set as "Set parameter successful: <reason>"
+                result = SetParametersResult(successful=True, reason=self._gate.note)
+            return result
         except ParameterNotDeclaredException as exc:
             return SetParametersResult(successful=False, reason=str(exc))
         except Exception as exc:  # a request never crashes the node

@@ -339,8 +339,10 @@ def _scenario_specs() -> list[ParamSpec]:
                   eq="eq. 4", length="state", group="rbf"),
         ParamSpec("rbf.width", "double", 1.0, "common width b_j of every Gaussian",
                   eq="eq. 4", range=(0.0, 1e3), lo_open=True, group="rbf"),
-        ParamSpec("torque_limit", "double array", [100.0, 100.0],
-                  "saturation of the published torque, per joint (counted and flagged when hit)",
+        ParamSpec("torque_limit", "double array", [60.0, 30.0],
+                  "saturation of the published torque, per joint (counted and flagged when hit); "
+                  "the default is the simulator's actuator limit (arm_sim torque_limit), which "
+                  "the robust_1khz preset also gives the law as tau_limit",
                   unit="N m", length="joints", range=(0.0, 1e4), lo_open=True, group="robot"),
         ParamSpec("stale_timeout", "double", 0.5,
                   "wall-clock gap of /joint_states after which the controller disengages; the "
@@ -742,7 +744,8 @@ def markdown_text() -> str:
         "- Read-only parameters (`joints`, `model.*`) are fixed at start-up "
         "(`--ros-args --params-file FILE` or `-p name:=value`).",
         "- A change of `rbf.*` resets the weights `W_hat` to zero at the next step "
-        "(logged, and counted as `rbf_resets` in the stats).",
+        "(said in the answer's reason, `Set parameter successful: RBF layout changed: ...`, "
+        "logged, and counted as `rbf_resets` in the stats).",
         "- A change of the position or velocity bounds that would put the current state "
         "outside them is refused.",
         "- A ROS double parameter refuses an integer value (`ros2 param set ... k2 7` fails "

@@ -110,7 +110,7 @@ def test_new_settings_apply_at_the_next_step_and_rbf_change_resets_weights():
     assert loop.set_settings(tuned) is False               # same layout: no reset
     loop.on_state(0.003, Q0, DQ0, now=0.003)
     tau, _, _ = step(0.003, Q0, DQ0, state_before, tuned.law)
-    np.testing.assert_array_equal(loop.tau, np.clip(tau, -100, 100))
+    np.testing.assert_array_equal(loop.tau, np.clip(tau, -tuned.torque_limit, tuned.torque_limit))
     values["rbf.grid"] = [2, 2, 2, 2]
     assert loop.set_settings(build_settings(values, previous=tuned)) is True
     loop.on_state(0.004, Q0, DQ0, now=0.004)

@@ -116,7 +116,7 @@ def test_rbf_layout_change_resets_the_weights(running):
         assert probe.send_and_wait(k * 0.001, Q0, DQ0)
     assert probe.diag_at(0.004)["w_norm"][0] > 0
     r = client.set(NODE, [_p("rbf.width", 0.8)])[0]
-    assert r.successful, r.reason
+    assert r.successful and "W_hat are reset to zero" in r.reason, r.reason
     assert probe.send_and_wait(0.005, Q0, DQ0)
     assert probe.diag_at(0.005)["w_norm"][0] == 0.0     # W_hat used in this step: reset
     assert probe.send_and_wait(0.006, Q0, DQ0)
