@@ -1,8 +1,9 @@
 """Benchmarks of the simulator node: ``python -m arm_sim.bench {realtime,lockstep} ...``.
 
-``realtime``: the node alone (no controller) for ``--duration`` s at 1 kHz; prints the
-achieved rate, late steps (> 0.5 ms past the deadline) and the node's CPU (psutil,
-sampled over the run, start-up excluded) as JSON.
+``realtime``: the node (alone, or with ``--echo`` the echo controller below attached)
+for ``--duration`` s at 1 kHz; prints the achieved rate, late steps (> 0.5 ms past the
+deadline) and the CPU of each process (psutil, sampled over the run, start-up
+excluded) as JSON. ``--priority`` is the node's ``realtime_priority`` (default 50).
 
 ``lockstep``: the node in lockstep against a minimal echo controller process
 (``python -m arm_sim.bench echo``: answers every JointState with a PD torque from
@@ -100,29 +101,45 @@ def _run_measured(procs: dict, tmp: Path, stats_path: Path, duration: float) -> 
     return {"stats": stats, "cpu_pct": {name: m.pct for name, m in meters.items()}}
 
 
-def run_realtime(duration: float = 20.0, *, priority: int = 0) -> dict:
-    """The node alone in realtime for ``duration`` s; see the module doc."""
+def run_realtime(duration: float = 20.0, *, priority: int = 50, echo: bool = False) -> dict:
+    """The node in realtime for ``duration`` s, alone or with the echo controller."""
     env = _env()
     with tempfile.TemporaryDirectory(prefix="arm_sim_bench_") as d:
         tmp = Path(d)
         stats_path = tmp / "stats.json"
         log_path = tmp / "sim.log"
-        params = {"clock": "realtime", "duration": float(duration), "wait_for_controller": 0.0,
+        procs = {}
+        if echo:
+            procs["echo"] = _start([sys.executable, "-m", "arm_sim.bench", "echo"], env,
+                                   tmp / "echo.log")
+        params = {"clock": "realtime", "duration": float(duration),
+                  "wait_for_controller": 30.0 if echo else 0.0,
                   "stats_file": str(stats_path), "realtime_priority": int(priority)}
-        sim, log = _start(_sim_args(params), env, log_path)
+        procs["arm_sim"] = _start(_sim_args(params), env, log_path)
         try:
-            _wait_for_text(log_path, _READY_MARK, 60.0)
+            _wait_for_text(log_path, "controller found" if echo else _READY_MARK, 60.0)
             time.sleep(0.3)
-            out = _run_measured({"arm_sim": (sim, log)}, tmp, stats_path, duration)
+            out = _run_measured(procs, tmp, stats_path, duration)
         finally:
-            if sim.poll() is None:
-                sim.kill()
-            log.close()
+            _stop_all(procs)
     s = out["stats"]
-    return {"mode": "realtime", "duration_s": duration, "priority": priority,
+    return {"mode": "realtime", "duration_s": duration, "priority": priority, "echo": echo,
             "rate_hz": s["rate_hz"], "steps": s["steps"], "late_steps": s["late_steps"],
             "late_pct": s["late_pct"], "max_late_us": s["max_late_us"],
-            "resyncs": s["resyncs"], "cpu_pct": out["cpu_pct"]["arm_sim"]}
+            "resyncs": s["resyncs"], "stale_steps": s["stale_steps"],
+            "answer_latency_us": s["answer_latency_us"], "cpu_pct": out["cpu_pct"]}
+
+
+def _stop_all(procs: dict) -> None:
+    for p, log in procs.values():
+        if p.poll() is None:
+            p.terminate()
+            try:
+                p.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait(timeout=10)
+        log.close()
 
 
 def run_lockstep(duration: float = 20.0) -> dict:
@@ -131,25 +148,16 @@ def run_lockstep(duration: float = 20.0) -> dict:
     with tempfile.TemporaryDirectory(prefix="arm_sim_bench_") as d:
         tmp = Path(d)
         stats_path = tmp / "stats.json"
-        echo, echo_log = _start([sys.executable, "-m", "arm_sim.bench", "echo"], env,
-                                tmp / "echo.log")
+        procs = {"echo": _start([sys.executable, "-m", "arm_sim.bench", "echo"], env,
+                                tmp / "echo.log")}
         params = {"clock": "lockstep", "duration": float(duration), "wait_for_controller": 30.0,
                   "stats_file": str(stats_path)}
-        sim, sim_log = _start(_sim_args(params), env, tmp / "sim.log")
+        procs["arm_sim"] = _start(_sim_args(params), env, tmp / "sim.log")
         try:
             _wait_for_text(tmp / "sim.log", "controller found", 60.0)
-            out = _run_measured({"arm_sim": (sim, sim_log), "echo": (echo, echo_log)}, tmp,
-                                stats_path, duration)
+            out = _run_measured(procs, tmp, stats_path, duration)
         finally:
-            for p in (sim, echo):
-                if p.poll() is None:
-                    p.terminate()
-                    try:
-                        p.wait(timeout=10)
-                    except subprocess.TimeoutExpired:
-                        p.kill()
-            sim_log.close()
-            echo_log.close()
+            _stop_all(procs)
     s = out["stats"]
     return {"mode": "lockstep", "duration_s": duration, "steps": s["steps"],
             "steps_per_s": s["rate_hz"], "realtime_factor": s["realtime_factor"],
@@ -208,7 +216,8 @@ def main(argv=None) -> int:
     sub = parser.add_subparsers(dest="mode", required=True)
     rt = sub.add_parser("realtime", help="the node alone at 1 kHz")
     rt.add_argument("--duration", type=float, default=20.0)
-    rt.add_argument("--priority", type=int, default=0, help="realtime_priority parameter")
+    rt.add_argument("--priority", type=int, default=50, help="realtime_priority parameter")
+    rt.add_argument("--echo", action="store_true", help="with the echo controller attached")
     rt.add_argument("--json", type=Path, default=None)
     ls = sub.add_parser("lockstep", help="the node against the echo controller")
     ls.add_argument("--duration", type=float, default=20.0)
@@ -218,7 +227,7 @@ def main(argv=None) -> int:
     if args.mode == "echo":
         return echo_main()
     if args.mode == "realtime":
-        result = run_realtime(args.duration, priority=args.priority)
+        result = run_realtime(args.duration, priority=args.priority, echo=args.echo)
     else:
         result = run_lockstep(args.duration)
     text = json.dumps(result, indent=2)

@@ -14,7 +14,9 @@ Topics (names from :mod:`ftc_msgs_py.names`, QoS from :mod:`ftc_msgs_py.qos`):
 - publishes its run statistics as JSON (``std_msgs/String``, keys in
   :mod:`arm_sim.stats`) on ``/arm_sim/stats`` once a second and at shutdown;
 - serves ``~/reset`` (``std_srvs/Trigger``): back to ``initial.q``,
-  ``initial.dq``, sim time 0, counters zeroed.
+  ``initial.dq``, sim time 0, counters zeroed; and ``~/start``
+  (``std_srvs/Trigger``): start the run now (the launcher's start signal, see
+  ``wait_for_start``; a second call answers ``success: false``).
 
 Step ``k`` holds ``tau_k + d(t_k)`` over ``[t_k, t_k + dt)`` (zero-order hold),
 where ``tau_k`` is the command after saturation (zero once the command is older
@@ -36,7 +38,9 @@ Clocks (``clock`` parameter):
 
 Before the run starts the node waits (up to ``wait_for_controller`` s) for a
 command publisher and a JointState subscriber, plus a short settling delay for
-the remaining endpoint matches (messages sent before a match are lost). A run
+the remaining endpoint matches (messages sent before a match are lost); with
+``wait_for_start`` it waits instead, without limit, for a call of ``~/start``
+(the launcher calls it once every endpoint, the recorder's too, has matched). A run
 of ``duration`` > 0 sim seconds ends by itself; SIGINT and SIGTERM end it too.
 Either way the final statistics are published, logged and written to
 ``stats_file``, then rclpy is shut down and the process exits 0 (2 for bad
@@ -135,8 +139,11 @@ class ArmSimNode(Node):
         self._timed_out = False
         self._cmd = (self._zero, self._t_start, 0)
 
-        self.sim = Sim(cfg.model, dt=cfg.dt, gui=cfg.gui, joints=cfg.joints,
-                       damping=cfg.joint_damping, friction=cfg.joint_friction)
+        try:
+            self.sim = Sim(cfg.model, dt=cfg.dt, gui=cfg.gui, joints=cfg.joints,
+                           damping=cfg.joint_damping, friction=cfg.joint_friction)
+        except (RuntimeError, ValueError) as exc:
+            raise ConfigError([str(exc)]) from exc
         self.sim.reset(cfg.q0, cfg.dq0)
         self._js = convert.make_joint_state(cfg.joints)
         self._clock_msg = Clock()
@@ -150,6 +157,7 @@ class ArmSimNode(Node):
                                                  self._on_command,
                                                  qos.profile(names.TOPIC_COMMANDS))
         self.create_service(Trigger, "~/reset", self._on_reset)
+        self.create_service(Trigger, "~/start", self._on_start)
         self.create_timer(_STATS_PERIOD_S, self.publish_stats)
         if self._lockstep and cfg.lockstep_timeout > 0:
             self.create_timer(min(max(cfg.lockstep_timeout / 5.0, 1e-3), 0.1), self._on_watchdog)
@@ -166,7 +174,9 @@ class ArmSimNode(Node):
         self._wait_t0 = time.monotonic()
         self._matched_at = None
         limit = self.cfg.wait_for_controller
-        if limit > 0:
+        if self.cfg.wait_for_start:
+            self.get_logger().info(f"waiting for a call of /{names.NODE_SIM}/start")
+        elif limit > 0:
             self.get_logger().info(f"waiting up to {limit:g} s for a controller on "
                                    f"{names.TOPIC_COMMANDS} and {names.TOPIC_JOINT_STATES}")
         self.tick()
@@ -175,6 +185,8 @@ class ArmSimNode(Node):
         """Called from the executor thread between spins: start the run once the peers matched."""
         if self._running or self._started or self._stop is None or self._stop.is_set():
             return
+        if self.cfg.wait_for_start:
+            return  # the ~/start service starts the run
         now = time.monotonic()
         limit = self.cfg.wait_for_controller
         if limit > 0:
@@ -190,6 +202,9 @@ class ArmSimNode(Node):
                 return
             else:
                 self.get_logger().warning(f"no controller after {limit:g} s: starting anyway")
+        self._start_run()
+
+    def _start_run(self) -> None:
         self._started = True
         with self._lock:
             self._running = True
@@ -345,6 +360,20 @@ class ArmSimNode(Node):
                 f"{self._k}: stepping with the held command",
                 throttle_duration_sec=_WARN_THROTTLE_S)
             self._advance_locked(self._torque_locked(time.monotonic()))
+
+    def _on_start(self, request, response):
+        if self._started:
+            response.success = False
+            response.message = "the run has already started"
+        elif self._stop is None or self._stop.is_set():
+            response.success = False
+            response.message = "the node is not ready (starting up or shutting down)"
+        else:
+            self._start_run()
+            response.success = True
+            response.message = f"run started ({self.cfg.clock} clock, sim time 0)"
+            self.get_logger().info(response.message)
+        return response
 
     def _on_reset(self, request, response):
         with self._lock:

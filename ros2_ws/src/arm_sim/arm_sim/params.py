@@ -75,6 +75,9 @@ PARAMETERS: tuple[Param, ...] = (
     Param("wait_for_controller", "double", 10.0, "s",
           "before the run starts, wait up to this long for a command publisher and a "
           "JointState subscriber; 0 starts at once"),
+    Param("wait_for_start", "bool", False, "",
+          "do not start by itself: wait (without limit) for a call of ~/start "
+          "(std_srvs/Trigger), the launcher's start signal; wait_for_controller is then unused"),
     Param("disturbance", "string[]", list(PAPER_DISTURBANCE), "N m",
           "d(t) added to the commanded torque, one expression per joint or one for all "
           "(whitelist grammar); [] for none. Default: Section 4 of the paper"),
@@ -123,6 +126,7 @@ class SimConfig:
     command_timeout: float
     lockstep_timeout: float
     wait_for_controller: float
+    wait_for_start: bool
     disturbance: tuple[str, ...]
     q0: tuple[float, ...]
     dq0: tuple[float, ...]
@@ -251,7 +255,8 @@ def load_config(values: dict) -> SimConfig:
     return SimConfig(
         joints=v["joints"], rate_hz=v["rate_hz"], clock=v["clock"],
         command_timeout=v["command_timeout"], lockstep_timeout=v["lockstep_timeout"],
-        wait_for_controller=v["wait_for_controller"], disturbance=v["disturbance"],
+        wait_for_controller=v["wait_for_controller"], wait_for_start=v["wait_for_start"],
+        disturbance=v["disturbance"],
         q0=v["initial.q"], dq0=v["initial.dq"], torque_limit=v["torque_limit"], model=model,
         joint_damping=v["joint_damping"], joint_friction=v["joint_friction"],
         duration=v["duration"], gui=v["gui"], stats_file=v["stats_file"],

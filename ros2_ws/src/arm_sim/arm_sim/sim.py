@@ -81,6 +81,10 @@ class Sim:
         text = urdf_text(self.model, joints=self.joints, damping=damping, friction=friction)
         self._friction = [float(f) for f in friction]
         self._damping = [float(b) for b in damping]
+        if gui:
+            problem = _display_problem()
+            if problem:  # pybullet's GUI calls exit(1) itself when it finds no X server
+                raise RuntimeError(f"gui: pybullet's GUI needs an X display: {problem}")
         cid = p.connect(p.GUI if gui else p.DIRECT)
         if cid < 0:
             raise RuntimeError(f"pybullet could not connect ({'GUI' if gui else 'DIRECT'})")
@@ -210,6 +214,30 @@ class Sim:
 
     def __del__(self):
         self.close()
+
+
+def _display_problem() -> str:
+    """Why no X display can be opened ('' if one can): checked before pybullet tries."""
+    if not os.environ.get("DISPLAY"):
+        return "DISPLAY is not set"
+    try:
+        import ctypes
+        import ctypes.util
+
+        name = ctypes.util.find_library("X11")
+        if name is None:
+            return "libX11 is not installed"
+        x11 = ctypes.CDLL(name)
+        x11.XOpenDisplay.restype = ctypes.c_void_p
+        x11.XOpenDisplay.argtypes = [ctypes.c_char_p]
+        display = x11.XOpenDisplay(None)
+        if not display:
+            return f"cannot open display {os.environ['DISPLAY']!r}"
+        x11.XCloseDisplay.argtypes = [ctypes.c_void_p]
+        x11.XCloseDisplay(display)
+    except OSError as exc:
+        return f"libX11: {exc}"
+    return ""
 
 
 def _pair(value, what: str) -> tuple[float, float]:

@@ -6,7 +6,7 @@
 ``rclpy.context.Context`` on the same domain: it records every JointState, /clock
 and stats message, publishes commands and calls ``/arm_sim/reset``; given an
 ``answer`` function it answers each JointState in its callback (a scripted
-controller for lockstep runs).
+controller for lockstep runs). ``call("reset" | "start")`` calls the services.
 """
 
 from __future__ import annotations
@@ -109,7 +109,8 @@ class Peer:
                                       qos.profile(names.TOPIC_CLOCK))
         self.node.create_subscription(String, names.TOPIC_SIM_STATS, self._on_stats,
                                       qos.profile(names.TOPIC_SIM_STATS))
-        self.reset_client = self.node.create_client(Trigger, f"/{names.NODE_SIM}/reset")
+        self._clients = {name: self.node.create_client(Trigger, f"/{names.NODE_SIM}/{name}")
+                         for name in ("reset", "start")}
         self._Trigger = Trigger
         self.executor = SingleThreadedExecutor(context=self.ctx)
         self.executor.add_node(self.node)
@@ -171,9 +172,14 @@ class Peer:
         raise TimeoutError(f"timed out waiting for {what}")
 
     def reset(self, timeout: float = 10.0):
-        if not self.reset_client.wait_for_service(timeout_sec=timeout):
-            raise TimeoutError("no /arm_sim/reset service")
-        future = self.reset_client.call_async(self._Trigger.Request())
+        return self.call("reset", timeout)
+
+    def call(self, service: str, timeout: float = 10.0):
+        """Call ``/arm_sim/<service>`` (std_srvs/Trigger) and return the response."""
+        client = self._clients[service]
+        if not client.wait_for_service(timeout_sec=timeout):
+            raise TimeoutError(f"no /arm_sim/{service} service")
+        future = client.call_async(self._Trigger.Request())
         deadline = time.monotonic() + timeout
         while not future.done() and time.monotonic() < deadline:
             time.sleep(0.01)

@@ -182,3 +182,36 @@ def test_bad_parameter_exits_2_naming_it(sim_process):
     log = sim.log()
     assert "clock: must be one of" in log and "initial.q: needs 2 values" in log
     assert "Traceback" not in log
+
+
+def test_bad_expression_or_missing_display_exits_2_naming_it(sim_process, ros_env):
+    sim = sim_process(disturbance=["sin(t", "0"])
+    assert sim.wait(timeout=60.0) == 2
+    assert "disturbance[0]: missing ')'" in sim.log() and "Traceback" not in sim.log()
+    ros_env.pop("DISPLAY", None)  # the fixture's env is the child's env
+    sim = sim_process(gui=True)
+    assert sim.wait(timeout=60.0) == 2
+    assert "gui: pybullet's GUI needs an X display" in sim.log()
+
+
+def test_non_finite_disturbance_is_skipped_and_counted(sim_process, peer_factory):
+    # 1/(t - 0.002) is inf at t = 2 ms (IEEE: the grammar evaluates to inf, never raises)
+    peer, sim = _lockstep_run(sim_process, peer_factory, lambda rec: [[0.0, 0.0]], 0.005,
+                              disturbance=["1/(t - 0.002)", "0"])
+    assert sim.stats()["disturbance_nonfinite"] == 1, sim.stats()
+    assert all(math.isfinite(x) for s in peer.states for x in s[2] + s[3])
+
+
+def test_wait_for_start_holds_the_run_until_the_start_service(sim_process, peer_factory):
+    peer = peer_factory()
+    sim = sim_process(clock="realtime", wait_for_start=True, duration=0.3)
+    peer.wait_for_sim()
+    time.sleep(1.0)
+    with peer.lock:
+        assert not peer.states  # nothing before the start signal
+    first = peer.call("start")
+    assert first.success, first.message
+    assert not peer.call("start").success  # a second start is refused
+    assert sim.wait(timeout=30.0) == 0, sim.log()
+    peer.wait_for(lambda p: p.states and p.states[-1][1] >= 0.3 - 1e-9, 5.0, "the last state")
+    assert min(s[1] for s in peer.states) < 0.05  # the run began at sim time 0

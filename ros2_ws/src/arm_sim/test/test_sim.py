@@ -96,3 +96,10 @@ def test_sim_rejects_bad_dt(dt):
 def test_reset_rejects_non_finite_state():
     with Sim() as sim, pytest.raises(ValueError, match="dq"):
         sim.reset((0.0, 0.0), (float("nan"), 0.0))
+
+
+def test_gui_without_a_display_raises_instead_of_exiting(monkeypatch):
+    # pybullet's own GUI start calls exit(1) when there is no X server; Sim checks first
+    monkeypatch.delenv("DISPLAY", raising=False)
+    with pytest.raises(RuntimeError, match="gui: .*DISPLAY is not set"):
+        Sim(gui=True)
