@@ -112,3 +112,12 @@ def test_single_trace_has_the_diagnostic_fields_and_its_own_metrics():
     assert r.settings["neurons"] == 81 and r.settings["lc"] == [0.5, 0.5]
     assert offline.simulate(PAPER, duration=0.01, lc=1.0).settings["lc"] == [1.0, 1.0]
     assert isinstance(PAPER.model, ArmModel)
+
+
+def test_per_run_gains_need_a_batch_of_their_size():
+    with pytest.raises(ValueError, match=r"gains\.k2: .*batch"):
+        offline.simulate(PAPER, duration=0.01, gains={"k2": np.ones(3)})
+    with pytest.raises(ValueError, match=r"batch\.gains\.k2"):
+        offline.simulate(PAPER, duration=0.01, batch=offline.Batch(size=2, gains={"k2": np.ones(3)}))
+    with pytest.raises(ValueError, match=r"batch\.plant_models"):
+        offline.simulate(PAPER, duration=0.01, batch=offline.Batch(size=2, plant_models=[PAPER.model]))

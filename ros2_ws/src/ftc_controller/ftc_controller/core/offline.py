@@ -194,6 +194,12 @@ def simulate(scenario, *, substeps: int = 2, lc: float | None = None, law: str |
     all_gains.update(gains or {})
     if batch is not None:
         all_gains.update(batch.gains or {})
+    size = None if batch is None else int(batch.size)
+    for name, value in all_gains.items():
+        if np.ndim(value) and np.shape(value) != (size,):
+            where = "batch.gains" if batch is not None else "gains"
+            want = f"a number or shape ({size},)" if size else "a number (per-run arrays need batch=Batch(...))"
+            raise ValueError(f"{where}.{name}: expected {want}, got shape {np.shape(value)}")
     all_options = dict(ctrl.get("options") or {})
     all_options.update(options or {})
     config = make_config(law=law or ctrl.get("law", "npftcsc"), preset=preset or ctrl.get("preset", "paper"),
