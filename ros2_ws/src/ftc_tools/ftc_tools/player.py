@@ -40,6 +40,7 @@ import argparse
 import importlib
 import json
 import math
+import os
 import signal
 import sys
 import threading
@@ -92,6 +93,7 @@ class PlayOptions:
     wait_for_subscribers: float = 0.0
     wait_acked: float = 2.0
     spin_ns: int = DEFAULT_SPIN_NS
+    realtime_priority: int = 0
     progress: bool = True
     stats_json: str | None = None
 
@@ -103,6 +105,8 @@ class PlayOptions:
         if not (math.isfinite(self.start_offset) and self.start_offset >= 0):
             raise PlayError(f"--start-offset must be a non-negative number of seconds "
                             f"(got {self.start_offset})")
+        if not 0 <= self.realtime_priority <= 99:
+            raise PlayError(f"--realtime-priority must be 0 (off) or 1-99 (got {self.realtime_priority})")
         for name in ("delay", "wait_for_subscribers", "wait_acked"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
@@ -481,6 +485,14 @@ class Player:
         m, opt, st = self.msgs, self.opt, self.stats
         if not _precise_sleeps():
             st.notes.append("timer slack not settable: sleeps may end up to 50 us late")
+        if opt.realtime_priority:
+            # this thread only, after the DDS threads exist (they would inherit the policy)
+            try:
+                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(opt.realtime_priority))
+            except (OSError, AttributeError) as exc:
+                st.notes.append(f"SCHED_FIFO {opt.realtime_priority} not permitted ({exc})")
+                self._say(f"warning: --realtime-priority {opt.realtime_priority} not permitted "
+                          f"({exc}): normal scheduling")
         start_ns = m.start_ns + int(round(opt.start_offset * 1e9))
         first = int(np.searchsorted(m.log_time, start_ns, side="left"))
         n = m.log_time.size - first
@@ -500,6 +512,7 @@ class Player:
         total_s = rel_ns[-1] * 1e-9 if rel_ns else 0.0
         t_begin = time.perf_counter_ns()
         if opt.delay > 0 and self.stop.wait(opt.delay):
+            st.stopped = True
             return
         tty = hasattr(self.out, "isatty") and self.out.isatty()
         next_progress = time.monotonic() + (_PROGRESS_PERIOD_S if tty else 4 * _PROGRESS_PERIOD_S)
@@ -625,6 +638,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--spin-us", type=_non_negative, default=DEFAULT_SPIN_NS / 1e3,
                         help="busy-wait this long before each deadline for precise timing "
                              f"(default {DEFAULT_SPIN_NS / 1e3:g}; 0 = sleep only)")
+    parser.add_argument("--realtime-priority", type=int, default=0, metavar="P",
+                        help="run the pacing thread SCHED_FIFO at priority P (1-99) when the OS "
+                             "permits: p99 lateness ~0.4 ms instead of ~3 ms on a busy machine "
+                             "(docs/replay.md). Default 0: normal scheduling")
     parser.add_argument("--quiet", action="store_true", help="no progress line")
     parser.add_argument("--stats-json", metavar="FILE",
                         help="write the playback statistics (counts, timing error) as JSON")
@@ -635,12 +652,21 @@ def options_from_args(args) -> PlayOptions:
                        clock_hz=float(args.clock or 0.0), start_offset=args.start_offset,
                        remap=parse_remaps(args.remap), delay=args.delay,
                        wait_for_subscribers=args.wait_for_subscribers, wait_acked=args.wait_acked,
-                       spin_ns=int(args.spin_us * 1e3), progress=not args.quiet,
+                       spin_ns=int(args.spin_us * 1e3), realtime_priority=args.realtime_priority,
+                       progress=not args.quiet,
                        stats_json=args.stats_json)
 
 
 def main(argv: list[str] | None = None) -> int:
     """``python scripts/play_bag.py BAG [options]``: 0 done or stopped, 1 error, 2 bad usage."""
+    try:
+        return _main(argv)
+    except KeyboardInterrupt:   # Ctrl-C before playback started (reading the bag)
+        sys.stderr.write("[play_bag] stopped (Ctrl-C) before playing\n")
+        return 0
+
+
+def _main(argv: list[str] | None) -> int:
     ap = argparse.ArgumentParser(prog="play_bag.py", description=(
         "Play a rosbag2 MCAP bag back onto ROS: raw CDR, recorded QoS, recorded timing."))
     add_arguments(ap)

@@ -555,19 +555,19 @@ def _diff_stats(a: np.ndarray, b: np.ndarray) -> dict:
     return {"max_abs": mx, "rms": rms}
 
 
-def _metrics(trace: dict, dt: float) -> dict | None:
+def _metrics(trace: dict) -> dict | None:
     from ftc_controller.core.metrics import summarize
 
     needed = ("q", "dq", "yd", "e1", "pos_lo", "pos_hi", "vel_lo", "vel_hi", "trk_lo", "trk_hi")
     if any(k not in trace for k in needed):
         return None
     try:
-        return summarize(trace, dt=dt)
+        return summarize(trace)      # steps from diff(t), as analyze_bag.py
     except (ValueError, KeyError):
         return None
 
 
-def compare(inp: ReplayInput, rep: ReplayPass, dt: float) -> dict:
+def compare(inp: ReplayInput, rep: ReplayPass) -> dict:
     """Differences (max/RMS per joint) of torques and signals, and both sets of metrics."""
     rec = inp.recorded
     out = {"difference": {}, "signals": {}, "metrics": {}}
@@ -579,9 +579,9 @@ def compare(inp: ReplayInput, rep: ReplayPass, dt: float) -> dict:
             continue
         out["signals"][name] = _diff_stats(value, rec[name])
     base = {k: v for k, v in rec.items() if k != "flags"}
-    out["metrics"]["recorded"] = _metrics(base, dt)
+    out["metrics"]["recorded"] = _metrics(base)
     out["metrics"]["replayed"] = _metrics({**base, **{k: v for k, v in rep.trace.items()
-                                                      if k != "flags"}}, dt)
+                                                      if k != "flags"}})
     return out
 
 
@@ -696,14 +696,13 @@ def replay(bag_path, *, params_file=None, sets=(), overrides: dict | None = None
     pinned.update(load_overrides(params_file, sets))
     inp = replay_input(bag)
     reproduction = replay_pass(inp)
-    dt = 1.0 / float(inp.history.initial["rate_hz"])
     check = _diff_stats(reproduction.trace["tau"], inp.recorded["tau"])
     if pinned:
         replayed = replay_pass(inp, pinned, switches=reproduction.switches)
     else:
         replayed = reproduction
     return ReplayResult(bag=str(bag_path), inp=inp, reproduction=reproduction, replayed=replayed,
-                        comparison=compare(inp, replayed, dt), check=check)
+                        comparison=compare(inp, replayed), check=check)
 
 
 # --- report and command line -----------------------------------------------------------------

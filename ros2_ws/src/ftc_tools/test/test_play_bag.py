@@ -208,10 +208,13 @@ def test_play_bag_reproduces_recorded_messages_byte_for_byte_at_recorded_timing(
     # lateness of each publish behind its deadline: generous bounds (typical p50 ~ 10 us)
     assert stats["timing_error_us"]["p50"] < 5000
     assert abs(stats["wall_s"] - stats["bag_span_s"]) < 0.5
-    # at the subscriber: arrival times against recorded receive times, after the first
+    # at the subscriber: arrival times against the recorded receive times (up to one offset)
     log = np.array([m[2] for m in msgs if m[0] == names.TOPIC_JOINT_STATES], dtype=np.int64)
     arr = np.array([r for r, _ in sink.got[names.TOPIC_JOINT_STATES]], dtype=np.int64)
-    err_ms = np.abs((arr - arr[0]) - (log - log[0])) * 1e-6
+    lag = arr - log
+    err_ms = np.abs(lag - np.median(lag)) * 1e-6
+    print(f"player lateness {stats['timing_error_us']} us; subscriber arrival error "
+          f"p50 {np.median(err_ms):.3f} ms, p99 {np.percentile(err_ms, 99):.3f} ms")
     assert np.median(err_ms) < 20.0
 
 

@@ -170,8 +170,9 @@ def test_replay_cli_with_other_gain_writes_report_figures_and_json(run_bag, tmp_
     path, _ = run_bag
     out = tmp_path / "out"
     env = dict(os.environ, MPLBACKEND="Agg")
-    proc = subprocess.run([sys.executable, "-m", "ftc_tools.replay", str(path), "--set", "k2=9.0",
-                           "--set", "eta=20.0", "--replay-out", str(out)],
+    proc = subprocess.run([sys.executable, str(ROOT / "scripts" / "analyze_bag.py"), str(path),
+                           "--replay-controller", "--set", "k2=9.0", "--set", "eta=20.0",
+                           "--replay-out", str(out)],
                           capture_output=True, text=True, timeout=120, env=env)
     assert proc.returncode == 0, proc.stderr
     doc = json.loads((out / "replay.json").read_text())
