@@ -208,14 +208,28 @@ def recorded_parameters(bag: bag_reader.Bag) -> ParameterHistory:
                      f"the defaults ({dsource.replace('_', ' ')}); the comparison is only right "
                      "if the run used them")
         notes += dnotes
-        return ParameterHistory(initial=dict(defaults), source=dsource, retunes=retunes,
-                                notes=notes)
+        initial = dict(defaults)
+        hint = _stats_law_preset(bag)
+        if hint and any(initial.get(k) != v for k, v in hint.items()):
+            initial.update(_schema().expand_request(initial, hint))
+            notes.append(f"the controller's stats name {hint}: taken over the defaults (with the "
+                         "preset's gains)")
+        return ParameterHistory(initial=initial, source=dsource, retunes=retunes, notes=notes)
     filled = sorted(k for k in defaults if k not in declared)
     initial = {**defaults, **declared}
     if filled:
         notes.append(f"the declarations lack {filled}: taken from the defaults ({dsource})")
     return ParameterHistory(initial=initial, source="parameter_events", filled=filled,
                             retunes=retunes, notes=notes, declared=len(declared))
+
+
+def _stats_law_preset(bag: bag_reader.Bag) -> dict:
+    """``law`` and ``preset`` of the controller's first stats record (``{}`` if none)."""
+    records = bag_reader.stats_records(bag.topic(names.TOPIC_CONTROLLER_STATS))
+    if not records:
+        return {}
+    first = records[0]
+    return {k: first[k] for k in ("law", "preset") if isinstance(first.get(k), str)}
 
 
 def load_overrides(params_file=None, sets=()) -> dict:

@@ -51,13 +51,14 @@ GENTLE = {"k2": 2.0, "k4": 1.0, "omega": 0.05}
 
 def make_run_bag(path: Path, *, steps: int = 600, retune_step: int | None = 300,
                  retune: dict | None = None, declare: bool = True, base: dict | None = None,
-                 stamp_lag: int = 0) -> dict:
+                 stamp_lag: int = 0, stats: dict | None = None) -> dict:
     """Write a bag of a closed-loop run; returns the values and what the loop commanded.
 
     ``base``: values on the schema defaults (default :data:`GENTLE`). The loop
     applies the retune from ``retune_step`` on; its event is stamped with the
     previous step's time (the controller's /clock when the request came), plus
     ``stamp_lag`` steps (a /clock message that overtook the JointState).
+    ``stats``: one ``/ftc_controller/stats`` JSON record written at the end.
     """
     from rclpy.serialization import serialize_message
     from std_msgs.msg import Float64MultiArray
@@ -78,7 +79,7 @@ def make_run_bag(path: Path, *, steps: int = 600, retune_step: int | None = 300,
     loop = ControlLoop(settings)
     w = BagWriter(path)
     for topic in (names.TOPIC_JOINT_STATES, names.TOPIC_COMMANDS, names.TOPIC_DIAGNOSTICS,
-                  names.TOPIC_PARAMETER_EVENTS):
+                  names.TOPIC_PARAMETER_EVENTS, names.TOPIC_CONTROLLER_STATS):
         w.add_topic(topic, names.TOPIC_TYPES[topic], qos.bag_qos_dicts(topic))
     log = T0_NS
     if declare:
@@ -113,6 +114,11 @@ def make_run_bag(path: Path, *, steps: int = 600, retune_step: int | None = 300,
         d = np.array([0.5 * np.sin(t_k) + 0.7 * np.cos(t_k), 0.5 * np.cos(t_k) + 0.4 * np.sin(t_k)])
         ddq = forward_dynamics(model, q, dq, tau + d)
         q, dq = q + DT * dq, dq + DT * ddq
+    if stats is not None:
+        from std_msgs.msg import String
+
+        w.write(names.TOPIC_CONTROLLER_STATS, serialize_message(String(data=json.dumps(stats))),
+                log + 300_000)
     w.close()
     return {"values": values, "tau": np.array(taus)}
 
@@ -203,6 +209,18 @@ def test_replay_without_declarations_falls_back_to_defaults_loudly(tmp_path):
                           env=dict(os.environ, MPLBACKEND="Agg"))
     assert proc.returncode == 0, proc.stderr
     assert "WARNING" in proc.stderr and "DEFAULTS FILE" in proc.stdout
+
+
+def test_replay_without_declarations_takes_law_and_preset_from_the_stats(tmp_path):
+    from ftc_tools import bag_reader
+    from ftc_tools.replay import recorded_parameters
+
+    path = tmp_path / "bag"
+    make_run_bag(path, steps=20, retune_step=None, declare=False, stats={"law": "npcsc",
+                                                                         "preset": "paper"})
+    hist = recorded_parameters(bag_reader.open_bag(path))
+    assert hist.initial["law"] == "npcsc" and hist.initial["preset"] == "paper"
+    assert any("stats" in n for n in hist.notes)
 
 
 def test_replay_refuses_unknown_and_invalid_parameters(run_bag):
