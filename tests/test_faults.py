@@ -1,0 +1,274 @@
+"""Fault injection on the running system: SIGKILL each node mid-run, see what the others do.
+
+Every node runs as a real process (``ftc_tools.bench.procs``) in the test's
+own ROS domain (the ``ros_env`` fixture); a probe node in this process
+(``ftc_tools.bench.probe.SystemProbe``, its own rclpy context) records what
+goes over the wire. No timing is asserted tighter than the nodes' own
+timeouts plus generous slack (the machine is shared): where a bound is in
+steps, it is counted on the simulator's own step grid (JointState stamps).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ftc_msgs_py import names
+from ftc_tools.bench import procs
+from ftc_tools.bench.probe import SystemProbe
+
+pytestmark = pytest.mark.ros
+
+ROOT = Path(__file__).resolve().parents[1]
+DT = 1e-3                     # arm_sim rate_hz default 1000 (arm_sim/params.py)
+COMMAND_TIMEOUT = 0.05        # arm_sim command_timeout default [s]
+START = procs.START_TIMEOUT_S
+
+
+@pytest.fixture
+def system(ros_env, tmp_path):
+    """Start nodes with ``system.sim(...)`` etc.; everything started is stopped at the end."""
+    started: list[procs.NodeProcess] = []
+    probes: list[SystemProbe] = []
+
+    class _System:
+        env = ros_env
+        logs = tmp_path / "logs"
+
+        def sim(self, **params):
+            params.setdefault("stats_file", str(tmp_path / f"sim_stats_{len(started)}.json"))
+            p = procs.simulator(ros_env, self.logs, log_name=f"arm_sim_{len(started)}.log", **params)
+            started.append(p)
+            return p
+
+        def controller(self, **params):
+            p = procs.controller(ros_env, self.logs, log_name=f"ftc_controller_{len(started)}.log",
+                                 **params)
+            started.append(p)
+            return p
+
+        def recorder(self, bag, **params):
+            p = procs.recorder(ros_env, self.logs, bag, **params)
+            started.append(p)
+            return p
+
+        def probe(self, **kw):
+            p = SystemProbe(ros_env, **kw)
+            probes.append(p)
+            return p
+
+    yield _System()
+    for p in probes:
+        p.close()
+    for p in reversed(started):
+        p.close()
+
+
+def _stats_file(sim: procs.NodeProcess) -> dict:
+    path = next(a.split(":=", 1)[1] for a in sim.argv if a.startswith("stats_file:="))
+    return json.loads(Path(json.loads(path)).read_text())
+
+
+def _held_run(states: list[tuple]) -> tuple[int, int, tuple]:
+    """``(first, last, effort)`` of the last run of equal non-zero efforts before the zeros.
+
+    ``states`` in stamp order. The simulator reports the torque it applied
+    over the step before each state, so that run is the steps taken with the
+    last command held.
+    """
+    eff = [s[5] for s in states]
+    last = max(i for i, e in enumerate(eff) if any(x != 0.0 for x in e))
+    first = last
+    while first > 0 and eff[first - 1] == eff[last]:
+        first -= 1
+    return first, last, eff[last]
+
+
+# The first controller runs the 1 kHz workload that keeps every bound (core option
+# tracking_map = false, scripts/bench_offline.py) with limits far away on both sides, so
+# that successive commands differ and the simulator's held command shows as a run of
+# equal efforts.
+SMOOTH = {"tracking_map": False, "torque_limit": [1e4, 1e4]}
+
+
+def test_killed_controller_gets_zero_torque_and_a_new_one_reengages_within_limits(system):
+    probe = system.probe(diagnostics=True)
+    first = system.controller(**SMOOTH)
+    sim = system.sim(clock="realtime", command_timeout=COMMAND_TIMEOUT, wait_for_controller=START,
+                     torque_limit=[1e4, 1e4])
+    # the probe's own subscriptions match in their own time: wait until it sees the loop
+    probe.wait_for(lambda p: sum(s[5] != (0.0, 0.0) for s in p.states[-300:]) >= 300, START,
+                   "300 states with the first controller's torque")
+
+    assert first.kill() == -signal.SIGKILL
+    killed_at = time.monotonic()
+    probe.wait_for(lambda p: len(p.states) > 200 and p.states[-1][0] > killed_at
+                   and all(s[5] == (0.0, 0.0) for s in p.states[-200:]), 20.0,
+                   "200 zero-torque states after the kill")
+    assert sim.alive(), sim.log()
+    states = sorted(probe.snapshot("states"), key=lambda s: s[1])
+    i0, i1, held = _held_run(states)
+    zeros = states[i1 + 1:]
+    assert all(s[5] == (0.0, 0.0) for s in zeros), "a torque came back after the timeout"
+    assert zeros[0][0] > killed_at - 0.1, "zero torque before the controller was killed"
+    stamps = np.array([s[1] for s in states[i0:i1 + 2]])
+    assert np.allclose(np.diff(stamps), DT), "the probe missed states around the timeout"
+    # steps with the last command held, on the simulator's own grid (stamps = steps * dt)
+    held_steps = round((stamps[-1] - stamps[0]) / DT)
+    assert "applying zero torque" in sim.log()
+    # the simulator counts the episode (1 Hz stats; the reset below zeroes its counters)
+    before = probe.wait_for(lambda p: [s for s in p.sim_stats if s["timeout_episodes"] >= 1],
+                            5.0, "a timeout episode in /arm_sim/stats")[-1]
+    assert before["timed_out_steps"] > 0 and before["dropped"] == 0, before
+    # held at most command_timeout / dt steps plus the one in progress; a step started late
+    # (counted by the simulator) can add one more
+    bound = round(COMMAND_TIMEOUT / DT) + 1 + before["late_steps"]
+    print(f"last command {held} held for {held_steps} steps (bound {bound})")
+    assert 1 <= held_steps <= bound
+
+    # a new controller: the arm has fallen out of its bounds, so it waits (Assumption 1);
+    # the simulator's reset brings the arm back and it engages with fresh estimates
+    limit = [20.0, 5.0]
+    n_cmd = len(probe.snapshot("commands"))
+    second = system.controller(torque_limit=limit)
+    probe.wait_for(lambda p: any(s["_recv"] > killed_at and s.get("received", 0) > 0
+                                 for s in p.controller_stats),
+                   START, "the second controller to receive states")
+    assert len(probe.snapshot("commands")) == n_cmd, "engaged on a state outside the bounds"
+    probe.reset_sim()
+    reset_at = time.monotonic()
+    probe.wait_for(lambda p: len(p.commands) >= n_cmd + 200, 30.0, "200 commands after the reset")
+    second_cmds = probe.snapshot("commands")[n_cmd:]
+    assert all(len(d) == 2 and all(math.isfinite(x) for x in d) for _, d in second_cmds)
+    worst = max(max(abs(d[0]) / limit[0], abs(d[1]) / limit[1]) for _, d in second_cmds)
+    assert worst <= 1.0, f"a command {worst:.3g} x its torque_limit"
+    engaged = [d for _, d in probe.diagnostics(since=reset_at - 0.1) if int(d["flags"][0]) & 1]
+    d0 = min(engaged, key=lambda d: float(d["t"][0]))
+    assert float(d0["t"][0]) == 0.0          # it engaged on the reset state, t = 0
+    # fresh estimates: W_hat = 0, zeta = 0, D_hat = gamma (q' - xi) = 0 (xi = q'(0)), Section 4
+    assert d0["w_norm"][0] == 0.0 and not d0["zeta1"].any() and not d0["zeta2"].any()
+    assert not d0["D_hat"].any()
+    assert second.stop() == 0
+    assert sim.stop() == 0
+
+
+def test_killed_simulator_stops_the_controller_which_says_so_and_serves_a_new_one(system):
+    stale = 0.3
+    probe = system.probe(joint_states=False)
+    ctl = system.controller(stale_timeout=stale, **SMOOTH)
+    sim = system.sim(clock="realtime", wait_for_controller=START)
+    probe.wait_for(lambda p: len(p.commands) >= 300, START, "300 commands")
+
+    assert sim.kill() == -signal.SIGKILL
+    killed, killed_wall = time.monotonic(), time.time()
+    st = probe.wait_for(lambda p: [s for s in p.controller_stats if s["_recv"] > killed
+                                   and s["stale"]], 10.0, "stats saying stale")[0]
+    assert st["stale_events"] == 1 and st["engaged"] is False, st
+    late = [c for c in probe.snapshot("commands") if c[0] > killed + 0.1]   # 0.1 s in flight
+    assert not late, f"{len(late)} commands after the simulator died"
+    said = procs.log_records(ctl.log(), "stale")
+    assert said and said[0][1] == "WARN", ctl.log()[-2000:]
+    delay = said[0][0] - killed_wall
+    print(f"controller said stale {delay:.3f} s after the kill (stale_timeout {stale} s)")
+    # the last state came at most ~one period before the kill; the 10 Hz watch may add 0.1 s;
+    # the upper slack is for the shared machine
+    assert stale - 0.05 <= delay <= stale + 1.0
+    assert ctl.alive()
+
+    # a new simulator starts again at t = 0: after a stale gap any stamp is accepted, the
+    # estimates are re-initialised and the controller engages again
+    n = len(probe.snapshot("commands"))
+    sim2 = system.sim(clock="realtime", wait_for_controller=START)
+    probe.wait_for(lambda p: len(p.commands) >= n + 200, START, "200 commands for the new simulator")
+    st = probe.wait_for(lambda p: [s for s in p.controller_stats if s["engagements"] == 2
+                                   and s["engaged"]], 5.0, "a second engagement")[-1]
+    assert st["dropped"]["time_backwards"] == 0 and st["stale_events"] == 1, st
+    assert sim2.stop() == 0
+    assert ctl.stop() == 0
+
+
+START_SYSTEM = ROOT / "scripts" / "start_system.py"
+
+
+def _children(pid: int) -> dict[str, int]:
+    import psutil
+
+    out = {}
+    for child in psutil.Process(pid).children(recursive=True):
+        cmd = " ".join(child.cmdline())
+        for name, module in (("arm_sim", "arm_sim.node"), ("ftc_controller", "ftc_controller.node"),
+                             ("recorder", "ftc_tools.recorder")):
+            if f"-m {module}" in cmd:
+                out[name] = child.pid
+    return out
+
+
+@pytest.mark.skipif(not START_SYSTEM.exists(), reason="scripts/start_system.py not there yet")
+@pytest.mark.parametrize("victim", ["arm_sim", "recorder"])   # ftc_controller: ftc_tools tests
+def test_start_system_stops_the_others_when_a_child_is_killed_and_names_it(victim, ros_env,
+                                                                           tmp_path):
+    import psutil
+
+    out = tmp_path / "run"
+    proc = subprocess.Popen([sys.executable, str(START_SYSTEM), "--duration", "0", "--out", str(out),
+                             "--no-figures"], env=ros_env, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    lines: list[str] = []
+    reader = __import__("threading").Thread(target=lambda: lines.extend(proc.stdout), daemon=True)
+    reader.start()
+    try:
+        deadline = time.monotonic() + 120
+        while not any("[start_system] running" in line for line in lines):
+            assert proc.poll() is None and time.monotonic() < deadline, "".join(lines)
+            time.sleep(0.1)
+        time.sleep(2.5)                      # the recorder writes a chunk at least every 1 s
+        kids = _children(proc.pid)
+        assert set(kids) == {"arm_sim", "ftc_controller", "recorder"}, kids
+        psutil.Process(kids[victim]).kill()
+        code = proc.wait(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    reader.join(timeout=5)
+    text = "".join(lines)
+    assert code == 1, text
+    for name, pid in kids.items():
+        assert not psutil.pid_exists(pid) or psutil.Process(pid).status() == psutil.STATUS_ZOMBIE, \
+            f"{name} still runs after the launcher exited"
+    summary = json.loads((out / "summary.json").read_text())
+    failed = summary["run"]["failed"]
+    assert failed["node"] == victim and failed["exit_code"] == -signal.SIGKILL, failed
+    assert failed["last_lines"], failed
+    assert f"FAILED: {victim} exited with code -9" in text
+    others = {k: v for k, v in summary["run"]["exit_codes"].items() if k != victim}
+    assert others and all(c == 0 for c in others.values()), summary["run"]["exit_codes"]
+
+    from ftc_tools import bag_reader
+
+    bag = bag_reader.open_bag(out / "bag")
+    assert bag.truncated is (victim == "recorder")
+    js = bag.read()[names.TOPIC_JOINT_STATES]
+    assert js.count > 500
+    # what is there is a run of states without holes (a prefix, for the killed recorder)
+    np.testing.assert_allclose(np.diff(js.fields["stamp"]), DT, atol=1e-9)
+    # and the analysis reads it, through the command line
+    report = tmp_path / "analysis.json"
+    r = subprocess.run([sys.executable, str(ROOT / "scripts" / "analyze_bag.py"), str(out / "bag"),
+                        "--no-figures", "--json", str(report)], env=ros_env, capture_output=True,
+                       text=True, timeout=120)
+    assert r.returncode == 0, r.stderr[-3000:]
+    doc = json.loads(report.read_text())
+    data = bag.read()
+    assert doc["truncated"] is (victim == "recorder")
+    assert doc["topics"][names.TOPIC_JOINT_STATES] == js.count
+    assert doc["topics"][names.TOPIC_DIAGNOSTICS] == data[names.TOPIC_DIAGNOSTICS].count > 0
+    assert doc["loop"]["joint_states"] == js.count and doc["loop"]["missing_steps"] == 0
