@@ -106,7 +106,8 @@ class PlayOptions:
             raise PlayError(f"--start-offset must be a non-negative number of seconds "
                             f"(got {self.start_offset})")
         if not 0 <= self.realtime_priority <= 99:
-            raise PlayError(f"--realtime-priority must be 0 (off) or 1-99 (got {self.realtime_priority})")
+            raise PlayError(f"--realtime-priority must be 0 (off) or 1-99 "
+                            f"(got {self.realtime_priority})")
         for name in ("delay", "wait_for_subscribers", "wait_acked"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
@@ -525,7 +526,8 @@ class Player:
                     while next_clock <= deadline:
                         if not self._wait_until(next_clock):
                             break
-                        self._publish_clock(clock_pub, start_ns + int((next_clock - wall0) * opt.rate))
+                        bag_ns = start_ns + int((next_clock - wall0) * opt.rate)
+                        self._publish_clock(clock_pub, bag_ns)
                         next_clock += clock_period
                     if self.stop.is_set():
                         break
@@ -540,8 +542,8 @@ class Player:
                 if self.opt.progress and time.monotonic() >= next_progress:
                     next_progress = time.monotonic() + (_PROGRESS_PERIOD_S if tty
                                                         else 4 * _PROGRESS_PERIOD_S)
-                    self._progress(rel_ns[i] * 1e-9, total_s, n_err, errors[:min(n_err, errors.size)],
-                                   tty)
+                    self._progress(rel_ns[i] * 1e-9, total_s, n_err,
+                                   errors[:min(n_err, errors.size)], tty)
             st.loops += 1
             if self.stop.is_set() or not opt.loop:
                 break

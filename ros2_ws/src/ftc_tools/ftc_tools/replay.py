@@ -65,8 +65,9 @@ from ftc_msgs_py.layouts import FLAGS
 from . import bag_reader
 
 __all__ = ["ReplayError", "Retune", "ParameterHistory", "ReplayInput", "ReplayPass", "ReplayResult",
-           "recorded_parameters", "defaults_values", "load_overrides", "replay_input", "replay_pass",
-           "replay", "compare", "write_figures", "default_out_dir", "add_arguments", "run", "main"]
+           "recorded_parameters", "defaults_values", "load_overrides", "replay_input",
+           "replay_pass", "replay", "compare", "write_figures", "report_text", "default_out_dir",
+           "add_arguments", "run", "main"]
 
 _ENGAGED = FLAGS["engaged"]
 _SATURATED = FLAGS["saturated"]
@@ -306,7 +307,8 @@ def replay_input(bag: bag_reader.Bag, history: ParameterHistory | None = None) -
     pos = vel = np.zeros((0, n))
     if js is not None and js.count:
         idx = _reorder(js.fields["names"], joints)
-        stamps, pos, vel = js.fields["stamp"], js.fields["position"][:, idx], js.fields["velocity"][:, idx]
+        stamps = js.fields["stamp"]
+        pos, vel = js.fields["position"][:, idx], js.fields["velocity"][:, idx]
     trace = bag_reader.trace_from_diagnostics(diag) if diag is not None and diag.count else {}
     if trace and "t" in trace and "flags" in trace:
         return _from_diagnostics(trace, stamps, pos, vel, joints, history, notes)
@@ -563,7 +565,8 @@ def _diff_stats(a: np.ndarray, b: np.ndarray) -> dict:
     ok = np.isfinite(d)
     if d.ndim == 1:
         d, ok = d[:, None], ok[:, None]
-    mx = [float(np.max(np.abs(d[ok[:, j], j]))) if ok[:, j].any() else None for j in range(d.shape[1])]
+    mx = [float(np.max(np.abs(d[ok[:, j], j]))) if ok[:, j].any() else None
+          for j in range(d.shape[1])]
     rms = [float(np.sqrt(np.mean(d[ok[:, j], j] ** 2))) if ok[:, j].any() else None
            for j in range(d.shape[1])]
     return {"max_abs": mx, "rms": rms}
@@ -589,7 +592,7 @@ def compare(inp: ReplayInput, rep: ReplayPass) -> dict:
         if name in rec:
             out["difference"][name] = _diff_stats(rep.trace[name], rec[name])
     for name, value in rep.trace.items():
-        if name in ("t", "tau", "tau_cmd", "flags", "floored") or name in _MEASURED or name not in rec:
+        if name in ("t", "tau", "tau_cmd", "flags", "floored", *_MEASURED) or name not in rec:
             continue
         out["signals"][name] = _diff_stats(value, rec[name])
     base = {k: v for k, v in rec.items() if k != "flags"}
@@ -722,7 +725,8 @@ def replay(bag_path, *, params_file=None, sets=(), overrides: dict | None = None
 # --- report and command line -----------------------------------------------------------------
 
 def _fmt(values, unit="") -> str:
-    return " / ".join("-" if v is None else f"{v:.6g}" for v in values) + (f" {unit}" if unit else "")
+    text = " / ".join("-" if v is None else f"{v:.6g}" for v in values)
+    return text + (f" {unit}" if unit else "")
 
 
 def report_text(result: ReplayResult) -> str:
@@ -738,8 +742,9 @@ def report_text(result: ReplayResult) -> str:
         at = f"step {s} (t = {inp.t[s]:.4f} s)" if s < inp.t.size else "after the last step"
         lines.append(f"  retune at t = {r.stamp:.4f} s -> {at}: {r.changes}")
     c = result.check
-    lines.append(f"reproduction with the recorded parameters: max |dtau| = {_fmt(c['max_abs'], 'N m')}"
-                 f" ({'exact' if all(v == 0.0 for v in c['max_abs'] if v is not None) else 'per joint'})")
+    exact = all(v == 0.0 for v in c["max_abs"] if v is not None)
+    lines.append(f"reproduction with the recorded parameters: max |dtau| = "
+                 f"{_fmt(c['max_abs'], 'N m')} ({'exact' if exact else 'per joint'})")
     d = result.comparison["difference"].get("tau")
     if d and result.replayed.overrides:
         lines.append(f"replayed - recorded torque: max |d| = {_fmt(d['max_abs'], 'N m')}, "
@@ -835,7 +840,8 @@ def main(argv: list[str] | None = None) -> int:
         "Re-run the controller's law against a recorded run and compare the torques."))
     ap.add_argument("bag", help="bag directory or .mcap file")
     add_arguments(ap)
-    ap.add_argument("--out", metavar="DIR", help="analyze_bag.py's name: the replay goes to DIR/replay")
+    ap.add_argument("--out", metavar="DIR",
+                    help="analyze_bag.py's name: the replay goes to DIR/replay")
     ap.add_argument("--json", metavar="FILE", help="analyze_bag.py's name: same as --replay-json")
     return run(ap.parse_args(argv))
 

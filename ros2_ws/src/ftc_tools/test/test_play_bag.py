@@ -9,7 +9,6 @@ measured numbers are in docs/replay.md.
 from __future__ import annotations
 
 import json
-import os
 import signal
 import subprocess
 import sys
@@ -18,7 +17,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
 
 from _bagdata import serialized_messages, write_bag
 from ftc_msgs_py import names
@@ -52,7 +50,8 @@ def test_qos_from_offers_keeps_the_recorded_profile_and_depth():
                                                       DurabilityPolicy.TRANSIENT_LOCAL)
     # rosbag2 < 9 wrote the policies as numbers (reliability 2 = best effort)
     q, _ = qos_from_offers([dict(offer, history=1, reliability=2, durability=2, liveliness=1)])
-    assert (q.reliability, q.durability) == (ReliabilityPolicy.BEST_EFFORT, DurabilityPolicy.VOLATILE)
+    assert (q.reliability, q.durability) == (ReliabilityPolicy.BEST_EFFORT,
+                                             DurabilityPolicy.VOLATILE)
 
 
 def test_qos_from_offers_falls_back_to_rosbag2_default_for_mixed_or_missing_offers():
@@ -225,7 +224,8 @@ def test_play_bag_rate_topics_remap_and_start_offset(tmp_path, ros_env, sink_fac
     start = min(m[2] for m in msgs)
     offset_ns = 200_000_000
     want = [m[1] for m in msgs if m[0] == names.TOPIC_JOINT_STATES and m[2] >= start + offset_ns]
-    want_diag = [m[1] for m in msgs if m[0] == names.TOPIC_DIAGNOSTICS and m[2] >= start + offset_ns]
+    want_diag = [m[1] for m in msgs
+                 if m[0] == names.TOPIC_DIAGNOSTICS and m[2] >= start + offset_ns]
     sink = sink_factory({"/replayed/joint_states": names.TOPIC_TYPES[names.TOPIC_JOINT_STATES],
                          names.TOPIC_DIAGNOSTICS: names.TOPIC_TYPES[names.TOPIC_DIAGNOSTICS],
                          names.TOPIC_CLOCK: names.TOPIC_TYPES[names.TOPIC_CLOCK]})

@@ -67,8 +67,8 @@ def make_run_bag(path: Path, *, steps: int = 600, retune_step: int | None = 300,
     from ftc_controller.core.model import ArmModel, forward_dynamics
     from ftc_controller.loop import ControlLoop
     from ftc_controller.settings import build_settings
-    from ftc_msgs_py.convert import fill_command, fill_joint_state, make_command, make_joint_state, \
-        stamp_to_sec
+    from ftc_msgs_py.convert import (fill_command, fill_joint_state, make_command,
+                                     make_joint_state, stamp_to_sec)
     from ftc_msgs_py.layouts import DIAGNOSTICS
     from ftc_tools.bag_writer import BagWriter
 
@@ -84,7 +84,8 @@ def make_run_bag(path: Path, *, steps: int = 600, retune_step: int | None = 300,
     log = T0_NS
     if declare:
         for name, value in values.items():   # one event per declare_parameter, stamp 0
-            w.write(names.TOPIC_PARAMETER_EVENTS, serialize_message(_event(0.0, new={name: value})), log)
+            event = _event(0.0, new={name: value})
+            w.write(names.TOPIC_PARAMETER_EVENTS, serialize_message(event), log)
             log += 1000
     model = ArmModel()
     q, dq = np.array([0.2, 0.1]), np.array([0.4, 0.5])
