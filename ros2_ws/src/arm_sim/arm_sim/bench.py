@@ -7,8 +7,9 @@ excluded) as JSON. ``--priority`` is the node's ``realtime_priority`` (default 5
 
 ``lockstep``: the node in lockstep against a minimal echo controller process
 (``python -m arm_sim.bench echo``: answers every JointState with a PD torque from
-its callback) for ``--duration`` s of sim time; prints steps per wall second and the
-real-time factor, and both processes' CPU.
+its callback), or with ``--controller ftc`` the real ``ftc_controller`` node, for
+``--duration`` s of sim time; prints steps per wall second and the real-time
+factor, and both processes' CPU.
 
 Each run claims a free ROS domain (``ftc_msgs_py.dds``) and keeps DDS on loopback.
 """
@@ -142,14 +143,21 @@ def _stop_all(procs: dict) -> None:
         log.close()
 
 
-def run_lockstep(duration: float = 20.0) -> dict:
-    """The node in lockstep against the echo controller for ``duration`` sim seconds."""
+#: Controllers the lockstep benchmark can run against.
+CONTROLLERS = {
+    "echo": ["-m", "arm_sim.bench", "echo"],
+    "ftc": ["-m", "ftc_controller.node"],   # the real controller node, its default parameters
+}
+
+
+def run_lockstep(duration: float = 20.0, *, controller: str = "echo") -> dict:
+    """The node in lockstep against ``controller`` for ``duration`` sim seconds."""
     env = _env()
     with tempfile.TemporaryDirectory(prefix="arm_sim_bench_") as d:
         tmp = Path(d)
         stats_path = tmp / "stats.json"
-        procs = {"echo": _start([sys.executable, "-m", "arm_sim.bench", "echo"], env,
-                                tmp / "echo.log")}
+        procs = {controller: _start([sys.executable, *CONTROLLERS[controller]], env,
+                                    tmp / f"{controller}.log")}
         params = {"clock": "lockstep", "duration": float(duration), "wait_for_controller": 30.0,
                   "stats_file": str(stats_path)}
         procs["arm_sim"] = _start(_sim_args(params), env, tmp / "sim.log")
@@ -159,7 +167,8 @@ def run_lockstep(duration: float = 20.0) -> dict:
         finally:
             _stop_all(procs)
     s = out["stats"]
-    return {"mode": "lockstep", "duration_s": duration, "steps": s["steps"],
+    return {"mode": "lockstep", "controller": controller, "duration_s": duration,
+            "steps": s["steps"],
             "steps_per_s": s["rate_hz"], "realtime_factor": s["realtime_factor"],
             "lockstep_timeouts": s["lockstep_timeouts"],
             "answer_latency_us": s["answer_latency_us"],
@@ -221,6 +230,8 @@ def main(argv=None) -> int:
     rt.add_argument("--json", type=Path, default=None)
     ls = sub.add_parser("lockstep", help="the node against the echo controller")
     ls.add_argument("--duration", type=float, default=20.0)
+    ls.add_argument("--controller", choices=sorted(CONTROLLERS), default="echo",
+                    help="echo (minimal PD answerer) or ftc (python -m ftc_controller.node)")
     ls.add_argument("--json", type=Path, default=None)
     sub.add_parser("echo", help="(internal) the echo controller process")
     args = parser.parse_args(argv)
@@ -229,7 +240,7 @@ def main(argv=None) -> int:
     if args.mode == "realtime":
         result = run_realtime(args.duration, priority=args.priority, echo=args.echo)
     else:
-        result = run_lockstep(args.duration)
+        result = run_lockstep(args.duration, controller=args.controller)
     text = json.dumps(result, indent=2)
     print(text)
     if args.json:

@@ -5,7 +5,10 @@ Topics (names from :mod:`ftc_msgs_py.names`, QoS from :mod:`ftc_msgs_py.qos`):
 - publishes ``/joint_states`` (``sensor_msgs/JointState``, like
   joint_state_broadcaster: ``name`` from the ``joints`` parameter, ``position``,
   ``velocity``, ``effort``; stamp = sim time ``k dt``) and ``/clock`` (the same
-  sim time, published just before each JointState) after every step;
+  sim time) after every step: the JointState first, since that is what the
+  controller waits for. Both go out as CDR bytes refilled in place
+  (:mod:`arm_sim.wire`, checked against ``ftc_msgs_py.convert``), which spares
+  rclpy's per-call message conversion;
 - subscribes ``/effort_controller/commands`` (``std_msgs/Float64MultiArray``, as
   effort_controllers/JointGroupEffortController: ``data[i]`` is the torque of
   ``joints[i]``). A command with a non-finite value or the wrong length is
@@ -77,6 +80,7 @@ from .pacing import Pacer, tighten_timer_slack
 from .params import PARAMETERS, ConfigError, SimConfig, load_config
 from .sim import Sim
 from .stats import RunStats
+from .wire import ClockWire, JointStateWire
 
 __all__ = ["ArmSimNode", "main"]
 
@@ -145,8 +149,8 @@ class ArmSimNode(Node):
         except (RuntimeError, ValueError) as exc:
             raise ConfigError([str(exc)]) from exc
         self.sim.reset(cfg.q0, cfg.dq0)
-        self._js = convert.make_joint_state(cfg.joints)
-        self._clock_msg = Clock()
+        self._js_wire = JointStateWire(cfg.joints)
+        self._clock_wire = ClockWire()
         self._pub_js = self.create_publisher(JointState, names.TOPIC_JOINT_STATES,
                                              qos.profile(names.TOPIC_JOINT_STATES))
         self._pub_clock = self.create_publisher(Clock, names.TOPIC_CLOCK,
@@ -226,12 +230,11 @@ class ArmSimNode(Node):
 
     def _publish_state_locked(self, q, dq, effort) -> None:
         t = self._k * self._dt
-        convert.sec_to_stamp(t, self._clock_msg.clock)
-        self._pub_clock.publish(self._clock_msg)
-        convert.fill_joint_state(self._js, t, q, dq, effort)
         self._published_at = time.monotonic()
         self._awaiting = True
-        self._pub_js.publish(self._js)
+        # the JointState first: it is what the controller waits for; /clock right after
+        self._pub_js.publish(self._js_wire.fill(t, q, dq, effort))
+        self._pub_clock.publish(self._clock_wire.fill(t))
 
     def _torque_locked(self, now: float) -> tuple:
         """The command to apply now: the held one, or zero once it is too old."""
