@@ -2,9 +2,10 @@
 
 ``python -m ftc_controller.bench [--steps N] [--json FILE] [--profile]``
 
-Times :meth:`ftc_controller.node.ControllerNode.compute` (validate and
-match the JointState by name, sample the time signals, engagement checks,
-the law step, saturation, filling the command and diagnostics messages) on
+Times :meth:`ftc_controller.node.ControllerNode.compute` plus the bytes of
+the two messages (validate and match the JointState by name, sample the
+time signals, engagement checks, the law step, saturation, filling the
+pre-serialised command and diagnostics messages; not ``publish``) on
 a real node in its own context with nothing subscribed, driven by states
 along the paper's reference (inside every bound, so every step runs the
 whole law), with the paper's 81-neuron layout. It also times the parts on
@@ -90,6 +91,9 @@ def controller_step_us(steps: int = 20000, warmup: int = 1000, *, profile: bool 
                 profiler.enable()
             t0 = time.perf_counter_ns()
             status = controller.compute(msg, t0)
+            if status == STEPPED:          # the bytes handed to publish
+                controller._cmd.wire()
+                controller._diag.wire()
             t1 = time.perf_counter_ns()
             if k >= warmup:
                 total.append(t1 - t0)

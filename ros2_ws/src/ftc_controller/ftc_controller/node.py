@@ -32,6 +32,7 @@ Run: ``ftc_controller [--ros-args --params-file config/ftc_controller.yaml]``.
 from __future__ import annotations
 
 import array
+import gc
 import json
 import math
 import signal
@@ -87,17 +88,15 @@ class ControllerNode:
         settings = build_settings(values, signals=signals)
         n = settings.n
 
-        # reused messages; the loop writes into numpy views of these buffers
-        self._cmd = Float64MultiArray()
-        self._cmd_buf = array.array("d", [0.0] * n)
-        self._cmd.data = self._cmd_buf
-        self._diag = Float64MultiArray()
-        self._diag.layout = DIAGNOSTICS.to_msg_layout()
-        self._diag_buf = array.array("d", [math.nan] * DIAGNOSTICS.size)
-        self._diag.data = self._diag_buf
-        self.loop = ControlLoop(settings,
-                                diag_out=np.frombuffer(self._diag_buf, dtype=np.float64),
-                                tau_out=np.frombuffer(self._cmd_buf, dtype=np.float64))
+        # reused, pre-serialised messages: the loop writes into numpy views of their bytes
+        cmd = Float64MultiArray()
+        cmd.data = array.array("d", [0.0] * n)
+        diag = Float64MultiArray()
+        diag.layout = DIAGNOSTICS.to_msg_layout()       # the labelled layout, set once
+        diag.data = array.array("d", [math.nan] * DIAGNOSTICS.size)
+        self._cmd = RawFloat64Array(cmd)
+        self._diag = RawFloat64Array(diag)
+        self.loop = ControlLoop(settings, diag_out=self._diag.values, tau_out=self._cmd.values)
         self._last_q = None
         self._last_dq = None
         self._param_changes = 0
@@ -155,12 +154,6 @@ class ControllerNode:
                 return DROPPED
         status = loop.on_state(t, q, dq, time.monotonic(), started_ns)
         self._last_q, self._last_dq = q, dq
-        if status == STEPPED:
-            # the generated setter copies an array.array (a memcpy); the loop wrote the buffers
-            self._cmd.data = self._cmd_buf
-            self._diag.data = self._diag_buf
-        elif status == NOT_ENGAGED:
-            self._diag.data = self._diag_buf
         return status
 
     def _on_joint_state(self, msg) -> None:
@@ -168,14 +161,14 @@ class ControllerNode:
         status = self.compute(msg, started)
         loop = self.loop
         if status == STEPPED:
-            self.pub_cmd.publish(self._cmd)
-            self.pub_diag.publish(self._diag)
+            self.pub_cmd.publish(self._cmd.wire())
+            self.pub_diag.publish(self._diag.wire())
             if loop.violation is not None:
                 self._say("violation", f"constraint violation while engaged at t = "
                           f"{loop.last_t:.4f} s: {loop.violation}; still publishing (the mapped "
                           "law pushes back; margins floored and counted)", warn=True)
         elif status == NOT_ENGAGED:
-            self.pub_diag.publish(self._diag)
+            self.pub_diag.publish(self._diag.wire())
             self._say("not_engaged", f"not engaged at t = {loop.last_t:.4f} s: {loop.outside}; "
                       "no command until the state is inside its position and velocity bounds "
                       "(Assumption 1)", warn=True)
@@ -244,6 +237,44 @@ class ControllerNode:
         self.node.destroy_node()
 
 
+class RawFloat64Array:
+    """A ``std_msgs/Float64MultiArray`` kept serialised, its ``data`` writable in place.
+
+    rclpy converts a Python message to C on every ``publish``; for the
+    diagnostics that is the 30 labelled layout dimensions each step (about
+    20 us). Here the message is serialised once (layout included) and
+    ``values`` is a float64 view of the ``data`` doubles inside those bytes:
+    write them, then publish :meth:`wire` (rclpy publishes ``bytes`` as they
+    are). The data's place is found with a probe pattern and the round trip
+    checked once, so a different wire format fails at start-up, not silently.
+    """
+
+    def __init__(self, msg):
+        from rclpy.serialization import deserialize_message, serialize_message
+
+        n = len(msg.data)
+        probe = (np.arange(n, dtype=np.float64) + 1.0) * math.pi
+        msg.data = array.array("d", probe)
+        raw = serialize_message(msg)
+        at = raw.rfind(probe.tobytes())
+        if at < 0 or raw.find(probe.tobytes()) != at:
+            raise RuntimeError("cannot find the data of a serialised Float64MultiArray")
+        pad = (-at) % 8                                  # align the doubles in our buffer
+        self._buf = bytearray(pad) + bytearray(raw)
+        self._pad = pad
+        self._view = memoryview(self._buf)[pad:]
+        self.values = np.frombuffer(self._buf, dtype=np.float64, count=n, offset=pad + at)
+        self.values[:] = np.arange(n) + 0.5
+        back = deserialize_message(self.wire(), type(msg))
+        if list(back.data) != (np.arange(n) + 0.5).tolist() or back.layout != msg.layout:
+            raise RuntimeError("serialised Float64MultiArray does not round-trip")
+        self.values[:] = math.nan
+
+    def wire(self) -> bytes:
+        """The serialised message as it is now (a copy of a few hundred bytes)."""
+        return bytes(self._view)
+
+
 def _short(v) -> str:
     s = repr(v)
     return s if len(s) <= 60 else s[:57] + "..."
@@ -285,6 +316,10 @@ def main(args=None) -> int:
         return 2
     executor = EventsExecutor()
     executor.add_node(controller.node)
+    # everything built so far lives as long as the process: keep it out of the cyclic
+    # collector's generations, so that its collections during the 1 kHz loop stay short
+    gc.collect()
+    gc.freeze()
     code = 0
     try:
         while stop["signal"] is None and rclpy.ok():
@@ -296,6 +331,11 @@ def main(args=None) -> int:
         if stop["signal"] is not None:
             controller.log.info(f"{signal.Signals(stop['signal']).name}: stopping")
         try:
+            final = controller.stats(final=True)
+            controller.log.info("final stats: " + json.dumps(
+                {k: final[k] for k in ("received", "stepped", "dropped_total", "not_engaged",
+                                       "saturations", "floors", "violations", "stale_events",
+                                       "engagements", "step_us")}, default=_json_default))
             controller.publish_stats(final=True)
             from rclpy.duration import Duration
 
