@@ -16,7 +16,8 @@ from __future__ import annotations
 
 from . import names
 
-__all__ = ["CONTROL_DEPTH", "profile", "recorder_profile", "bag_qos_dicts"]
+__all__ = ["CONTROL_DEPTH", "profile", "publisher_profile", "recorder_profile", "bag_qos_dicts",
+           "PUBLISHER_HISTORY_DEPTH"]
 
 CONTROL_DEPTH = 10
 _DEPTHS = {
@@ -41,6 +42,30 @@ def profile(topic: str):
         reliability=ReliabilityPolicy.RELIABLE,
         durability=DurabilityPolicy.VOLATILE,
     )
+
+
+#: History a publisher of a 1 kHz topic keeps for reliable repair: 1 s. A subscriber that
+#: stalls (a recorder starved of CPU on a loaded machine) gets every message it missed
+#: re-sent from this history; with ``profile``'s depth of 10 a 0.5 s stall of the
+#: recorder lost 422 of 5000 messages per topic, with 1000 none (ftc_tools
+#: test_recorder: a frozen recorder loses nothing).
+PUBLISHER_HISTORY_DEPTH = 1000
+_HIGH_RATE = (names.TOPIC_JOINT_STATES, names.TOPIC_COMMANDS, names.TOPIC_CLOCK,
+              names.TOPIC_DIAGNOSTICS)
+
+
+def publisher_profile(topic: str):
+    """The profile for a *publisher* of ``topic``: ``profile(topic)`` with a deep history.
+
+    Subscribers keep ``profile``'s shallow queue (a late controller answers the
+    newest state, it does not work through a backlog); a KEEP_LAST writer never
+    blocks, so the deep history costs only memory and lets every reliable
+    reader that fell behind catch up.
+    """
+    p = profile(topic)
+    if topic in _HIGH_RATE:
+        p.depth = max(p.depth, PUBLISHER_HISTORY_DEPTH)
+    return p
 
 
 def recorder_profile(topic: str):
