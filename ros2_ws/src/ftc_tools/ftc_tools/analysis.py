@@ -209,39 +209,45 @@ def _diag_field(diag: bag_reader.TopicData, name: str) -> np.ndarray | None:
 def _answered_states(bag: bag_reader.Bag, js: bag_reader.TopicData, c: np.ndarray) -> np.ndarray:
     """For each JointState, the index of the command that answers it, or -1.
 
-    The controller publishes per step the command and then the diagnostics
-    of the JointState it answers (``t`` = that state's stamp), so with as
-    many diagnostics as commands the i-th command answers the state whose
-    stamp is the i-th diagnostics' ``t`` (the latest such state received
-    before the command: runs may restart at t = 0). Otherwise a state is
-    answered by the first command received after it and before the next.
+    The controller publishes, per state it steps, the command and right after
+    it the diagnostics of that state (``t`` = the state's stamp). So command
+    ``i`` answers the state whose stamp is the ``t`` of the first stepped
+    (``engaged``) diagnostics received after it and before command ``i+1``,
+    the latest such state received before the command (runs may restart at
+    t = 0). A lost command or diagnostics leaves its step unpaired, never
+    mispaired. Without diagnostics a state is paired with the first command
+    received after it and before the next state.
     """
+    import bisect
+
     log = js.log_time
     n = js.count
     out = np.full(n, -1, dtype=np.int64)
     diag = bag.topic(names.TOPIC_DIAGNOSTICS)
     t = bag_reader._diag_times(diag) if diag is not None and diag.count else None
-    if t is not None and t.size != c.size:
-        # diagnostics of states the controller did not step (not engaged) have no command
+    if t is not None and c.size:
+        ld = diag.log_time
         flags = _diag_field(diag, "flags")
         if flags is not None:
-            t = t[(np.nan_to_num(flags).astype(np.int64) & FLAGS["engaged"]) != 0]
-    if t is not None and t.size == c.size and c.size:
-        import bisect
-
+            engaged = (np.nan_to_num(flags).astype(np.int64) & FLAGS["engaged"]) != 0
+            t, ld = t[engaged], ld[engaged]
         _PAIRING[0] = "diagnostics"
+        j = np.searchsorted(ld, c, side="left")
+        nxt = np.append(c[1:], np.iinfo(np.int64).max)
+        ok = j < ld.size
+        ok[ok] &= ld[j[ok]] < nxt[ok]
         by_stamp: dict[int, list[int]] = {}
-        keys = np.rint(js.fields["stamp"] * 1e9).astype(np.int64).tolist()
-        for i, key in enumerate(keys):
+        for i, key in enumerate(np.rint(js.fields["stamp"] * 1e9).astype(np.int64).tolist()):
             by_stamp.setdefault(key, []).append(i)
         logs = log.tolist()
-        for ci, (tk, tc) in enumerate(zip(np.rint(t * 1e9).astype(np.int64).tolist(), c.tolist())):
-            cand = by_stamp.get(tk)
+        stamps = np.rint(t * 1e9).astype(np.int64)
+        for ci in np.flatnonzero(ok).tolist():
+            cand = by_stamp.get(int(stamps[j[ci]]))
             if not cand:
                 continue
-            j = bisect.bisect_right([logs[i] for i in cand], tc) - 1
-            if j >= 0 and out[cand[j]] < 0:
-                out[cand[j]] = ci
+            k = bisect.bisect_right([logs[i] for i in cand], int(c[ci])) - 1
+            if k >= 0 and out[cand[k]] < 0:
+                out[cand[k]] = ci
         return out
     _PAIRING[0] = "receive order"
     idx = np.searchsorted(c, log, side="right")

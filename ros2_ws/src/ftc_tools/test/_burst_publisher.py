@@ -1,9 +1,12 @@
 """Test helper process: publish on every recorded topic at a fixed rate.
 
-``python _burst_publisher.py SECONDS RATE_HZ [--subscribers N]`` waits until each
+``python _burst_publisher.py SECONDS RATE_HZ [--subscribers N] [--depth D] [--publisher-qos]``
+waits until each
 of its publishers has at least N matched subscriptions, then publishes message
 ``k`` on every topic of ``RECORDED_TOPICS`` every ``1/RATE_HZ`` seconds
-(absolute deadlines) for ``SECONDS``, with the system's QoS. Message ``k``
+(absolute deadlines) for ``SECONDS``, with the system's QoS (``qos.profile``;
+``--publisher-qos``: ``qos.publisher_profile``; ``--depth``: that history depth).
+Message ``k``
 says ``k`` (stamp k ms, data k, ...), and the diagnostics carry a smooth
 synthetic trajectory inside the paper's bounds, so a bag of it can be
 analysed. Prints one JSON line: ``{"published": {topic: count}, "node": name}``.
@@ -39,6 +42,7 @@ def diagnostics_values(t: float) -> dict:
 def main(argv):
     seconds, rate = float(argv[1]), float(argv[2])
     want = int(argv[argv.index("--subscribers") + 1]) if "--subscribers" in argv else 1
+    depth = int(argv[argv.index("--depth") + 1]) if "--depth" in argv else None
     dds.ensure_local_dds()
     import rclpy
     from rcl_interfaces.msg import Parameter, ParameterEvent, ParameterValue
@@ -52,7 +56,13 @@ def main(argv):
     types = {"sensor_msgs/msg/JointState": JointState, "std_msgs/msg/Float64MultiArray": Float64MultiArray,
              "rosgraph_msgs/msg/Clock": Clock, "rcl_interfaces/msg/ParameterEvent": ParameterEvent,
              "std_msgs/msg/String": String}
-    pubs = {t: node.create_publisher(types[names.TOPIC_TYPES[t]], t, qos.profile(t))
+    def profile(topic):
+        p = qos.publisher_profile(topic) if "--publisher-qos" in argv else qos.profile(topic)
+        if depth is not None:
+            p.depth = depth
+        return p
+
+    pubs = {t: node.create_publisher(types[names.TOPIC_TYPES[t]], t, profile(t))
             for t in names.RECORDED_TOPICS}
     t0 = time.monotonic()
     while any(p.get_subscription_count() < want for p in pubs.values()):

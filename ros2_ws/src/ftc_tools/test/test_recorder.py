@@ -122,6 +122,36 @@ def test_killed_recorder_leaves_a_bag_readable_up_to_its_last_chunk(tmp_path, ro
     assert meta["message_count"] == sum(d.count for d in data.values())
 
 
+def test_a_recorder_frozen_for_half_a_second_loses_nothing_from_publishers_with_history(tmp_path, ros_env):
+    # SIGSTOP stands in for a recorder starved of CPU on a loaded machine; the publishers keep
+    # qos.publisher_profile's 1 s of history, from which reliable repair re-sends what it missed
+    bag = tmp_path / "frozen"
+    rec = _start_recorder(bag, ros_env)
+    try:
+        burst = subprocess.Popen([sys.executable, str(HERE / "_burst_publisher.py"), "4", "1000",
+                                  "--publisher-qos"], env=ros_env, stdout=subprocess.PIPE,
+                                 stderr=subprocess.PIPE, text=True)
+        mcap = bag / "frozen_0.mcap"
+        t0 = time.monotonic()
+        while (not mcap.exists() or mcap.stat().st_size < 200_000) and time.monotonic() - t0 < 30:
+            time.sleep(0.02)
+        rec.send_signal(signal.SIGSTOP)
+        time.sleep(0.5)
+        rec.send_signal(signal.SIGCONT)
+        out, err = burst.communicate(timeout=60)
+        assert burst.returncode == 0, err[-2000:]
+    finally:
+        rec.send_signal(signal.SIGCONT)
+        code, _, rerr = _stop(rec)
+    assert code == 0, rerr[-2000:]
+    published = json.loads(out.strip().splitlines()[-1])["published"]
+    data = bag_reader.open_bag(bag).read()
+    for topic in (names.TOPIC_JOINT_STATES, names.TOPIC_COMMANDS, names.TOPIC_DIAGNOSTICS):
+        assert data[topic].count == published[topic], topic
+    np.testing.assert_array_equal(data[names.TOPIC_JOINT_STATES].fields["position"][:, 0],
+                                  np.arange(published[names.TOPIC_JOINT_STATES]))
+
+
 def test_sigterm_finalises_an_empty_bag(tmp_path, ros_env):
     bag = tmp_path / "empty"
     rec = _start_recorder(bag, ros_env)

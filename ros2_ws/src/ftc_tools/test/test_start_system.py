@@ -127,7 +127,10 @@ def test_ctrl_c_mid_run_stops_everything_and_finalises_the_bag(tmp_path, ros_env
     run = _Launcher(["--duration", "0", "--out", str(out), "--no-figures"], ros_env)
     run.wait_for("[start_system] running")
     run.wait_for("ftc_param.py set /ftc_controller")  # --duration 0 says how to retune
-    time.sleep(1.5)
+    res = subprocess.run([sys.executable, str(ROOT / "scripts" / "ftc_param.py"), "set", "/ftc_controller",
+                          "k2", "7.0"], env=ros_env, capture_output=True, text=True, timeout=60)
+    assert res.returncode == 0, res.stdout + res.stderr
+    time.sleep(1.0)
     run.proc.send_signal(signal.SIGINT)
     code, text = run.finish()
     assert code == 0, text
@@ -136,6 +139,10 @@ def test_ctrl_c_mid_run_stops_everything_and_finalises_the_bag(tmp_path, ros_env
     assert summary["run"]["exit_codes"] == {"recorder": 0, "arm_sim": 0, "ftc_controller": 0}
     counts = _check_bag_against_run(out)
     assert counts[names.TOPIC_JOINT_STATES] > 500
+    # the retune is in the bag, at the sim time it took effect
+    [retune] = [r for r in summary["retunes"] if r["name"] == "k2"]
+    assert retune["value"] == 7.0 and retune["node"] == "/ftc_controller"
+    assert 0.0 < retune["t_sim"] < counts[names.TOPIC_JOINT_STATES] * 1e-3 + 0.01
 
 
 def test_a_killed_child_stops_the_others_and_the_summary_names_it(tmp_path, ros_env):
