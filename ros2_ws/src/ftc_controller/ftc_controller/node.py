@@ -107,12 +107,14 @@ class ControllerNode:
                                          state=self._latest_state)
         self._param_service = params.AtomicParameterService(self.node, self.gate)
 
+        # publishers keep a deep history so a reliable reader that stalled (a starved
+        # recorder) is repaired; the subscription keeps the shallow queue (newest state wins)
         self.pub_cmd = self.node.create_publisher(Float64MultiArray, names.TOPIC_COMMANDS,
-                                                  qos.profile(names.TOPIC_COMMANDS))
+                                                  qos.publisher_profile(names.TOPIC_COMMANDS))
         self.pub_diag = self.node.create_publisher(Float64MultiArray, names.TOPIC_DIAGNOSTICS,
-                                                   qos.profile(names.TOPIC_DIAGNOSTICS))
-        self.pub_stats = self.node.create_publisher(String, names.TOPIC_CONTROLLER_STATS,
-                                                    qos.profile(names.TOPIC_CONTROLLER_STATS))
+                                                   qos.publisher_profile(names.TOPIC_DIAGNOSTICS))
+        self.pub_stats = self.node.create_publisher(
+            String, names.TOPIC_CONTROLLER_STATS, qos.publisher_profile(names.TOPIC_CONTROLLER_STATS))
         self._stats_msg = String()
         self.sub = self.node.create_subscription(JointState, names.TOPIC_JOINT_STATES,
                                                  self._on_joint_state,
