@@ -17,6 +17,9 @@ against its disturbance (inverse dynamics, ``tau = M yd'' + C yd' + G - d``)
 peaks at 24 / 4.5 N m with ``lc = l/2`` and 40 / 8.5 N m with ``lc = l``
 (gravity dominates), so ``[60, 30]`` leaves 1.5x / 3.5x headroom for the
 transient and only stops a diverging controller from throwing the arm about.
+Checked with the system: the paper's 20 s scenario in lockstep with the
+``robust_1khz`` preset clipped no command here (``saturated: 0``); the printed
+``paper`` preset diverges at 1 kHz (control_law.md section 8) and then it binds.
 Saturation in a study belongs to the controller's own ``torque_limit``; set
 the actuator's real limits here for a hardware study.
 """
@@ -87,7 +90,8 @@ PARAMETERS: tuple[Param, ...] = (
           "initial joint velocities (paper: [0.4, 0.5])"),
     Param("torque_limit", "double[]", [60.0, 30.0], "N m",
           "actuator limit per joint: commands are clipped to +-limit (counted). Above the "
-          "paper's rated [20, 5], which only scale CE; never binds in the paper's scenario"),
+          "paper's rated [20, 5], which only scale CE; does not bind in the paper's scenario "
+          "under a tracking controller"),
     Param("model.m1", "double", _M.m1, "kg", "link 1 mass"),
     Param("model.m2", "double", _M.m2, "kg", "link 2 mass"),
     Param("model.l1", "double", _M.l1, "m", "link 1 length"),

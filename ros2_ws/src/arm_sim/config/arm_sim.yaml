@@ -14,7 +14,7 @@ arm_sim:
     initial:
       q: [0.2, 0.1]              # [rad]
       dq: [0.4, 0.5]             # [rad/s]
-    torque_limit: [60.0, 30.0]   # [N m] actuator clip; never binds in the paper's scenario
+    torque_limit: [60.0, 30.0]   # [N m] actuator clip; does not bind in the paper's scenario when tracked
     model:                       # Section 4 of the paper; I1 = I2 = 0 means m l^2 / 4
       m1: 2.3
       m2: 0.8
