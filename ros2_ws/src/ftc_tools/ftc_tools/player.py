@@ -18,7 +18,10 @@
 - at the *recorded timing*: message ``i`` is due at
   ``wall0 + (log_time_i - log_time_0) / rate`` on the monotonic clock, an
   absolute deadline, so waiting errors never accumulate; the lateness of
-  every publish is measured (``PlayStats.timing_error_us``).
+  every publish is measured (``PlayStats.timing_error_us``). The pacing thread
+  sleeps with a 1 us timer slack, spins the last ``--spin-us``, and runs
+  SCHED_FIFO at ``--realtime-priority`` (default 50, as the simulator) when
+  the OS permits.
 
 ``--clock [HZ]`` publishes ``rosgraph_msgs/Clock`` on ``/clock`` at ``HZ``
 (wall clock) carrying the *playback time*: the bag's receive-time line
@@ -37,6 +40,7 @@ a file cut short); all selected messages are loaded and sorted by
 from __future__ import annotations
 
 import argparse
+import gc
 import importlib
 import json
 import math
@@ -57,7 +61,8 @@ from . import bag_reader
 
 __all__ = ["PlayError", "PlayOptions", "PlayStats", "BagMessages", "load_messages",
            "qos_from_offers", "message_class", "parse_remaps", "Player", "add_arguments",
-           "options_from_args", "main", "DEFAULT_CLOCK_HZ", "NODE_NAME"]
+           "options_from_args", "main", "DEFAULT_CLOCK_HZ", "DEFAULT_REALTIME_PRIORITY",
+           "NODE_NAME"]
 
 #: ``ros2 bag play --clock`` without a value publishes at 40 Hz (ros2bag's ``const=40``).
 DEFAULT_CLOCK_HZ = 40.0
@@ -69,6 +74,10 @@ NODE_NAME = "ftc_bag_player"
 DEFAULT_SPIN_NS = 50_000
 #: Timer slack of the playing thread [ns] (Linux default 50 us: every sleep ends up to 50 us late).
 _TIMER_SLACK_NS = 1000
+
+#: SCHED_FIFO priority of the pacing thread when permitted: the simulator's default
+#: (arm_sim ``realtime_priority``, ros2_control's controller_manager uses 50 too).
+DEFAULT_REALTIME_PRIORITY = 50
 
 _PROGRESS_PERIOD_S = 0.5
 _MATCH_GRACE_S = 0.5
@@ -93,7 +102,7 @@ class PlayOptions:
     wait_for_subscribers: float = 0.0
     wait_acked: float = 2.0
     spin_ns: int = DEFAULT_SPIN_NS
-    realtime_priority: int = 0
+    realtime_priority: int = 50
     progress: bool = True
     stats_json: str | None = None
 
@@ -484,6 +493,8 @@ class Player:
 
     def _play(self, pubs, clock_pub) -> None:
         m, opt, st = self.msgs, self.opt, self.stats
+        gc.collect()
+        gc.freeze()   # the loaded messages never move through the collector's generations again
         if not _precise_sleeps():
             st.notes.append("timer slack not settable: sleeps may end up to 50 us late")
         if opt.realtime_priority:
@@ -492,8 +503,9 @@ class Player:
                 os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(opt.realtime_priority))
             except (OSError, AttributeError) as exc:
                 st.notes.append(f"SCHED_FIFO {opt.realtime_priority} not permitted ({exc})")
-                self._say(f"warning: --realtime-priority {opt.realtime_priority} not permitted "
-                          f"({exc}): normal scheduling")
+                self._say(f"note: SCHED_FIFO {opt.realtime_priority} not permitted ({exc}): "
+                          "normal scheduling, less precise timing (--realtime-priority 0 to "
+                          "not ask)")
         start_ns = m.start_ns + int(round(opt.start_offset * 1e9))
         first = int(np.searchsorted(m.log_time, start_ns, side="left"))
         n = m.log_time.size - first
@@ -640,10 +652,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--spin-us", type=_non_negative, default=DEFAULT_SPIN_NS / 1e3,
                         help="busy-wait this long before each deadline for precise timing "
                              f"(default {DEFAULT_SPIN_NS / 1e3:g}; 0 = sleep only)")
-    parser.add_argument("--realtime-priority", type=int, default=0, metavar="P",
+    parser.add_argument("--realtime-priority", type=int, default=DEFAULT_REALTIME_PRIORITY,
+                        metavar="P",
                         help="run the pacing thread SCHED_FIFO at priority P (1-99) when the OS "
-                             "permits: p99 lateness ~0.4 ms instead of ~3 ms on a busy machine "
-                             "(docs/replay.md). Default 0: normal scheduling")
+                             "permits: p99 lateness ~0.3 ms instead of 3-400 ms on a busy "
+                             f"machine (docs/replay.md). Default {DEFAULT_REALTIME_PRIORITY}; "
+                             "0 = normal scheduling")
     parser.add_argument("--quiet", action="store_true", help="no progress line")
     parser.add_argument("--stats-json", metavar="FILE",
                         help="write the playback statistics (counts, timing error) as JSON")
