@@ -15,7 +15,7 @@ kill processes and look at what arrived. It records, with the receive time
 Subscriptions use the recorder's deep reliable profile, so a slow probe
 does not lose messages. :meth:`send_state` and :meth:`send_command` publish
 anything, including NaN, wrong lengths and unknown names;
-:meth:`reset_sim` calls ``/arm_sim/reset``.
+:meth:`reset_sim` and :meth:`start_sim` call ``/arm_sim/reset`` and ``/arm_sim/start``.
 """
 
 from __future__ import annotations
@@ -84,7 +84,7 @@ class SystemProbe:
             self.node.create_subscription(String, names.TOPIC_CONTROLLER_STATS,
                                           lambda m: self._on_stats(self.controller_stats, m),
                                           qos.recorder_profile(names.TOPIC_CONTROLLER_STATS))
-        self._reset_client = self.node.create_client(Trigger, f"/{names.NODE_SIM}/reset")
+        self._triggers: dict = {}
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self._stop = threading.Event()
@@ -209,17 +209,31 @@ class SystemProbe:
         msg.data = [float(v) for v in data]
         self.command_publisher().publish(msg)
 
-    def reset_sim(self, timeout: float = 20.0) -> str:
-        """Call ``/arm_sim/reset``; its message (``TimeoutError`` if it does not answer)."""
-        if not self._reset_client.wait_for_service(timeout_sec=timeout):
-            raise TimeoutError(f"no /{names.NODE_SIM}/reset service after {timeout:g} s")
-        future = self._reset_client.call_async(self._Trigger.Request())
+    def trigger(self, service: str, timeout: float = 20.0):
+        """Call a ``std_srvs/Trigger`` service; its response (``TimeoutError`` if none)."""
+        client = self._triggers.get(service)
+        if client is None:
+            client = self._triggers[service] = self.node.create_client(self._Trigger, service)
+        if not client.wait_for_service(timeout_sec=timeout):
+            raise TimeoutError(f"no {service} service after {timeout:g} s")
+        future = client.call_async(self._Trigger.Request())
         deadline = time.monotonic() + timeout
         while not future.done():
             if time.monotonic() > deadline:
-                raise TimeoutError("/arm_sim/reset did not answer")
+                raise TimeoutError(f"{service} did not answer")
             time.sleep(0.01)
-        return future.result().message
+        return future.result()
+
+    def reset_sim(self, timeout: float = 20.0) -> str:
+        """Call ``/arm_sim/reset``; its message."""
+        return self.trigger(f"/{names.NODE_SIM}/reset", timeout).message
+
+    def start_sim(self, timeout: float = 20.0) -> str:
+        """Call ``/arm_sim/start`` (a simulator started with ``wait_for_start``); its message."""
+        r = self.trigger(f"/{names.NODE_SIM}/start", timeout)
+        if not r.success:
+            raise RuntimeError(f"/{names.NODE_SIM}/start refused: {r.message}")
+        return r.message
 
     # -- closing ------------------------------------------------------------------------------
 

@@ -114,7 +114,8 @@ class NodeProcess:
         return self.proc.poll()
 
     def log(self) -> str:
-        self._log.flush()
+        if not self._log.closed:
+            self._log.flush()
         try:
             return self.log_path.read_text(encoding="utf-8", errors="replace")
         except OSError:
