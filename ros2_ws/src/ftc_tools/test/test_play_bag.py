@@ -32,6 +32,25 @@ def dds_messages(n: int):
     return [(t, b + b"\0" * (-len(b) % 4), log, m) for t, b, log, m in serialized_messages(n)]
 
 
+#: History depth recorded for every topic of the ROS tests' bags. The player offers the recorded
+#: depth; with the system's depth 10 a reliable KEEP_LAST writer drops what a subscriber starved
+#: for 10 ms (this test process on a loaded machine) has not acknowledged yet.
+DEEP = 5000
+
+
+def write_deep_bag(path, msgs):
+    from ftc_msgs_py import qos
+    from ftc_tools.bag_writer import BagWriter
+
+    w = BagWriter(path)
+    for topic in names.RECORDED_TOPICS:
+        offer = dict(qos.bag_qos_dicts(topic)[0], depth=DEEP)
+        w.add_topic(topic, names.TOPIC_TYPES[topic], [offer])
+    for topic, data, log, _ in msgs:
+        w.write(topic, data, log)
+    w.close()
+
+
 # --- no ROS ------------------------------------------------------------------------------------
 
 def test_qos_from_offers_keeps_the_recorded_profile_and_depth():
@@ -193,7 +212,7 @@ def _finish(proc, sink, expected: dict, timeout: float = 60.0):
 def test_play_bag_reproduces_recorded_messages_byte_for_byte_at_recorded_timing(
         tmp_path, ros_env, sink_factory):
     msgs = dds_messages(600)                 # 0.6 s: 2,400 messages on 4 topics at 1 kHz and 3 more
-    write_bag(tmp_path / "bag", msgs).close()
+    write_deep_bag(tmp_path / "bag", msgs)
     topics = {t: names.TOPIC_TYPES[t] for t in names.RECORDED_TOPICS}
     sink = sink_factory(topics)
     want = {t: [m[1] for m in msgs if m[0] == t] for t in topics}
@@ -204,6 +223,7 @@ def test_play_bag_reproduces_recorded_messages_byte_for_byte_at_recorded_timing(
         assert [d for _, d in sink.got[t]] == want[t], t      # every message, in order, same bytes
     stats = json.loads((tmp_path / "stats.json").read_text())
     assert stats["messages"] == len(msgs)
+    assert stats["qos"][names.TOPIC_JOINT_STATES]["qos"] == f"reliable, volatile, keep_last {DEEP}"
     # lateness of each publish behind its deadline: generous bounds (typical p50 ~ 10 us)
     assert stats["timing_error_us"]["p50"] < 5000
     assert abs(stats["wall_s"] - stats["bag_span_s"]) < 0.5
@@ -220,7 +240,7 @@ def test_play_bag_reproduces_recorded_messages_byte_for_byte_at_recorded_timing(
 @pytest.mark.ros
 def test_play_bag_rate_topics_remap_and_start_offset(tmp_path, ros_env, sink_factory):
     msgs = serialized_messages(800)
-    write_bag(tmp_path / "bag", msgs).close()
+    write_deep_bag(tmp_path / "bag", msgs)
     start = min(m[2] for m in msgs)
     offset_ns = 200_000_000
     want = [m[1] for m in msgs if m[0] == names.TOPIC_JOINT_STATES and m[2] >= start + offset_ns]
@@ -251,7 +271,7 @@ def test_play_bag_clock_publishes_playback_time_instead_of_the_recorded_clock(
     from rclpy.serialization import deserialize_message
 
     msgs = serialized_messages(500)
-    write_bag(tmp_path / "bag", msgs).close()
+    write_deep_bag(tmp_path / "bag", msgs)
     start, end = min(m[2] for m in msgs), max(m[2] for m in msgs)
     sink = sink_factory({names.TOPIC_CLOCK: names.TOPIC_TYPES[names.TOPIC_CLOCK],
                          names.TOPIC_JOINT_STATES: names.TOPIC_TYPES[names.TOPIC_JOINT_STATES]})
