@@ -7,7 +7,8 @@ excluded) as JSON. ``--priority`` is the node's ``realtime_priority`` (default 5
 
 ``lockstep``: the node in lockstep against a minimal echo controller process
 (``python -m arm_sim.bench echo``: answers every JointState with a PD torque from
-its callback), or with ``--controller ftc`` the real ``ftc_controller`` node, for
+its callback), or with ``--controller ftc`` the real ``ftc_controller`` node
+(preset ``robust_1khz``), for
 ``--duration`` s of sim time; prints steps per wall second and the real-time
 factor, and both processes' CPU.
 
@@ -146,7 +147,10 @@ def _stop_all(procs: dict) -> None:
 #: Controllers the lockstep benchmark can run against.
 CONTROLLERS = {
     "echo": ["-m", "arm_sim.bench", "echo"],
-    "ftc": ["-m", "ftc_controller.node"],   # the real controller node, its default parameters
+    # the real controller node with the preset that tracks at 1 kHz: under the printed
+    # 'paper' preset the arm leaves its bounds, the controller stops answering and every
+    # step then waits lockstep_timeout
+    "ftc": ["-m", "ftc_controller.node", "--ros-args", "-p", "preset:=robust_1khz"],
 }
 
 
@@ -231,7 +235,8 @@ def main(argv=None) -> int:
     ls = sub.add_parser("lockstep", help="the node against the echo controller")
     ls.add_argument("--duration", type=float, default=20.0)
     ls.add_argument("--controller", choices=sorted(CONTROLLERS), default="echo",
-                    help="echo (minimal PD answerer) or ftc (python -m ftc_controller.node)")
+                    help="echo (minimal PD answerer) or ftc (python -m ftc_controller.node, "
+                         "preset robust_1khz)")
     ls.add_argument("--json", type=Path, default=None)
     sub.add_parser("echo", help="(internal) the echo controller process")
     args = parser.parse_args(argv)
