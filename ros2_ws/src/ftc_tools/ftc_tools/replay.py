@@ -653,7 +653,7 @@ def write_figures(result: ReplayResult, out_dir: Path) -> list[Path]:
     axes[n].grid(alpha=0.3)
     axes[n].legend(loc="upper right", fontsize=8)
     _mark(axes, retunes)
-    fig.suptitle(f"Controller replay: torques ({Path(result.bag).name})")
+    fig.suptitle(f"Controller replay: torques ({_run_name(result.bag)})")
     fig.tight_layout()
     p = out_dir / "replay_torque.png"
     fig.savefig(p, dpi=110)
@@ -685,6 +685,14 @@ def write_figures(result: ReplayResult, out_dir: Path) -> list[Path]:
     plt.close(fig)
     paths.append(p)
     return paths
+
+
+def _run_name(bag) -> str:
+    """``runs/<stamp>/bag`` -> ``<stamp>``; any other bag: its name."""
+    p = Path(bag).resolve()
+    if p.is_file():
+        p = p.parent
+    return p.parent.name if p.name == "bag" else p.name
 
 
 def _mark(axes, times) -> None:
