@@ -106,6 +106,12 @@ def test_options_are_passed_through_loosely():
                                        "margin_floor": 1e-9}
 
 
+def test_boolean_options_stay_booleans():
+    # YAML `tracking_map: false` must reach the law as False, not be refused as a non-number
+    s = load_scenario(yaml.safe_load("controller: {options: {tracking_map: false}}"))
+    assert s.controller["options"]["tracking_map"] is False
+
+
 ERRORS = [
     # (scenario mapping, exact message or its beginning)
     ({"rate_hz": -5}, "rate_hz: must be > 0 (got -5)"),

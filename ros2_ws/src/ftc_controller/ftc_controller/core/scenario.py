@@ -318,7 +318,7 @@ def _check_controller(raw: dict) -> dict:
         key = f"controller.options.{name}"
         if not isinstance(name, str) or not _NAME_RE.match(name):
             raise ScenarioError(key, v, "not a valid option name ([a-z_][a-z0-9_]*)")
-        if isinstance(v, str):
+        if isinstance(v, (str, bool)):  # e.g. filter: exact, tracking_map: false
             options[name] = v
         elif isinstance(v, (list, tuple)):
             if not v or len(v) > 64:
