@@ -121,6 +121,7 @@ class ControllerNode:
                                                  qos.profile(names.TOPIC_JOINT_STATES))
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._ticks = 0
+        self._announced_to = 0
         self.timer = self.node.create_timer(_WATCH_PERIOD, self._on_watch, clock=self._wall)
         self.log.info(
             f"ready: law {values['law']}, preset {values['preset']}, joints {list(settings.joints)}, "
@@ -201,7 +202,34 @@ class ControllerNode:
 
     # -- wall-clock watch: staleness and stats -----------------------------------------------
 
+    def _announce_parameters(self) -> None:
+        """Publish every parameter as one ``ParameterEvent`` when a new reader appears.
+
+        rclpy announces the declarations once, inside the constructor, before
+        DDS has matched any reader of ``/parameter_events``, so a recorder never
+        sees them. Re-announcing them (as ``new_parameters``) whenever the
+        number of readers grows puts the full initial set in every bag; the
+        replay (``ftc_tools.replay``) starts from it.
+        """
+        pub = getattr(self.node, "_parameter_event_publisher", None)
+        if pub is None:
+            return
+        readers = pub.get_subscription_count()
+        if readers <= self._announced_to:
+            self._announced_to = min(self._announced_to, readers)
+            return
+        from rcl_interfaces.msg import ParameterEvent
+
+        event = ParameterEvent()
+        event.stamp = self.node.get_clock().now().to_msg()
+        event.node = self.node.get_fully_qualified_name()
+        event.new_parameters = [p.to_parameter_msg()
+                                for p in self.node.get_parameters_by_prefix("").values()]
+        pub.publish(event)
+        self._announced_to = readers
+
     def _on_watch(self) -> None:
+        self._announce_parameters()
         if self.loop.check_stale(time.monotonic()):
             self.log.warning(
                 f"{names.TOPIC_JOINT_STATES} stale: nothing for more than "

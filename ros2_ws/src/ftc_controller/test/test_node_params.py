@@ -1,5 +1,7 @@
 """The controller's ROS parameters on a real node: descriptors, live retuning, atomicity, files."""
 
+import time
+
 import numpy as np
 import pytest
 import yaml
@@ -158,3 +160,25 @@ def test_bad_parameters_file_stops_the_node_with_the_reason(ros_env, tmp_path):
         assert "invalid parameters" in out
         for w in words:
             assert w in out, (w, out)
+
+
+def test_a_late_parameter_events_reader_is_sent_every_parameter(running):
+    # rclpy announces declarations before any reader has matched; the node
+    # re-announces all of them to a reader that joins later (the recorder), so
+    # bags hold the controller's initial parameters (ftc_tools.replay needs them)
+    from rcl_interfaces.msg import ParameterEvent
+
+    _proc, probe, _client = running
+    events = []
+    probe.node.create_subscription(ParameterEvent, "/parameter_events", events.append, 100)
+    deadline = time.monotonic() + 20.0
+    announced = []
+    while time.monotonic() < deadline and not announced:
+        probe.executor.spin_once(timeout_sec=0.1)
+        announced = [e for e in events if e.node == NODE and e.new_parameters]
+    assert announced, f"no ParameterEvent with new_parameters from {NODE} in 20 s"
+    names_sent = {p.name for p in announced[0].new_parameters}
+    assert {"k2", "preset", "law", "constraints.position.lo", "torque_limit"} <= names_sent
+    k2 = next(p for p in announced[0].new_parameters if p.name == "k2")
+    from_file = yaml.safe_load(schema.config_path().read_text())["ftc_controller"]["ros__parameters"]
+    assert k2.value.double_value == from_file["k2"]  # the node was started from that file
