@@ -53,10 +53,7 @@ def nodes(ros_env, tmp_path):
 
     yield start
     for p in reversed(started):
-        if isinstance(p, SystemProbe):
-            p.close()
-        else:
-            p.close()
+        p.close()
 
 
 # -- the controller: absurd but finite states ------------------------------------------------

@@ -72,11 +72,6 @@ def system(ros_env, tmp_path):
         p.close()
 
 
-def _stats_file(sim: procs.NodeProcess) -> dict:
-    path = next(a.split(":=", 1)[1] for a in sim.argv if a.startswith("stats_file:="))
-    return json.loads(Path(json.loads(path)).read_text())
-
-
 def _held_run(states: list[tuple]) -> tuple[int, int, tuple]:
     """``(first, last, effort)`` of the last run of equal non-zero efforts before the zeros.
 
