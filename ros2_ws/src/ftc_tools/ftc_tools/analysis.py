@@ -13,8 +13,9 @@ gets its metadata rebuilt) and returns a report:
   sim rate from the header stamps), gaps (missing sim steps; receive gaps),
   JointState -> command latency from receive times (each command paired with
   the JointState it answers, see :func:`_answered_states`), unanswered
-  JointStates, late answers, dropped messages (JointStates never answered
-  plus commands the simulator refused), the controller's step time
+  JointStates, late answers, dropped messages (JointStates received up to
+  the last command less the commands, plus commands the simulator refused),
+  the controller's step time
   (``compute_us``), and the simulator's own counters (``/arm_sim/stats``);
 - ``parameters``: every parameter event (initial values and retunes), with
   the sim time at which it was received;
@@ -174,7 +175,9 @@ def loop_statistics(bag: bag_reader.Bag) -> dict:
     nxt = np.append(log[1:], np.iinfo(np.int64).max)
     out["late_answers"] = int(np.sum(c[js_index[paired]] >= nxt[paired])) if paired.size else 0
     refused = int(sim.get("dropped", 0)) if sim else 0
-    out["dropped"] = out["unanswered"] + refused
+    # states that got no command: those received up to the last command, less the commands
+    before_last = int(np.searchsorted(log, c[-1], side="right")) if c.size else 0
+    out["dropped"] = max(0, before_last - int(c.size)) + refused
     out["commands_refused_by_sim"] = refused
     if sim and "late_steps" in sim:
         out["late_steps"] = int(sim["late_steps"])
@@ -206,20 +209,45 @@ def _diag_field(diag: bag_reader.TopicData, name: str) -> np.ndarray | None:
     return None
 
 
+def _align(c: np.ndarray, ld: np.ndarray) -> np.ndarray:
+    """For each command, the index of its diagnostics (or -1).
+
+    The controller publishes one command and one stepped diagnostics per state,
+    in the same order, so with as many of each they pair by index. With some
+    lost (a recorder that fell behind) the two sequences are aligned greedily
+    in receive order, a pair being at most half a step period apart.
+    """
+    out = np.full(c.size, -1, dtype=np.int64)
+    if c.size == ld.size:
+        out[:] = np.arange(c.size)
+        return out
+    period = float(np.median(np.diff(c))) if c.size > 1 else 1e6
+    tol = max(0.5 * period, 1.0)
+    i = j = 0
+    cl, dl = c.tolist(), ld.tolist()
+    while i < len(cl) and j < len(dl):
+        dt = dl[j] - cl[i]
+        if abs(dt) <= tol:
+            out[i] = j
+            i += 1
+            j += 1
+        elif dt > 0:
+            i += 1
+        else:
+            j += 1
+    return out
+
+
 def _answered_states(bag: bag_reader.Bag, js: bag_reader.TopicData, c: np.ndarray) -> np.ndarray:
     """For each JointState, the index of the command that answers it, or -1.
 
-    The controller publishes, per state it steps, the command and right after
-    it the diagnostics of that state (``t`` = the state's stamp). So command
-    ``i`` answers the state whose stamp is the ``t`` of the first stepped
-    (``engaged``) diagnostics received after it and before command ``i+1``,
-    the latest such state received before the command (runs may restart at
-    t = 0). A lost command or diagnostics leaves its step unpaired, never
-    mispaired. Without diagnostics a state is paired with the first command
-    received after it and before the next state.
+    Command ``i`` answers the state whose stamp is the ``t`` of its stepped
+    (``engaged``) diagnostics (:func:`_align`); of the states with that stamp
+    (runs may restart at t = 0) the one received closest to the command.
+    Without diagnostics a state is paired with the first command received
+    after it and before the next state. (Receive order across topics is not
+    publication order: the recorder takes each topic's messages in turn.)
     """
-    import bisect
-
     log = js.log_time
     n = js.count
     out = np.full(n, -1, dtype=np.int64)
@@ -232,22 +260,18 @@ def _answered_states(bag: bag_reader.Bag, js: bag_reader.TopicData, c: np.ndarra
             engaged = (np.nan_to_num(flags).astype(np.int64) & FLAGS["engaged"]) != 0
             t, ld = t[engaged], ld[engaged]
         _PAIRING[0] = "diagnostics"
-        j = np.searchsorted(ld, c, side="left")
-        nxt = np.append(c[1:], np.iinfo(np.int64).max)
-        ok = j < ld.size
-        ok[ok] &= ld[j[ok]] < nxt[ok]
+        j = _align(c, ld)
         by_stamp: dict[int, list[int]] = {}
         for i, key in enumerate(np.rint(js.fields["stamp"] * 1e9).astype(np.int64).tolist()):
             by_stamp.setdefault(key, []).append(i)
-        logs = log.tolist()
         stamps = np.rint(t * 1e9).astype(np.int64)
-        for ci in np.flatnonzero(ok).tolist():
+        for ci in np.flatnonzero(j >= 0).tolist():
             cand = by_stamp.get(int(stamps[j[ci]]))
             if not cand:
                 continue
-            k = bisect.bisect_right([logs[i] for i in cand], int(c[ci])) - 1
-            if k >= 0 and out[cand[k]] < 0:
-                out[cand[k]] = ci
+            k = cand[0] if len(cand) == 1 else min(cand, key=lambda x: abs(int(log[x]) - int(c[ci])))
+            if out[k] < 0:
+                out[k] = ci
         return out
     _PAIRING[0] = "receive order"
     idx = np.searchsorted(c, log, side="right")
@@ -351,6 +375,7 @@ def summary(report: dict) -> dict:
         "latency_us": {"p50": lat.get("p50"), "p99": lat.get("p99")},
         "dropped": loop.get("dropped"),
         "sim_rate_hz": loop.get("sim_rate_hz"),
+        "sim_answer_latency_us": (loop.get("sim_stats") or {}).get("answer_latency_us"),
         "realtime_factor": loop.get("realtime_factor"),
         "unanswered": loop.get("unanswered"),
         "missing_steps": loop.get("missing_steps"),
@@ -413,6 +438,10 @@ def format_summary(report: dict) -> str:
     lines.append(f"latency JointState->command ({loop.get('latency_source', 'receive times')}): p50 {_fmt(lat.get('p50'), '.0f')} us, "
                  f"p99 {_fmt(lat.get('p99'), '.0f')} us, max {_fmt(lat.get('max'), '.0f')} us; "
                  f"unanswered {loop.get('unanswered')}, dropped {loop.get('dropped')}")
+    sim_lat = (loop.get("sim_stats") or {}).get("answer_latency_us")
+    if sim_lat and report.get("bag"):
+        lines.append(f"  the simulator's own answer latency (state published -> next command taken): "
+                     f"p50 {_fmt(sim_lat.get('p50'), '.0f')} us, p99 {_fmt(sim_lat.get('p99'), '.0f')} us")
     if "compute_us" in loop:
         cu = loop["compute_us"]
         lines.append(f"controller step: p50 {cu['p50']:.0f} us, p99 {cu['p99']:.0f} us")

@@ -10,14 +10,15 @@ terminal reaches the launcher only, and its output in
    graph and its status (``/ftc_recorder/status``) comes in;
 2. the controller, until its endpoints are in the graph and the recorder
    reports its publishers matched;
-3. the simulator, until its endpoints are in the graph and the recorder
-   reports its publishers matched; then the start signal: the simulator is
-   started with ``wait_for_start:=true`` and the launcher calls its
-   ``/arm_sim/start`` service (``std_srvs/Trigger``) when it exists. A
-   simulator without that service starts by itself once it has matched a
-   command publisher and a JointState subscriber (``wait_for_controller``)
-   plus a settling delay, which leaves a race with the recorder; the
-   analysis reports a bag that starts late (``loop.recorded_from``).
+3. the simulator (``wait_for_start:=true``: it takes no step before the
+   start signal), until its endpoints are in the graph and the recorder
+   reports its publishers matched; then 0.5 s for the simulator and the
+   controller to match each other (the graph shows endpoints, not matches),
+   and the start signal: a call of ``/arm_sim/start`` (``std_srvs/Trigger``).
+   A simulator without that service starts by itself once it has matched a
+   command publisher and a JointState subscriber (``wait_for_controller``),
+   which races with the recorder; the analysis reports a bag that starts
+   late (``loop.recorded_from``).
 
 The launcher waits for the first diagnostics before it reports the run as
 started.
@@ -58,6 +59,7 @@ from ftc_msgs_py import dds, names, qos
 __all__ = ["main", "Child", "SystemRun", "parse_args"]
 
 _LOG_TAIL = 12
+_START_SETTLE_S = 0.5
 
 
 @dataclass
@@ -410,9 +412,18 @@ class SystemRun:
                 and m.has(names.TOPIC_COMMANDS, names.NODE_SIM, "sub")
                 and (not recording or m.recorder_matched(sim_topics))), timeout):
             return False
-        # the start signal (simulator parameter wait_for_start, service ~/start); a simulator
-        # without it has started by itself once it saw the controller (wait_for_controller)
-        answer = m.call_trigger(f"/{names.NODE_SIM}/start", timeout=5.0)
+        # the start signal (simulator parameter wait_for_start, service ~/start). The graph shows
+        # the endpoints, not the simulator's and the controller's matches of each other: give
+        # those the simulator's own settling time. A simulator without the service has started
+        # by itself once it saw the controller (wait_for_controller).
+        m.spin(_START_SETTLE_S)
+        answer = None
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < 10.0 and not self.stop_requested:
+            answer = m.call_trigger(f"/{names.NODE_SIM}/start", timeout=5.0)
+            if answer is None or answer.startswith("ok") or "already started" in answer:
+                break
+            m.spin(0.2)
         self.start_signal = answer if answer is not None else "none (the simulator starts by itself)"
         ok = self._wait_for("ftc_controller", lambda: m.count > 0 or self._sim_done(), timeout)
         if ok:

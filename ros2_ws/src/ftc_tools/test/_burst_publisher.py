@@ -102,8 +102,9 @@ def main(argv):
         pubs[names.TOPIC_CONTROLLER_STATS].publish(text)
         for tp in counts:
             counts[tp] += 1
+    deadline = time.monotonic() + 5.0
     for p in pubs.values():
-        p.wait_for_all_acked(Duration(seconds=5.0))
+        p.wait_for_all_acked(Duration(seconds=max(0.1, deadline - time.monotonic())))
     print(json.dumps({"published": counts, "node": "/" + NODE,
                       "rate_hz": n / max(time.monotonic() - start, 1e-9)}), flush=True)
     node.destroy_node()

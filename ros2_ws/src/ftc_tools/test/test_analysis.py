@@ -18,11 +18,13 @@ ROOT = Path(__file__).resolve().parents[4]
 T0 = 1_750_000_000_000_000_000
 
 
-def _write_run(path, trace, *, latency_ns, skip=(), late=(), retune_at=None, sim_stats=None):
+def _write_run(path, trace, *, latency_ns, skip=(), late=(), retune_at=None, sim_stats=None,
+               lose_diag=(), diag_first=()):
     """A bag of one run: JointState k at T0 + k ms, its command ``latency_ns[k]`` later.
 
     ``skip``: steps whose command never comes; ``late``: steps answered only after the
-    next JointState. The diagnostics carry ``trace`` row by row.
+    next JointState. The diagnostics carry ``trace`` row by row, 1 us after the command
+    (``diag_first``: 100 us before it; ``lose_diag``: not in the bag).
     """
     from rclpy.serialization import serialize_message
     from rcl_interfaces.msg import Parameter, ParameterEvent, ParameterValue
@@ -64,7 +66,9 @@ def _write_run(path, trace, *, latency_ns, skip=(), late=(), retune_at=None, sim
         msgs.append((t_cmd, names.TOPIC_COMMANDS, serialize_message(cmd)))
         row = {f: trace[f][k] for f in fields if f in trace}
         diag = Float64MultiArray(layout=layout, data=DIAGNOSTICS.pack(row).tolist())
-        msgs.append((t_cmd + 1000, names.TOPIC_DIAGNOSTICS, serialize_message(diag)))
+        if k not in lose_diag:
+            t_diag = t_cmd - 100_000 if k in diag_first else t_cmd + 1000
+            msgs.append((t_diag, names.TOPIC_DIAGNOSTICS, serialize_message(diag)))
     if sim_stats is not None:
         msgs.append((T0 + T * 1_000_000, names.TOPIC_SIM_STATS, serialize_message(String(data=json.dumps(sim_stats)))))
     msgs = [(m[0], names.TOPIC_PARAMETER_EVENTS, m[1]) if len(m) == 2 else m for m in msgs]
@@ -144,6 +148,21 @@ def test_loop_statistics_count_latency_unanswered_and_dropped_from_receive_times
                 "late_steps", "latency_us", "dropped"):
         assert key in s, key
     assert set(s["latency_us"]) == {"p50", "p99"}
+
+
+def test_commands_pair_with_their_states_when_diagnostics_are_lost_or_taken_first(tmp_path):
+    T = 600
+    lat = np.full(T, 400_000)
+    lat[::7] = 900_000
+    _write_run(tmp_path / "b", _smooth_trace(T), latency_ns=lat, lose_diag={50, 51, 52, 300},
+               diag_first=set(range(100, 200, 3)))
+    loop = analysis.analyze(tmp_path / "b")["loop"]
+    # 4 steps lose their pairing (their diagnostics are gone), none is mispaired
+    keep = np.array([k not in {50, 51, 52, 300} for k in range(T)])
+    assert loop["latency_us"]["n"] == T - 4 and loop["unanswered"] == 4
+    assert loop["dropped"] == 0  # every state got its command
+    assert loop["latency_us"]["max"] == pytest.approx(900.0)
+    assert loop["latency_us"]["p50"] == pytest.approx(np.percentile(lat[keep] * 1e-3, 50))
 
 
 def test_analyze_bag_cli_writes_json_figures_and_a_comparison(tmp_path):
