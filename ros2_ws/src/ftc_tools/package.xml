@@ -12,6 +12,8 @@
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>std_srvs</exec_depend>
+  <exec_depend>arm_sim</exec_depend>
   <exec_depend>ftc_msgs_py</exec_depend>
   <exec_depend>ftc_controller</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
@@ -21,6 +23,7 @@
   <exec_depend>mcap_ros2</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-psutil</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

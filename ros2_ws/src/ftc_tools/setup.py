@@ -31,6 +31,10 @@ setup(
     license='Apache-2.0',
     tests_require=['pytest'],
     entry_points={
-        'console_scripts': ['recorder = ftc_tools.recorder:main'],
+        'console_scripts': [
+            'recorder = ftc_tools.recorder:main',
+            'analyze_bag = ftc_tools.analyze_bag:main',
+            'start_system = ftc_tools.launcher:main',
+        ],
     },
 )
