@@ -270,3 +270,42 @@ def test_writer_refuses_what_rosbag2_could_not_read(tmp_path):
     assert qos_yaml([]) == ""
     w.close()
     shutil.rmtree(tmp_path / "ok")
+
+
+def test_reader_reads_a_bag_written_by_another_rosbag2_writer(tmp_path):
+    # rosbags' own rosbag2 writer (v9, mcap), definitions from its Jazzy type store
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    msgs = serialized_messages(300)
+    with Writer(tmp_path / "other", version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        conns = {t: w.add_connection(t, names.TOPIC_TYPES[t], typestore=store) for t in names.RECORDED_TOPICS}
+        for topic, data, log, _ in msgs:
+            w.write(conns[topic], log, data)
+    b = bag_reader.open_bag(tmp_path / "other")
+    assert b.metadata_source == "metadata.yaml" and not b.truncated
+    assert b.counts() == {t: sum(1 for m in msgs if m[0] == t) for t in names.RECORDED_TOPICS}
+    js = b.topic(names.TOPIC_JOINT_STATES)
+    np.testing.assert_array_equal(js.fields["position"], [m[3][2] for m in msgs if m[0] == names.TOPIC_JOINT_STATES])
+    events = bag_reader.parameter_changes(b.topic(names.TOPIC_PARAMETER_EVENTS))
+    assert [(e["name"], e["value"]) for e in events] == [("k2", 0.0)]  # one event per 500 steps
+    assert len(bag_reader.trace_from_diagnostics(b.topic(names.TOPIC_DIAGNOSTICS))["t"]) == 300
+
+
+def test_reader_reads_an_unchunked_mcap_file(tmp_path):
+    from mcap.writer import Writer
+
+    msgs = [m for m in serialized_messages(50) if m[0] == names.TOPIC_JOINT_STATES]
+    path = tmp_path / "plain.mcap"
+    with open(path, "wb") as f:
+        w = Writer(f, use_chunking=False)
+        w.start(profile="ros2", library="test")
+        sid = w.register_schema("sensor_msgs/msg/JointState", "ros2msg",
+                                msgdefs.message_definition("sensor_msgs/msg/JointState").encode())
+        cid = w.register_channel(names.TOPIC_JOINT_STATES, "cdr", sid)
+        for _, data, log, _ in msgs:
+            w.add_message(cid, log, data, log)
+        w.finish()
+    b = bag_reader.open_bag(path)
+    assert b.counts() == {names.TOPIC_JOINT_STATES: 50} and not b.truncated
