@@ -24,8 +24,10 @@ delay), which diverges once ``lambda dt > 2`` (``d = 0``), ``> 1``
 
     omega_k = max(omega, J2 dt / (kappa J1 Je))
 
-``kappa = 0.25`` puts the mode's poles at 0.75 (no delay), a double pole at
-0.5 (one step of delay) and keeps it stable up to four steps of delay.
+The sampled mode alone has its largest pole at 0.85, 0.82, 0.67, 0.80, 0.88
+for ``kappa = 0.15`` and 0 ... 4 steps of delay (0.75, 0.50, 0.77, 0.89, 0.95
+for ``kappa = 0.25``); the ``robust_1khz`` preset uses 0.15, measured to keep
+every bound up to three steps of delay (``docs/robust_preset.md``).
 
 **Torque saturation seen by the observer** (eq. 6). The observer integrates
 ``M^-1 tau``; if the actuator clips ``tau`` and the observer integrates the
