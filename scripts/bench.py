@@ -1,0 +1,163 @@
+#!/usr/bin/env python3
+"""Benchmarks of the system, each beside its baseline, in one run.
+
+    python scripts/bench.py [--json FILE] [--seconds S] [--parts step,offline,pingpong,loop,...]
+
+In order: the controller step (the node's real per-message path in process,
+the paper's 81-neuron layout, beside ``core.law.step`` alone), the offline
+run of the 20 s scenario (single and 256 batched), the bare rclpy ping-pong
+between two processes (the physical floor), the closed loop (simulator and
+controller processes in realtime for S s: rate, late steps, JointState ->
+command latency as the simulator measures it, CPU per node), the same loop
+recorded (the latency paired state by state in the bag, as a cross-check,
+and the recorder's CPU), lockstep
+against the real controller (beside an echo controller) and the recorder's
+throughput without loss. Progress goes to stderr; every figure is printed as
+a table at the end; ``--json`` writes system.md's keys (``controller_step_us``,
+``offline_run_s``, ``batched_256_s``, ``loop``, ``lockstep_realtime_factor``,
+``bare_pingpong_us``, ``latency_ratio_p50``) plus ``machine``,
+``recorder_msgs_per_s`` and every detail. The logic is ``ftc_tools.bench``.
+"""
+
+import sys
+
+import _bootstrap
+
+_bootstrap.ensure()
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import time  # noqa: E402
+
+PARTS = ("step", "offline", "pingpong", "loop", "loop_recorded", "lockstep", "recorder")
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="bench.py", description=__doc__.split("\n\n")[0])
+    p.add_argument("--json", metavar="FILE", help="write the results as JSON to FILE")
+    p.add_argument("--seconds", type=float, default=10.0,
+                   help="length of the ping-pong, closed-loop and lockstep runs (default 10)")
+    p.add_argument("--steps", type=int, default=20000, help="controller steps timed in process")
+    p.add_argument("--batch", type=int, default=256, help="offline runs batched (default 256)")
+    p.add_argument("--parts", default=",".join(PARTS),
+                   help=f"comma-separated subset of {','.join(PARTS)} (default: all)")
+    p.add_argument("--preset", default=None, help="controller preset (default robust_1khz)")
+    p.add_argument("-p", action="append", default=[], metavar="NAME:=VALUE",
+                   help="controller parameter for every part, e.g. -p tracking_map:=false")
+    p.add_argument("--recorder-rates", default="1000,2000,4000,8000",
+                   help="ticks/s of the recorder phases (4 messages per tick)")
+    return p
+
+
+def _value(text: str):
+    import yaml
+
+    return yaml.safe_load(text)
+
+
+def main(argv: list[str]) -> int:
+    a = _parser().parse_args(argv)
+    parts = [x.strip() for x in a.parts.split(",") if x.strip()]
+    bad = [x for x in parts if x not in PARTS]
+    if bad:
+        sys.stderr.write(f"bench.py: --parts: unknown {bad} (known: {', '.join(PARTS)})\n")
+        return 2
+    if not a.seconds > 0:
+        sys.stderr.write(f"bench.py: --seconds must be > 0 (got {a.seconds})\n")
+        return 2
+    from ftc_tools.bench import measure, report
+
+    params = dict(measure.WORKLOAD)
+    if a.preset:
+        params["preset"] = a.preset
+    for item in a.p:
+        if ":=" not in item:
+            sys.stderr.write(f"bench.py: -p expects NAME:=VALUE (got {item!r})\n")
+            return 2
+        k, v = item.split(":=", 1)
+        params[k.strip()] = _value(v)
+
+    t_start = time.monotonic()
+
+    def say(text: str) -> None:
+        sys.stderr.write(f"[bench {time.monotonic() - t_start:6.1f} s] {text}\n")
+        sys.stderr.flush()
+
+    res: dict = {"machine": measure.machine_info()}
+    say(f"machine: {res['machine']['cpu_model']}, {res['machine']['cores_logical']} cores, load "
+        f"{res['machine']['load_average_at_start']}; parts {', '.join(parts)}; workload {params}")
+    steps = {
+        "step": lambda: measure.controller_step(a.steps, params=params, say=say),
+        "offline": lambda: measure.offline_runs(a.batch, params=params, say=say),
+        "pingpong": lambda: measure.bare_pingpong(a.seconds, say=say),
+        "loop": lambda: measure.closed_loop(a.seconds, params=params, say=say),
+        "loop_recorded": lambda: measure.closed_loop_recorded(a.seconds, params=params, say=say),
+        "lockstep": lambda: measure.lockstep(a.seconds, params=params, say=say),
+        "recorder": lambda: measure.recorder_throughput(
+            tuple(float(r) for r in a.recorder_rates.split(",")), say=say),
+    }
+    names = {"step": "controller_step", "offline": "offline", "pingpong": "pingpong",
+             "loop": "loop", "loop_recorded": "loop_recorded", "lockstep": "lockstep",
+             "recorder": "recorder"}
+    failures = {}
+    for i, part in enumerate(parts, start=1):
+        say(f"({i}/{len(parts)}) {part}")
+        try:
+            res[names[part]] = steps[part]()
+        except Exception as exc:  # noqa: BLE001 - one failing part must not lose the others
+            failures[part] = f"{type(exc).__name__}: {exc}"
+            say(f"{part} FAILED: {failures[part]}")
+        res.setdefault("load_average_after", {})[part] = [round(x, 2) for x in __import__("os").getloadavg()]
+
+    out = _contract(res, a)
+    out["failures"] = failures
+    out["elapsed_s"] = round(time.monotonic() - t_start, 1)
+    out["command"] = "python scripts/bench.py " + " ".join(argv)
+    out["workload"] = params
+    print(report.format_bench({**res, **{k: out.get(k) for k in ("bare_pingpong_us",
+                                                                 "latency_ratio_p50")}}))
+    if failures:
+        print("FAILED parts: " + "; ".join(f"{k}: {v}" for k, v in failures.items()))
+    if a.json:
+        from pathlib import Path
+
+        Path(a.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(a.json).write_text(json.dumps(out, indent=2, default=str) + "\n", encoding="utf-8")
+        say(f"wrote {a.json}")
+    return 1 if failures else 0
+
+
+def _contract(res: dict, a) -> dict:
+    """system.md's keys first, then every detail."""
+    out: dict = {}
+    step = res.get("controller_step")
+    if step:
+        out["controller_step_us"] = step["controller_step_us"]
+    off = res.get("offline")
+    if off:
+        out["offline_run_s"] = off["offline_run_s"]
+        out[f"batched_{off['batch']}_s"] = off["batched_s"]
+    loop = res.get("loop")
+    if loop:
+        out["loop"] = {"rate_hz": loop["rate_hz"], "late_pct": loop["late_pct"],
+                       "latency_us": {"p50": loop["latency_us"]["p50"],
+                                      "p99": loop["latency_us"]["p99"]},
+                       "cpu_pct": loop["cpu_pct"]}
+    ls = res.get("lockstep")
+    if ls:
+        out["lockstep_realtime_factor"] = ls["realtime_factor"]
+    pp = res.get("pingpong")
+    if pp:
+        out["bare_pingpong_us"] = {"p50": pp.get("p50"), "p99": pp.get("p99")}
+    if loop and pp and loop["latency_us"]["p50"] and pp.get("p50"):
+        out["latency_ratio_p50"] = round(loop["latency_us"]["p50"] / pp["p50"], 3)
+    out["machine"] = res["machine"]
+    rec = res.get("recorder")
+    if rec:
+        out["recorder_msgs_per_s"] = rec["recorder_msgs_per_s"]
+    out["details"] = {k: v for k, v in res.items() if k != "machine"}
+    return out
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
