@@ -196,6 +196,17 @@ def loop_statistics(bag: bag_reader.Bag) -> dict:
                 out["compute_us"] = {"p50": float(np.percentile(cu, 50)),
                                      "p99": float(np.percentile(cu, 99)), "max": float(np.max(cu))}
         out["resets"] = bag_reader.diagnostics_resets(diag)
+        # how far behind the newest state the controller answers: states newer than the one a
+        # diagnostics message is about, already received when that message was
+        t_diag = bag_reader._diag_times(diag)
+        newest = np.searchsorted(log, diag.log_time, side="right") - 1
+        ok = newest >= 0
+        if dt > 0 and np.any(ok):
+            lag = np.rint((stamp[newest[ok]] - t_diag[ok]) / dt)
+            lag = lag[np.isfinite(lag) & (lag >= 0)]
+            if lag.size:
+                out["controller_lag_steps"] = {"p50": float(np.percentile(lag, 50)),
+                                               "p99": float(np.percentile(lag, 99))}
     return out
 
 
@@ -444,7 +455,10 @@ def format_summary(report: dict) -> str:
                      f"p50 {_fmt(sim_lat.get('p50'), '.0f')} us, p99 {_fmt(sim_lat.get('p99'), '.0f')} us")
     if "compute_us" in loop:
         cu = loop["compute_us"]
-        lines.append(f"controller step: p50 {cu['p50']:.0f} us, p99 {cu['p99']:.0f} us")
+        lag = loop.get("controller_lag_steps") or {}
+        lines.append(f"controller step: p50 {cu['p50']:.0f} us, p99 {cu['p99']:.0f} us; answers "
+                     f"{_fmt(lag.get('p50'), '.0f')} (p99 {_fmt(lag.get('p99'), '.0f')}) states behind "
+                     "the newest one received")
     if report.get("retunes"):
         lines.append("retunes: " + "; ".join(
             f"{p['name']} = {p['value']} at t = {_fmt(p['t_sim'], '.3f')} s ({p['node']})"

@@ -71,16 +71,19 @@ class Child:
     log_path: Path
     proc: subprocess.Popen | None = None
     expected_exit: bool = False
+    nice: int = 0
     stop_sent: bool = False
     _log: object = field(default=None, repr=False)
 
     def start(self, env: dict) -> None:
         self.log_path.parent.mkdir(parents=True, exist_ok=True)
+        nice = self.nice
         self._log = open(self.log_path, "w", encoding="utf-8")
         self._log.write("$ " + " ".join(self.cmd) + "\n")
         self._log.flush()
         self.proc = subprocess.Popen(self.cmd, env=env, stdout=self._log, stderr=subprocess.STDOUT,
-                                     stdin=subprocess.DEVNULL, start_new_session=True)
+                                     stdin=subprocess.DEVNULL, start_new_session=True,
+                                     preexec_fn=(lambda: _renice(nice)) if nice else None)
 
     @property
     def running(self) -> bool:
@@ -131,6 +134,14 @@ class Child:
             if "Traceback" in line or "[ERROR]" in line or "error:" in line.lower():
                 return lines[i:][-n:]
         return lines[-n:]
+
+
+def _renice(nice: int) -> None:
+    """In the child before exec: change the niceness if permitted (else leave it)."""
+    try:
+        os.nice(nice)
+    except OSError:
+        pass
 
 
 class _Monitor:
@@ -286,6 +297,9 @@ def parse_args(argv) -> argparse.Namespace:
     p.add_argument("--summary-json", metavar="FILE", help="also write the summary JSON here")
     p.add_argument("--out", metavar="DIR", help="where the run goes (default runs/<timestamp>/)")
     p.add_argument("--no-figures", action="store_true", help="do not draw Figures 3-8")
+    p.add_argument("--recorder-nice", type=int, default=-5, metavar="N",
+                   help="niceness change of the recorder (default -5: more CPU share on a loaded "
+                        "machine, where it applies; 0 leaves it)")
     p.add_argument("--start-timeout", type=float, default=60.0,
                    help="seconds to wait for each node to come up (default 60)")
     args = p.parse_args(argv)
@@ -327,7 +341,8 @@ class SystemRun:
         self.children: dict[str, Child] = {}
         if not args.no_record:
             self.children["recorder"] = Child("recorder", [
-                py, "-m", "ftc_tools.recorder", "--bag", str(self.bag)], out / "logs" / "recorder.log")
+                py, "-m", "ftc_tools.recorder", "--bag", str(self.bag)], out / "logs" / "recorder.log",
+                nice=int(args.recorder_nice))
         self.children["arm_sim"] = Child("arm_sim", [
             py, "-m", "arm_sim.node", "--ros-args", *params,
             "-p", f"clock:={'lockstep' if args.lockstep else 'realtime'}",

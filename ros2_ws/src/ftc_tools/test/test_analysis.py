@@ -137,6 +137,7 @@ def test_loop_statistics_count_latency_unanswered_and_dropped_from_receive_times
     assert loop["late_answers"] == 2        # answered after the next state arrived
     assert loop["dropped"] == 3 + 2         # commands missing + commands the sim refused
     assert loop["late_steps"] == 4 and loop["not_recorded"] == 0
+    assert loop["controller_lag_steps"]["p50"] == 0  # answers come before the next state
     assert loop["rate_hz"] == pytest.approx(1000.0, rel=1e-9)
     assert loop["sim_rate_hz"] == pytest.approx(1000.0, rel=1e-6) and loop["missing_steps"] == 0
     assert r["clock"] == "realtime"
@@ -163,6 +164,14 @@ def test_commands_pair_with_their_states_when_diagnostics_are_lost_or_taken_firs
     assert loop["dropped"] == 0  # every state got its command
     assert loop["latency_us"]["max"] == pytest.approx(900.0)
     assert loop["latency_us"]["p50"] == pytest.approx(np.percentile(lat[keep] * 1e-3, 50))
+
+
+def test_controller_lag_counts_the_states_newer_than_the_one_answered(tmp_path):
+    # every answer 3.5 ms after its state: 3 newer states are in when it comes
+    _write_run(tmp_path / "b", _smooth_trace(400), latency_ns=np.full(400, 3_500_000))
+    loop = analysis.analyze(tmp_path / "b")["loop"]
+    assert loop["controller_lag_steps"] == {"p50": 3.0, "p99": 3.0}
+    assert loop["latency_us"]["p50"] == pytest.approx(3500.0)
 
 
 def test_analyze_bag_cli_writes_json_figures_and_a_comparison(tmp_path):
