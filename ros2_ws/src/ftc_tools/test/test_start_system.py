@@ -163,3 +163,19 @@ def test_a_killed_child_stops_the_others_and_the_summary_names_it(tmp_path, ros_
     assert summary["run"]["exit_codes"]["recorder"] == 0 and summary["run"]["exit_codes"]["arm_sim"] == 0
     bag = bag_reader.open_bag(out / "bag")
     assert not bag.truncated and bag.counts()[names.TOPIC_JOINT_STATES] > 0
+
+
+def test_no_record_run_takes_metrics_from_the_live_diagnostics_and_passes_preset_and_params(tmp_path, ros_env):
+    out = tmp_path / "run"
+    params = ROOT / "ros2_ws" / "src" / "ftc_controller" / "config" / "ftc_controller.yaml"
+    code, text = _Launcher(["--duration", "1", "--lockstep", "--no-record", "--no-figures", "--out", str(out),
+                            "--preset", "robust_1khz", "--params", str(params)], ros_env).finish()
+    assert code == 0, text
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["bag"] is None and not (out / "bag").exists()
+    sim = json.loads((out / "arm_sim_stats.json").read_text())
+    # lockstep: every state answered, and the launcher saw every step's diagnostics
+    assert summary["steps"] == sim["steps"] + 1 == 1001
+    assert summary["rate_hz"] == sim["rate_hz"] and summary["latency_us"]["p50"] == sim["answer_latency_us"]["p50"]
+    assert "preset robust_1khz" in (out / "logs" / "ftc_controller.log").read_text()
+    assert summary["run"]["params"] == str(params) and summary["run"]["preset"] == "robust_1khz"
