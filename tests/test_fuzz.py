@@ -252,9 +252,6 @@ def test_scenario_loader_fuzz_1000_mutated_yaml_texts(tmp_path):
     assert seen["loaded"] < seen["n"]
 
 
-@pytest.mark.xfail(reason="reported: OverflowError from ArmModel escapes load_scenario for a "
-                          "length (l or lc) like 1e300 (core/model.py); expected a ScenarioError naming "
-                          "the key", strict=False)
 @pytest.mark.parametrize("key", ["l1", "l2", "lc1", "lc2"])
 def test_an_absurd_model_length_is_a_scenario_error(key):
     with pytest.raises(ScenarioError) as info:

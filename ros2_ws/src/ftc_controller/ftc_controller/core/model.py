@@ -12,6 +12,7 @@ References
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass, field, fields
 
 import numpy as np
@@ -55,7 +56,14 @@ class ArmModel:
             object.__setattr__(self, "I1", self.m1 * self.l1 ** 2 / 4.0)
         if self.I2 is None:
             object.__setattr__(self, "I2", self.m2 * self.l2 ** 2 / 4.0)
-        object.__setattr__(self, "_p", self._compute_p())
+        try:
+            p = self._compute_p()
+        except OverflowError:
+            p = (math.inf,)
+        if not all(math.isfinite(v) for v in p):
+            raise ValueError(f"model parameters overflow the model terms p1..p5 ({self!r}); "
+                             "use physical magnitudes")
+        object.__setattr__(self, "_p", p)
 
     def _compute_p(self) -> tuple[float, float, float, float, float]:
         m1, m2, l1, lc1, lc2 = self.m1, self.m2, self.l1, self.lc1, self.lc2
