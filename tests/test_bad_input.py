@@ -357,9 +357,6 @@ def test_params_file_with_a_bad_value_is_refused_naming_field_and_value(ros_env,
 
 
 @pytest.mark.ros
-@pytest.mark.xfail(reason="reported: rclpy.init raises RCLError on a params file that is not "
-                          "YAML; the nodes end with a traceback (exit 1) instead of a message",
-                   strict=False)
 @pytest.mark.parametrize("module", ["ftc_controller.node", "arm_sim.node", "ftc_tools.recorder"])
 def test_params_file_that_is_not_yaml_gives_a_clear_message(module, ros_env, tmp_path):
     broken = tmp_path / "broken.yaml"

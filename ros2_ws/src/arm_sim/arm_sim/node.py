@@ -75,6 +75,7 @@ from std_srvs.srv import Trigger
 
 from ftc_controller.core.signals import VectorSignal
 from ftc_msgs_py import convert, dds, names, qos
+from ftc_msgs_py.startup import init_or_exit
 
 from .pacing import Pacer, tighten_timer_slack
 from .params import PARAMETERS, ConfigError, SimConfig, load_config
@@ -449,7 +450,7 @@ def main(args=None) -> int:
     # a thread waiting for the GIL waits up to the switch interval (5 ms by default) when
     # another one runs Python: keep the stepping thread's worst case well under a period
     sys.setswitchinterval(_SWITCH_INTERVAL_S)
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    init_or_exit(names.NODE_SIM, args, signal_handler_options=SignalHandlerOptions.NO)
     stop = threading.Event()
 
     def _on_signal(signum, frame):

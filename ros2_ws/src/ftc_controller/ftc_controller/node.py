@@ -44,6 +44,7 @@ import numpy as np
 from ftc_msgs_py import names, qos
 from ftc_msgs_py.convert import JointStateError, joint_state_arrays, stamp_to_sec
 from ftc_msgs_py.layouts import DIAGNOSTICS
+from ftc_msgs_py.startup import init_or_exit
 
 from .loop import DROPPED, NOT_ENGAGED, STEPPED, ControlLoop
 from .settings import Settings, build_settings
@@ -329,8 +330,8 @@ def main(args=None) -> int:
 
     from .params import StartupError
 
-    rclpy.init(args=args if args is not None else sys.argv,
-               signal_handler_options=SignalHandlerOptions.NO)
+    init_or_exit(names.NODE_CONTROLLER, args if args is not None else sys.argv,
+                 signal_handler_options=SignalHandlerOptions.NO)
     stop = {"signal": None}
 
     def on_signal(signum, _frame):

@@ -47,6 +47,7 @@ import time
 from pathlib import Path
 
 from ftc_msgs_py import dds, names, qos
+from ftc_msgs_py.startup import init_or_exit
 
 from .bag_writer import (DEFAULT_CHUNK_SIZE, DEFAULT_FLUSH_INTERVAL, BagWriteError, BagWriter,
                          QueuedBagWriter)
@@ -208,10 +209,10 @@ def main(argv=None) -> int:
 
     parser = argparse.ArgumentParser(prog="recorder", description=__doc__.split("\n\n")[0])
     parser.add_argument("--bag", help="bag directory to create (overrides the 'bag' parameter)")
+    # rclpy's handlers would shut the context down at once; ours drain first. rclpy.init
+    # goes first: it reports a bad --ros-args (e.g. a params file that is not YAML) clearly
+    init_or_exit(names.NODE_RECORDER, argv, signal_handler_options=SignalHandlerOptions.NO)
     opts = parser.parse_args(remove_ros_args(argv)[1:])
-
-    # rclpy's handlers would shut the context down at once; ours drain first
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     done = threading.Event()
     old = {s: signal.signal(s, lambda *_: done.set()) for s in (signal.SIGINT, signal.SIGTERM)}
     logger = rclpy.logging.get_logger(names.NODE_RECORDER)
