@@ -152,12 +152,14 @@ class ArmSimNode(Node):
         self.sim.reset(cfg.q0, cfg.dq0)
         self._js_wire = JointStateWire(cfg.joints)
         self._clock_wire = ClockWire()
+        # deep publisher history: a reliable reader that stalled (a starved recorder) is
+        # repaired from it instead of losing states (ftc_msgs_py.qos.publisher_profile)
         self._pub_js = self.create_publisher(JointState, names.TOPIC_JOINT_STATES,
-                                             qos.profile(names.TOPIC_JOINT_STATES))
+                                             qos.publisher_profile(names.TOPIC_JOINT_STATES))
         self._pub_clock = self.create_publisher(Clock, names.TOPIC_CLOCK,
-                                                qos.profile(names.TOPIC_CLOCK))
+                                                qos.publisher_profile(names.TOPIC_CLOCK))
         self._pub_stats = self.create_publisher(String, names.TOPIC_SIM_STATS,
-                                                qos.profile(names.TOPIC_SIM_STATS))
+                                                qos.publisher_profile(names.TOPIC_SIM_STATS))
         self._sub_cmd = self.create_subscription(Float64MultiArray, names.TOPIC_COMMANDS,
                                                  self._on_command,
                                                  qos.profile(names.TOPIC_COMMANDS))
