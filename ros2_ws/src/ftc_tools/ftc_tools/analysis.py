@@ -390,6 +390,7 @@ def summary(report: dict) -> dict:
         "realtime_factor": loop.get("realtime_factor"),
         "unanswered": loop.get("unanswered"),
         "missing_steps": loop.get("missing_steps"),
+        "diagnostics_missed": loop.get("diagnostics_missed"),
         "law": report.get("law"),
         "preset": report.get("preset"),
         "clock": report.get("clock"),
@@ -434,6 +435,9 @@ def format_summary(report: dict) -> str:
                 shown = ", ".join(f"{i['start']:.3f}-{i['end']:.3f} s" for i in iv[:5])
                 more = f" (+{len(iv) - 5} more)" if len(iv) > 5 else ""
                 lines.append(f"  {name}: {shown}{more}")
+    if loop.get("diagnostics_missed"):
+        lines.append(f"warning: {loop['diagnostics_missed']} of the controller's diagnostics did not "
+                     "reach the launcher (no bag): the metrics miss those steps")
     if loop.get("unrecorded_start_steps"):
         lines.append(f"warning: the bag starts at t = {loop['recorded_from']:.3f} s: the first "
                      f"{loop['unrecorded_start_steps']} states were not recorded")

@@ -164,6 +164,10 @@ class _Monitor:
         self.recorder_status: dict | None = None
         self._status_sub = self.node.create_subscription(
             String, names.TOPIC_RECORDER_STATUS, self._on_status, qos.profile(names.TOPIC_RECORDER_STATUS))
+        self.controller_stats: dict | None = None
+        self._ctl_sub = self.node.create_subscription(
+            String, names.TOPIC_CONTROLLER_STATS, self._on_controller_stats,
+            qos.profile(names.TOPIC_CONTROLLER_STATS))
         self.executor = EventsExecutor(context=self.context)
         self.executor.add_node(self.node)
         self._future = rclpy.task.Future()
@@ -180,6 +184,14 @@ class _Monitor:
             self.recorder_status = json.loads(msg.data)
         except ValueError:
             pass
+
+    def _on_controller_stats(self, msg) -> None:
+        try:
+            stats = json.loads(msg.data)
+        except ValueError:
+            return
+        if isinstance(stats, dict) and not (self.controller_stats or {}).get("final"):
+            self.controller_stats = stats
 
     def diagnostics_matched(self) -> bool:
         """Our own diagnostics subscription has matched the controller (``--no-record``)."""
@@ -506,8 +518,9 @@ class SystemRun:
             else:
                 codes[name] = c.returncode
                 c.close_log()
-            if name == "arm_sim" and self.monitor is not None:
-                self.monitor.spin(0.3)  # the controller's last answers and stats reach the recorder
+            if self.monitor is not None:
+                # the last answers and final stats reach the recorder (and us)
+                self.monitor.spin(0.3)
         if "recorder" in self.children:
             r = self.children["recorder"]
             if self.monitor is not None:
@@ -538,7 +551,13 @@ def _no_record_report(run: SystemRun) -> dict:
             "latency_us": {"p50": lat.get("p50"), "p99": lat.get("p99"), "max": lat.get("max")},
             "latency_source": "the simulator's answer latency, no bag",
             "dropped": sim.get("dropped"), "unanswered": sim.get("stale_steps"),
-            "joint_states": sim.get("steps"), "sim_stats": sim or None, "missing_steps": None}
+            "joint_states": sim.get("steps"), "sim_stats": sim or None, "missing_steps": None,
+            "controller_stats": run.monitor.controller_stats}
+    ctl = run.monitor.controller_stats or {}
+    if "stepped" in ctl:
+        # the controller sends diagnostics for every state it steps or waits on
+        sent = int(ctl.get("stepped", 0)) + int(ctl.get("not_engaged", 0))
+        loop["diagnostics_missed"] = max(0, sent - run.monitor.count)
     return {"bag": None, "truncated": False, "damage": [], "metadata": "none", "topics": {},
             "metrics": summarize(trace) if trace else None,
             "violations": analysis.violation_intervals(trace) if trace else {},
