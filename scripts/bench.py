@@ -16,7 +16,9 @@ throughput without loss. Progress goes to stderr; every figure is printed as
 a table at the end; ``--json`` writes system.md's keys (``controller_step_us``,
 ``offline_run_s``, ``batched_256_s``, ``loop``, ``lockstep_realtime_factor``,
 ``bare_pingpong_us``, ``latency_ratio_p50``) plus ``machine``,
-``recorder_msgs_per_s`` and every detail. The logic is ``ftc_tools.bench``.
+``recorder_msgs_per_s``, ``latency_ratio_p50_paired`` (the bag-paired latency
+over the floor) and every detail. The ping-pong runs before and after the
+loops (the machine's load drifts); the lower p50 of the two is the floor. The logic is ``ftc_tools.bench``.
 """
 
 import sys
@@ -99,6 +101,13 @@ def main(argv: list[str]) -> int:
     names = {"step": "controller_step", "offline": "offline", "pingpong": "pingpong",
              "loop": "loop", "loop_recorded": "loop_recorded", "lockstep": "lockstep",
              "recorder": "recorder"}
+    if "pingpong" in parts and "loop" in parts:
+        # the floor once more after the loops: the machine's load drifts (it is shared), so
+        # the loop is bracketed and the lower (faster) of the two floors is the one used
+        last = max(parts.index("loop"), parts.index("loop_recorded") if "loop_recorded" in parts else 0)
+        parts.insert(last + 1, "pingpong_after")
+        steps["pingpong_after"] = steps["pingpong"]
+        names["pingpong_after"] = "pingpong_after"
     failures = {}
     for i, part in enumerate(parts, start=1):
         say(f"({i}/{len(parts)}) {part}")
@@ -114,8 +123,9 @@ def main(argv: list[str]) -> int:
     out["elapsed_s"] = round(time.monotonic() - t_start, 1)
     out["command"] = "python scripts/bench.py " + " ".join(argv)
     out["workload"] = params
-    print(report.format_bench({**res, **{k: out.get(k) for k in ("bare_pingpong_us",
-                                                                 "latency_ratio_p50")}}))
+    print(report.format_bench({**res, **{k: out.get(k) for k in (
+        "bare_pingpong_us", "bare_pingpong_runs_us", "latency_ratio_p50",
+        "latency_ratio_p50_paired")}}))
     if failures:
         print("FAILED parts: " + "; ".join(f"{k}: {v}" for k, v in failures.items()))
     if a.json:
@@ -146,11 +156,16 @@ def _contract(res: dict, a) -> dict:
     ls = res.get("lockstep")
     if ls:
         out["lockstep_realtime_factor"] = ls["realtime_factor"]
-    pp = res.get("pingpong")
+    runs = [r for r in (res.get("pingpong"), res.get("pingpong_after")) if r and r.get("p50")]
+    pp = min(runs, key=lambda r: r["p50"]) if runs else None
     if pp:
         out["bare_pingpong_us"] = {"p50": pp.get("p50"), "p99": pp.get("p99")}
-    if loop and pp and loop["latency_us"]["p50"] and pp.get("p50"):
+        out["bare_pingpong_runs_us"] = [{"p50": r["p50"], "p99": r["p99"]} for r in runs]
+    if loop and pp and loop["latency_us"]["p50"]:
         out["latency_ratio_p50"] = round(loop["latency_us"]["p50"] / pp["p50"], 3)
+    lr = res.get("loop_recorded")
+    if lr and pp and (lr.get("latency_us") or {}).get("p50"):
+        out["latency_ratio_p50_paired"] = round(lr["latency_us"]["p50"] / pp["p50"], 3)
     out["machine"] = res["machine"]
     rec = res.get("recorder")
     if rec:

@@ -59,7 +59,7 @@ def bench_rows(r: dict) -> list[tuple]:
                      f"bare ping-pong {_pq(r.get('bare_pingpong_us'))}; max "
                      f"{_fmt(loop['latency_us'].get('max'), '.0f')} us"))
         rows.append(("latency ratio p50 (system / bare)", _fmt(r.get("latency_ratio_p50"), ".2f"),
-                     "goal <= 1.3"))
+                     "goal <= 1.3; the simulator's latency over the lower ping-pong p50"))
         for node, pct in (loop.get("cpu_pct") or {}).items():
             rows.append((f"closed loop: CPU {node}", f"{_fmt(pct)} %",
                          f"RSS {_fmt((loop.get('rss_mb') or {}).get(node))} MB (100 % = one core)"))
@@ -72,6 +72,9 @@ def bench_rows(r: dict) -> list[tuple]:
         rows.append(("closed loop + recorder: latency paired in the bag", _pq(lr["latency_us"]),
                      f"simulator's own {_pq(lr.get('sim_latency_us'))}; answers after the next "
                      f"state {lr.get('late_answers')}, unanswered {lr.get('unanswered')}"))
+        if r.get("latency_ratio_p50_paired") is not None:
+            rows.append(("latency ratio p50, paired (recorded / bare)",
+                         _fmt(r.get("latency_ratio_p50_paired"), ".2f"), "goal <= 1.3"))
         age = lr.get("applied_command_age_steps") or {}
         if age.get("identified"):
             rows.append(("closed loop + recorder: age of the applied torque",
@@ -98,10 +101,12 @@ def bench_rows(r: dict) -> list[tuple]:
                          f"{ph['recorded']}/{ph['published']} recorded",
                          f"offered {_fmt(ph['achieved_msgs_per_s'], '.0f')} msg/s"
                          + ("; the publisher could not go faster" if ph["publisher_limited"] else "")))
-    pp = r.get("pingpong")
-    if pp:
-        rows.append(("bare rclpy ping-pong round trip", _pq(pp),
-                     f"{pp.get('answered')}/{pp.get('sent')} answered; max {_fmt(pp.get('max'), '.0f')} us"))
+    for key, when in (("pingpong", "before the loops"), ("pingpong_after", "after the loops")):
+        pp = r.get(key)
+        if pp:
+            rows.append((f"bare rclpy ping-pong round trip, {when}", _pq(pp),
+                         f"{pp.get('answered')}/{pp.get('sent')} answered; max "
+                         f"{_fmt(pp.get('max'), '.0f')} us"))
     m = r.get("machine") or {}
     if m:
         rows.append(("machine", f"{m.get('cpu_model')}", f"{m.get('cores_logical')} cores, Python "
