@@ -149,28 +149,11 @@ def _top(key: str) -> str:
     return re.split(r"[.\[]", key, maxsplit=1)[0]
 
 
-def _known_overflow(exc: BaseException) -> bool:
-    """The one escape found and reported: ``OverflowError`` from ``ArmModel`` (``core/model.py``,
-    ``I = m l**2 / 4`` with a length like 1e300), not turned into a ``ScenarioError``."""
-    import traceback
-
-    return isinstance(exc, OverflowError) and any(
-        f.filename.endswith("core/model.py") for f in traceback.extract_tb(exc.__traceback__))
-
-
-KNOWN: list = []          # inputs that hit the reported overflow (printed, not failed)
-
-
 def _check(data, where) -> bool:
     """Load ``data``; the properties of the module doc. True when it loaded."""
     t0 = time.perf_counter()
     try:
         s = load_scenario(data)
-    except OverflowError as exc:
-        if not _known_overflow(exc):
-            raise
-        KNOWN.append(where)
-        loaded = False
     except ScenarioError as exc:
         text = str(exc)
         assert text, where
@@ -212,8 +195,7 @@ def test_scenario_loader_fuzz_10000_mutated_mappings():
     run()
     unique = len(seen["unique"])
     print(f"scenario fuzz: {seen['n']} mappings ({unique} distinct), {seen['loaded']} loaded, "
-          f"ops {seen['ops']}, {time.perf_counter() - start:.1f} s; {len(KNOWN)} hit the "
-          f"reported model overflow, e.g. {KNOWN[:3]}")
+          f"ops {seen['ops']}, {time.perf_counter() - start:.1f} s")
     assert unique >= N_MAPPINGS
     assert 0.02 * seen["n"] < seen["loaded"] < 0.98 * seen["n"]   # both outcomes exercised
 
@@ -254,6 +236,7 @@ def test_scenario_loader_fuzz_1000_mutated_yaml_texts(tmp_path):
 
 @pytest.mark.parametrize("key", ["l1", "l2", "lc1", "lc2"])
 def test_an_absurd_model_length_is_a_scenario_error(key):
+    """Regression: the fuzz above found an OverflowError escaping the loader (I = m l**2 / 4)."""
     with pytest.raises(ScenarioError) as info:
         load_scenario({"model": {key: 1e300}})
     assert info.value.key == f"model.{key}"
