@@ -214,3 +214,32 @@ def test_saturate_is_a_plain_clip_and_inverts_m():
     np.testing.assert_allclose(minv, np.linalg.solve(M, [60.0, -3.0]), rtol=1e-12)
     (s1, s2), _, clipped = discrete.saturate([1.0, 2.0], (math.inf, math.inf), M[0, 0], M[0, 1], M[1, 1])
     assert (s1, s2) == (1.0, 2.0) and not clipped
+
+
+def test_elapsed_dt_integrates_the_observer_over_the_interval_that_elapsed():
+    q, dq = np.array(SCENARIO.q0, float), np.array(SCENARIO.dq0, float)
+    cfg = _cfg(elapsed_dt=True)
+    s0 = law.init_state(0.0, q, dq, cfg)
+    _, s1, d1 = law.step(0.0, q, dq, s0, cfg)
+    assert s1.t == 0.0
+    # xi_rate is eq. 6's right-hand side of that step
+    g = presets.preset("paper")["gains"]
+    M = model.mass_matrix(ARM, q)
+    D = d1["D_hat"]
+    rate = d1["Wphi"] + np.linalg.solve(M, d1["tau_cmd"]) + D + g["k1"] / g["gamma"] * np.sign(D) * np.abs(D) ** g["p"]
+    np.testing.assert_allclose(s1.xi_rate, rate, rtol=1e-9)
+    # the next answered measurement comes 3 periods later (two JointStates went unanswered)
+    dq3 = dq + 0.003 * np.array([-5.0, 2.0])
+    _, _, d_gap = law.step(0.003, q, dq3, s1, cfg)
+    ref = s1.copy()
+    ref.xi = s1.xi + 0.002 * s1.xi_rate          # xi Euler-integrated over the 3 ms, not 1 ms
+    _, _, d_ref = law.step(0.003, q, dq3, ref, _cfg())
+    np.testing.assert_allclose(d_gap["D_hat"], d_ref["D_hat"], rtol=1e-12)
+    # without the option the observer integrates one period whatever the stamps say
+    _, plain1, _ = law.step(0.0, q, dq, s0, _cfg())
+    assert plain1.t is None
+    _, _, d_plain = law.step(0.003, q, dq3, plain1, _cfg())
+    assert not np.allclose(d_plain["D_hat"], d_gap["D_hat"])
+    # a stall longer than MAX_GAP_S counts as MAX_GAP_S
+    assert np.allclose(discrete.elapsed_correction(np.zeros(2), np.ones(2), 5.0, 1e-3),
+                       discrete.MAX_GAP_S - 1e-3)

@@ -35,6 +35,17 @@ unclipped one, ``D_hat`` absorbs the difference as a "disturbance" and
 feeds it back (windup). :func:`saturate` clips the torque inside the law
 and returns the ``M^-1 tau`` the observer should integrate instead.
 
+**The interval the observer integrates over** (eq. 6). ``D_hat = gamma (x2
+- xi)`` compares the measured velocity with ``xi``, integrated by forward
+Euler over the nominal period. When a measurement goes unanswered (the
+controller was late and only the newest JointState is kept) the next one
+is ``h = n dt`` later: ``x2`` has moved for ``h`` but ``xi`` for ``dt``, and
+``D_hat`` jumps by ``gamma (h - dt) xi'``, straight into the torque (27 ms of
+that, measured through ROS on a loaded machine, drove ``q1'`` through its
+bound). :func:`elapsed_correction` adds the missing ``(h - dt) xi'`` with
+the rate of the last step, so ``xi`` is the Euler integral over the real
+interval.
+
 References
 ----------
 [1] Lou, Wen, Shavetov, Mathematics 13(15) 2336, 2025, eqs. 6, 15-17, Remark 11.
@@ -44,7 +55,10 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["filter_time_constant", "boundary_layer_rate", "saturate"]
+__all__ = ["filter_time_constant", "boundary_layer_rate", "saturate", "elapsed_correction", "MAX_GAP_S"]
+
+#: Longest interval the observer is integrated over at once [s]; a longer gap is a stall.
+MAX_GAP_S = 0.1
 
 
 def boundary_layer_rate(omega, J1, J2, inv_je=1.0):
@@ -120,3 +134,25 @@ def saturate(tau, limit, m11, m12, m22):
         clipped = (s1 != t1) | (s2 != t2)
     det = m11 * m22 - m12 * m12
     return [s1, s2], [(m22 * s1 - m12 * s2) / det, (m11 * s2 - m12 * s1) / det], clipped
+
+
+def elapsed_correction(xi, xi_rate, h, dt, max_gap=MAX_GAP_S):
+    """``xi + (h - dt) xi_rate``: eq. 6's state integrated over the interval ``h`` that elapsed.
+
+    Parameters
+    ----------
+    xi : array_like
+        The observer state one nominal period ``dt`` after the last answered measurement.
+    xi_rate : array_like
+        The rate ``xi'`` of eq. 6 used then.
+    h : float
+        Time between the last answered measurement and this one [s]; clipped to
+        ``[0, max_gap]`` (a stamp that does not advance adds nothing; a stall longer
+        than ``max_gap`` is integrated over ``max_gap`` only).
+    dt : float
+        The nominal control period [s].
+    """
+    h = min(max(float(h), 0.0), float(max_gap))
+    if h == dt:
+        return xi
+    return np.asarray(xi, dtype=float) + (h - dt) * np.asarray(xi_rate, dtype=float)

@@ -46,7 +46,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .discrete import filter_time_constant, saturate
+from .discrete import elapsed_correction, filter_time_constant, saturate
 from .mapping import _invert
 from .model import ArmModel
 from .observer import estimate, initial_xi, sig, xi_rate
@@ -129,6 +129,9 @@ class ControllerState:
 
     ``W_hat`` ``(..., l, n)`` (column i = w_hat_i, eq. 18), ``xi`` (eq. 6),
     ``zeta1``, ``zeta2`` (eqs. 13-14), ``a_d`` (eq. 15), each ``(..., n)``.
+    ``t`` and ``xi_rate``: the time of the measurement the state was advanced
+    from and the observer's rate then (set by :func:`step`, ``None`` after
+    :func:`init_state`); the option ``elapsed_dt`` uses them.
     :func:`step` never writes into the arrays of a state it is given (a next
     state may share an unchanged array with its predecessor).
     """
@@ -138,10 +141,13 @@ class ControllerState:
     zeta1: np.ndarray
     zeta2: np.ndarray
     a_d: np.ndarray
+    t: object = None
+    xi_rate: object = None
 
     def copy(self) -> "ControllerState":
-        return ControllerState(*(np.array(getattr(self, f), dtype=float) for f in
-                                 ("W_hat", "xi", "zeta1", "zeta2", "a_d")))
+        arrays = (np.array(getattr(self, f), dtype=float) for f in ("W_hat", "xi", "zeta1", "zeta2", "a_d"))
+        rate = None if self.xi_rate is None else np.array(self.xi_rate, dtype=float)
+        return ControllerState(*arrays, t=self.t, xi_rate=rate)
 
 
 class SampleRow:
@@ -288,10 +294,16 @@ def _step(t, q, dq, state, config, sample, out, *, fast):
     dt = config.dt
     k6, k7, p, eta = g["k6"], g["k7"], g["p"], g["eta"]
     W = state.W_hat
+    xi = state.xi
+    if config.options["elapsed_dt"] and state.t is not None and state.xi_rate is not None:
+        # issue 7: the observer (eq. 6) integrated over the interval that really elapsed since
+        # the last measurement answered, not over the nominal period (core.discrete)
+        xi = elapsed_correction(xi, state.xi_rate, t - state.t, dt)
 
     if fast:
         qc, dqc = _columns(q, True), _columns(dq, True)
-        xic, z1c, z2c, adc = (_columns(getattr(state, f), True) for f in ("xi", "zeta1", "zeta2", "a_d"))
+        xic = _columns(xi, True)
+        z1c, z2c, adc = (_columns(getattr(state, f), True) for f in ("zeta1", "zeta2", "a_d"))
         scols = _sample_columns(sample, True)
         zz = qc[0] * qc[0] + qc[1] * qc[1] + dqc[0] * dqc[0] + dqc[1] * dqc[1]
         phi = _features_aug(config.rbf, np.array(qc + dqc + [zz, 1.0]))   # eq. 4
@@ -307,7 +319,7 @@ def _step(t, q, dq, state, config, sample, out, *, fast):
         Wphi = np.matmul(phi[..., None, :], W)[..., 0, :]
         gj = {name: _expand(value, 1) for name, value in g.items()}
         cols = [np.asarray(getattr(sample, name), dtype=float) for name in SAMPLE_FIELDS]
-        allj = _elementwise(config, gj, q, dq, cols, state.xi, state.zeta1, state.zeta2, state.a_d, Wphi)
+        allj = _elementwise(config, gj, q, dq, cols, xi, state.zeta1, state.zeta2, state.a_d, Wphi)
         u = [allj[_U][..., 0], allj[_U][..., 1]]
         r_w = allj[_RW]
         floored = np.any(allj[_FL], axis=-1)
@@ -355,7 +367,7 @@ def _step(t, q, dq, state, config, sample, out, *, fast):
         tau = np.array(tau_c)
         next_state = ControllerState(W_n, *(np.array([j[k] for j in joints]) for k in _NEXT))
         if xi_fix is not None:
-            next_state.xi += xi_fix
+            next_state.xi = next_state.xi + xi_fix
         # one (n, 25) array, rows of DIAG_JOINT_FIELDS as (n,) views of its transpose
         joint = np.array([(qc[i], dqc[i]) + tuple(scols[k][i] for k in _SAMPLE_DIAG)
                           + joints[i][:_NDIAG] + (tau_c[i],) for i in range(_N)]).T
@@ -369,7 +381,7 @@ def _step(t, q, dq, state, config, sample, out, *, fast):
         shape = tau.shape
         next_state = ControllerState(W_n, *(_full(allj[k], shape) for k in _NEXT))
         if xi_fix is not None:
-            next_state.xi += np.stack(np.broadcast_arrays(*xi_fix), axis=-1)
+            next_state.xi = next_state.xi + np.stack(np.broadcast_arrays(*xi_fix), axis=-1)
         values = [q, dq] + [cols[k] for k in _SAMPLE_DIAG] + list(allj[:_NDIAG]) + [tau]
         diag = {}
         for j, (name, value) in enumerate(zip(DIAG_JOINT_FIELDS, values)):
@@ -378,6 +390,9 @@ def _step(t, q, dq, state, config, sample, out, *, fast):
                 value = out[j]
             diag[name] = value
         diag["w_norm"] = np.sqrt(np.einsum("...ln,...ln->...", W, W))
+    if config.options["elapsed_dt"]:
+        next_state.t = t
+        next_state.xi_rate = (next_state.xi - np.asarray(xi, dtype=float)) / dt
     diag["t"] = t
     diag["floored"] = floored
     return tau, next_state, diag
@@ -540,6 +555,9 @@ def _checked_options(options: dict) -> dict:
     if isinstance(lim, bool) or arr is None or np.any(np.isnan(arr)) or np.any(arr <= 0):
         raise ValueError(f"options.tau_limit: must be one positive number or {_N} (inf: no limit), got {lim!r}")
     out["tau_limit"] = tuple(float(v) for v in arr)
+    if not isinstance(out["elapsed_dt"], (bool, int, float)) or out["elapsed_dt"] not in (0, 1):
+        raise ValueError(f"options.elapsed_dt: must be true or false, got {out['elapsed_dt']!r}")
+    out["elapsed_dt"] = bool(out["elapsed_dt"])
     floor = out["margin_floor"]
     if isinstance(floor, bool) or not isinstance(floor, (int, float)) or not 0.0 < floor < 0.01:
         raise ValueError(f"options.margin_floor: must be in (0, 0.01), got {floor!r}")

@@ -58,6 +58,11 @@ OPTIONS = {
                   "the law's own torque limit per joint [N m] (one value or one per joint): the "
                   "torque is clipped inside the law and the observer of eq. 6 integrates M^-1 of "
                   "the clipped torque (no windup when the actuator saturates); inf = none (paper)"),
+    "elapsed_dt": (False,
+                   "true: the observer of eq. 6 is integrated over the time that really elapsed "
+                   "between two answered measurements (their stamps), not over the nominal period, "
+                   "so a skipped or late JointState does not corrupt D_hat (issue 7); false = "
+                   "forward Euler over the period (paper)"),
     "margin_floor": (1e-9,
                      "floor of the map margins x - lo, hi - x as a fraction of the "
                      "bound width (numerical guard, counted when hit; not in the paper)"),
@@ -80,11 +85,12 @@ PRESETS = {
     "robust_1khz": {
         "description": "the paper's law run at 1 kHz: rate-aware command filter (omega_rate 0.15), "
                        "1/Je capped at 3, observer gain 200, k4 8, torque limited inside the law to "
-                       "the actuator's [60, 30] N m with the observer seeing the clipped torque; "
-                       "other gains as printed",
+                       "the actuator's [60, 30] N m with the observer seeing the clipped torque, "
+                       "observer integrated over the elapsed interval; other gains as printed",
         "gains": {"k1": 0.1, "k2": 5.0, "k3": 5.0, "k4": 8.0, "k5": 2.0, "k6": 2.0,
                   "k7": 1.0, "omega": 0.01, "gamma": 200.0, "p": 3.0 / 5.0, "eta": 10.0},
-        "options": {**OPTION_DEFAULTS, "omega_rate": 0.15, "inv_je_max": 3.0, "tau_limit": [60.0, 30.0]},
+        "options": {**OPTION_DEFAULTS, "omega_rate": 0.15, "inv_je_max": 3.0, "tau_limit": [60.0, 30.0],
+                    "elapsed_dt": True},
     },
 }
 
