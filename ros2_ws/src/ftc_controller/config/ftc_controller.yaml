@@ -39,6 +39,8 @@ ftc_controller:
     omega_rate: 0.0
     # the law's own torque limit per joint [N m] (one value or one per joint): the torque is clipped inside the law and the observer of eq. 6 integrates M^-1 of the clipped torque (no windup when the actuator saturates); inf = none (paper) [N m] (eqs. 6, 17); 0.0 < tau_limit[i]
     tau_limit: [.inf]
+    # true: the observer of eq. 6 is integrated over the time that really elapsed between two answered measurements (their stamps), not over the nominal period, so a skipped or late JointState does not corrupt D_hat (issue 7); false = forward Euler over the period (paper) (eq. 6)
+    elapsed_dt: false
     # floor of the map margins x - lo, hi - x as a fraction of the bound width (numerical guard, counted when hit; not in the paper) (eq. 7); 0.0 < margin_floor < 0.01
     margin_floor: 1.0e-09
     # joint names, in the order of the model (joint 1 at the base); data[i] of a command is the torque of joints[i]; read-only

@@ -271,6 +271,7 @@ _OPTION_SPECS = {
     "omega_rate": dict(type="double", unit="", eq="eq. 15", range=(0.0, 10.0)),
     "tau_limit": dict(type="double array", unit="N m", eq="eqs. 6, 17", length="joints|1",
                       range=(0.0, math.inf), lo_open=True),
+    "elapsed_dt": dict(type="bool", eq="eq. 6"),
 }
 
 #: Options whose core value is one number or one per joint (a double array parameter).
