@@ -465,7 +465,9 @@ def format_summary(report: dict) -> str:
                      "the newest one received")
     if report.get("retunes"):
         lines.append("retunes: " + "; ".join(
-            f"{p['name']} = {p['value']} at t = {_fmt(p['t_sim'], '.3f')} s ({p['node']})"
+            f"{p['name']} = {p['value']} "
+            + (f"at t = {p['t_sim']:.3f} s" if p["t_sim"] is not None else "before the run")
+            + f" ({p['node']})"
             for p in report["retunes"][:10])
             + (f" (+{len(report['retunes']) - 10} more)" if len(report["retunes"]) > 10 else ""))
     if report.get("figures"):
