@@ -20,3 +20,20 @@ def ros_env():
     env["PYTHONUNBUFFERED"] = "1"
     yield env
     release_domain(domain)
+
+
+def _hypothesis_profile():
+    """Derandomised hypothesis in CI: the same examples every run, no flaky surprises.
+
+    Locally (no ``CI``) the usual random search goes on finding new cases.
+    """
+    try:
+        from hypothesis import settings
+    except ImportError:
+        return
+    settings.register_profile("ci", derandomize=True, database=None, print_blob=True)
+    if os.environ.get("CI"):
+        settings.load_profile("ci")
+
+
+_hypothesis_profile()

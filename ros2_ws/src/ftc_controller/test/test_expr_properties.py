@@ -53,6 +53,10 @@ def test_derivative_matches_central_difference(text, t):
     # well-conditioned only: two step sizes agree (truncation error O(h^2) small, no kink or pole nearby)
     assume(abs(fd_h - fd_2h) < 1e-6 * scale)
     dv = d(t)
+    # f can be finite while a subexpression is outside its domain: -(2**(-t/(t - t))) is
+    # -2**-inf = -0 in IEEE arithmetic but 1/(t - t) is not a number; its derivative is
+    # undefined there (nan), which is not a wrong derivative (hypothesis found this case)
+    assume(math.isfinite(dv))
     # central difference error: O(h^2 f''') + O(eps |f| / h); with the filter above, 1e-5 relative is ample
     assert abs(dv - fd_h) <= 1e-5 * scale, (text, str(d), dv, fd_h)
 
