@@ -262,9 +262,6 @@ def test_bad_input_never_reaches_the_wire_from_the_controller_nor_the_arm_and_is
 
 
 @pytest.mark.ros
-@pytest.mark.xfail(reason="reported: bag_reader refuses the whole bag once one recorded "
-                          "JointState has other names (BagReadError 'joint_states names changed')",
-                   strict=False)
 def test_a_bag_holding_malformed_joint_states_is_still_analysed(hostile_run):
     r = subprocess.run([sys.executable, str(ROOT / "scripts" / "analyze_bag.py"),
                         str(hostile_run["bag"]), "--no-figures"], env=hostile_run["env"],

@@ -17,7 +17,7 @@ from __future__ import annotations
 from . import names
 
 __all__ = ["CONTROL_DEPTH", "profile", "publisher_profile", "recorder_profile", "bag_qos_dicts",
-           "PUBLISHER_HISTORY_DEPTH", "latest_profile"]
+           "PUBLISHER_HISTORY_DEPTH"]
 
 CONTROL_DEPTH = 10
 _DEPTHS = {
@@ -65,18 +65,6 @@ def publisher_profile(topic: str):
     p = profile(topic)
     if topic in _HIGH_RATE:
         p.depth = max(p.depth, PUBLISHER_HISTORY_DEPTH)
-    return p
-
-
-def latest_profile(topic: str):
-    """A *control input* subscription: ``profile(topic)`` with depth 1, the newest sample wins.
-
-    A controller that was starved for a few milliseconds must answer the
-    newest JointState, not work through a backlog of old ones (measured: with
-    depth 10 a loaded controller answered 7-10 states late, 7.5 ms p50).
-    """
-    p = profile(topic)
-    p.depth = 1
     return p
 
 

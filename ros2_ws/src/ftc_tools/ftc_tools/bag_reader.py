@@ -240,25 +240,41 @@ class _Accumulator:
 
 
 def _joint_states(items) -> dict:
+    """Arrays of every JointState, in the joint order of the first one.
+
+    A message that cannot be put in that order (other or missing names, a
+    position/velocity count that is not its name count: what a faulty or
+    hostile publisher sends, and what the controller drops) keeps its row,
+    filled with NaN, so that every array stays aligned with ``log_time``;
+    ``malformed`` counts them.
+    """
     stamps, pos, vel, eff = [], [], [], []
     first_names: list[str] | None = None
-    reordered = 0
+    reordered = malformed = 0
     for b in items:
         sec, nsec, nm, p, v, e = cdr.decode_joint_state(b)
         if first_names is None:
             first_names = nm
-        if nm != first_names:  # put every message in the order of the first one's names
+        n = len(first_names)
+        idx = None
+        if nm == first_names:
+            idx = list(range(n))
+        else:
             try:
                 idx = [nm.index(j) for j in first_names]
+                reordered += 1
             except ValueError:
-                raise BagReadError(f"joint_states names changed from {first_names} to {nm}") from None
+                idx = None
+        if idx is None or p.size != len(nm) or v.size != len(nm):
+            malformed += 1
+            p = v = e = np.full(n, np.nan)
+        else:
             p, v = p[idx], v[idx]
-            e = e[idx] if e.size == len(nm) else e
-            reordered += 1
+            e = e[idx] if e.size == len(nm) else np.full(n, np.nan)
         stamps.append(sec + nsec * 1e-9)
         pos.append(p)
         vel.append(v)
-        eff.append(e if e.size == p.size else np.full(p.size, np.nan))
+        eff.append(e)
     n = len(first_names or [])
     shape = (0, n)
     return {
@@ -268,6 +284,7 @@ def _joint_states(items) -> dict:
         "velocity": np.vstack(vel) if vel else np.zeros(shape),
         "effort": np.vstack(eff) if eff else np.zeros(shape),
         "reordered": reordered,
+        "malformed": malformed,
     }
 
 
