@@ -3,7 +3,9 @@
 
     python scripts/soak.py [--minutes 10] [--out DIR] [--warmup 30] [--preset NAME] [-p NAME:=VALUE]
 
-Pass: after the warm-up every process's resident memory grows by at most
+A fallen arm (the controller disengaged for ``--reset-after`` s) is reset, as
+an operator would, and counted. Pass: after the warm-up every process's
+resident memory grows by at most
 20 MB, and the loop's mean rate over the last minute is within 0.5 % of the
 first minute's. Prints progress every 30 s and the verdict at the end;
 writes ``soak.csv`` (one row per second), ``soak.png`` (memory and rate
@@ -30,6 +32,9 @@ def main(argv: list[str]) -> int:
     p.add_argument("--warmup", type=float, default=30.0, help="seconds not judged (default 30)")
     p.add_argument("--out", default=None, help="output directory (default runs/soak-<timestamp>)")
     p.add_argument("--preset", default=None, help="controller preset (default robust_1khz)")
+    p.add_argument("--reset-after", type=float, default=2.0,
+                   help="reset the arm once the controller has been disengaged this long (the arm "
+                        "fell out of its bounds); 0 never (default 2 s)")
     p.add_argument("-p", action="append", default=[], metavar="NAME:=VALUE",
                    help="controller parameter, e.g. -p tracking_map:=false")
     a = p.parse_args(argv)
@@ -60,7 +65,8 @@ def main(argv: list[str]) -> int:
 
     say(f"{machine['cpu_model']}, {machine['cores_logical']} cores, load "
         f"{machine['load_average_at_start']}; controller {params}")
-    result = soak.run_soak(a.minutes, out, params=params, warmup_s=a.warmup, say=say)
+    result = soak.run_soak(a.minutes, out, params=params, warmup_s=a.warmup,
+                           reset_after=a.reset_after, say=say)
     rows = result.pop("rows")
     csv_path = soak.write_csv(rows, out / "soak.csv")
     v = result["verdict"]
@@ -87,6 +93,9 @@ def main(argv: list[str]) -> int:
     fs = result.get("final_sim_stats") or {}
     table.append(("simulator over the run", f"{fs.get('steps')} steps, {fs.get('rate_hz')} Hz",
                   f"late {fs.get('late_pct')} %, commands {fs.get('commands')}, dropped {fs.get('dropped')}"))
+    table.append(("controller engaged", f"{result.get('engaged_pct')} % of the samples",
+                  f"{len(result['resets'])} resets of a fallen arm (after {a.reset_after:g} s "
+                  "disengaged)"))
     print(report.table(table, header=("check", "measured", "verdict")))
     print(f"SOAK {'PASS' if v['passed'] else 'FAIL'} ({a.minutes:g} min, warm-up {a.warmup:g} s); "
           f"{csv_path}, {png}, {out / 'soak.json'}")

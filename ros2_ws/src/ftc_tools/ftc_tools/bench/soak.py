@@ -7,6 +7,12 @@ own statistics (``/arm_sim/stats``, 1 Hz: steps over wall time between two
 messages), plus the controller's answer rate (``/ftc_controller/stats``:
 states stepped per second) and the bag's size.
 
+When the controller has been disengaged for ``reset_after`` seconds (the arm
+left its bounds and fell: Assumption 1 forbids engaging outside them), the
+run calls ``/arm_sim/reset`` like an operator restarting the episode, so
+that the controller's whole law keeps running for the length of the soak;
+the resets are counted and reported (0 disables).
+
 Verdict (:func:`verdict`): after a warm-up (default 30 s), every process's
 memory grows by at most 20 MB (mean of the last 10 samples minus the mean of
 the first 10 after the warm-up), and the mean rate of the last minute is
@@ -42,15 +48,18 @@ def _dir_mb(path: Path) -> float:
 
 def _rate(stats: list[dict], key: str, wall: str, seen: int) -> float | None:
     """``d key / d wall`` between the last two messages of ``stats``; None if none came
-    since ``seen`` messages (the previous sample)."""
+    since ``seen`` messages (the previous sample) or the counters restarted (a reset)."""
     if len(stats) < 2 or len(stats) <= seen:
         return None
     a, b = stats[-2], stats[-1]
     dt = b[wall] - a[wall]
-    return (b[key] - a[key]) / dt if dt > 0 else None
+    if dt <= 0 or b[key] < a[key] or b.get("resets", 0) != a.get("resets", 0):
+        return None
+    return (b[key] - a[key]) / dt
 
 
-def run_soak(minutes: float, out: Path, *, params: dict, warmup_s: float = 30.0, say=print) -> dict:
+def run_soak(minutes: float, out: Path, *, params: dict, warmup_s: float = 30.0,
+             reset_after: float = 2.0, say=print) -> dict:
     """Run the system for ``minutes``; the per-second rows, the final statistics, the verdict."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -80,6 +89,8 @@ def run_soak(minutes: float, out: Path, *, params: dict, warmup_s: float = 30.0,
             last_cpu = {}
             last_say = t0
             seen = {"sim": 0, "ctl": 0}
+            resets = []
+            idle_since = None
             while True:
                 next_at += 1.0
                 time.sleep(max(0.0, next_at - time.monotonic()))
@@ -108,6 +119,19 @@ def run_soak(minutes: float, out: Path, *, params: dict, warmup_s: float = 30.0,
                 row["sim_steps"] = sim_stats[-1]["steps"] if sim_stats else None
                 row["sim_late_steps"] = sim_stats[-1]["late_steps"] if sim_stats else None
                 row["controller_stepped"] = ctl_stats[-1]["stepped"] if ctl_stats else None
+                engaged = bool(ctl_stats[-1].get("engaged")) if ctl_stats else None
+                row["engaged"] = engaged
+                if engaged is False and reset_after > 0:
+                    idle_since = now if idle_since is None else idle_since
+                    if now - idle_since >= reset_after:
+                        probe.reset_sim()
+                        resets.append(round(now - t0, 2))
+                        say(f"  {row['t_s']:7.1f} s: the controller has been disengaged for "
+                            f"{reset_after:g} s: /arm_sim/reset ({len(resets)} so far)")
+                        idle_since = None
+                else:
+                    idle_since = None
+                row["resets"] = len(resets)
                 row["bag_mb"] = round(_dir_mb(out / "bag"), 2)
                 row["load1"] = round(os.getloadavg()[0], 2)
                 rows.append(row)
@@ -129,8 +153,11 @@ def run_soak(minutes: float, out: Path, *, params: dict, warmup_s: float = 30.0,
     except (OSError, ValueError):
         final_sim = None
     v = verdict(rows, warmup_s=warmup_s)
+    engaged = [r["engaged"] for r in rows if r["t_s"] >= warmup_s and r.get("engaged") is not None]
     return {"minutes": minutes, "warmup_s": warmup_s, "params": params, "rows": rows,
-            "exit_codes": codes, "final_sim_stats": final_sim, "verdict": v, "out": str(out)}
+            "exit_codes": codes, "final_sim_stats": final_sim, "verdict": v, "out": str(out),
+            "resets": resets, "reset_after_s": reset_after,
+            "engaged_pct": round(100.0 * sum(engaged) / len(engaged), 1) if engaged else None}
 
 
 def _mean(xs: list) -> float | None:
