@@ -193,7 +193,7 @@ def _final_controller_stats(log: str) -> dict | None:
 
 
 def _run_pair(env, tmp: Path, *, clock: str, seconds: float, params: dict, say,
-              label: str, bag: Path | None = None) -> dict:
+              label: str, bag: Path | None = None, joint_state_depth: int | None = None) -> dict:
     """Controller and simulator processes for one run (and the recorder, given ``bag``);
     the simulator's stats, the controller's final stats, CPU and memory per node."""
     stats_file = tmp / f"{clock}_sim_stats.json"
@@ -203,7 +203,8 @@ def _run_pair(env, tmp: Path, *, clock: str, seconds: float, params: dict, say,
         if not rec.wait_for_log("recording", procs.START_TIMEOUT_S):
             rec.close()
             raise RuntimeError(f"{label}: the recorder did not start:\n{rec.log()[-2000:]}")
-    ctl = procs.controller(env, tmp / "logs", log_name=f"{clock}_controller.log", **params)
+    ctl = procs.controller(env, tmp / "logs", log_name=f"{clock}_controller.log",
+                           joint_state_depth=joint_state_depth, **params)
     sim = procs.simulator(env, tmp / "logs", log_name=f"{clock}_sim.log", clock=clock,
                           duration=float(seconds), wait_for_controller=procs.START_TIMEOUT_S,
                           stats_file=str(stats_file))
@@ -341,9 +342,10 @@ def applied_command_age(bag) -> dict:
 
 
 def closed_loop_recorded(seconds: float = 10.0, *, params: dict | None = None, env=None,
-                         say=_noop) -> dict:
+                         joint_state_depth: int | None = None, say=_noop) -> dict:
     """The closed loop with the recorder as well (as ``start_system.py`` runs it); the latency
-    from the bag, each command paired with the state it answers (``ftc_tools.analysis``)."""
+    from the bag, each command paired with the state it answers (``ftc_tools.analysis``).
+    ``joint_state_depth``: see :func:`.procs.controller` (None: the project's QoS)."""
     from ftc_tools import analysis
 
     params = dict(WORKLOAD if params is None else params)
@@ -354,7 +356,8 @@ def closed_loop_recorded(seconds: float = 10.0, *, params: dict | None = None, e
             say(f"closed loop + recorder: the same, recorded; latency paired in the bag, "
                 f"{seconds:g} s")
             run = _run_pair(env, Path(d), clock="realtime", seconds=seconds, params=params,
-                            say=say, label="closed loop + recorder", bag=Path(d) / "bag")
+                            say=say, label="closed loop + recorder", bag=Path(d) / "bag",
+                            joint_state_depth=joint_state_depth)
             loop = analysis.analyze(Path(d) / "bag", rebuild_metadata=False)["loop"]
             age = applied_command_age(Path(d) / "bag")
     finally:
@@ -372,6 +375,9 @@ def closed_loop_recorded(seconds: float = 10.0, *, params: dict | None = None, e
         "sim_latency_us": s.get("answer_latency_us"), "rate_hz": s["rate_hz"],
         "late_pct": s["late_pct"], "cpu_pct": run["cpu_pct"], "rss_mb": run["rss_mb"],
         "joint_states_recorded": loop.get("joint_states"), "steps": s["steps"],
+        "commands": s["commands"], "joint_state_depth": joint_state_depth,
+        "controller": {k: (run["controller"] or {}).get(k)
+                       for k in ("stepped", "violations", "dropped_total", "step_us")},
         "exit_codes": run["exit_codes"], "params": params, "seconds": seconds,
         "notes": _loop_notes(s),
     }

@@ -180,11 +180,28 @@ def simulator(env: dict, log_dir, *, log_name: str = "arm_sim.log", **params) ->
 
 
 def controller(env: dict, log_dir, *, log_name: str = "ftc_controller.log", params_file=None,
-               **params) -> NodeProcess:
-    """``python -m ftc_controller.node --ros-args -p ...`` (the controller's schema)."""
-    return NodeProcess("ftc_controller",
-                       [sys.executable, "-m", "ftc_controller.node", *ros_args(params, params_file)],
+               joint_state_depth: int | None = None, **params) -> NodeProcess:
+    """``python -m ftc_controller.node --ros-args -p ...`` (the controller's schema).
+
+    ``joint_state_depth`` (an experiment, :mod:`.queue_depth`): run the same node with its
+    ``/joint_states`` subscription keeping that many messages instead of
+    ``ftc_msgs_py.qos``'s depth, set in the child process before the node is built.
+    """
+    if joint_state_depth is None:
+        head = [sys.executable, "-m", "ftc_controller.node"]
+    else:
+        code = ("import sys; import ftc_msgs_py.qos as q; "
+                f"q._DEPTHS[{names_joint_states()!r}] = {int(joint_state_depth)}; "
+                "from ftc_controller.node import main; sys.exit(main())")
+        head = [sys.executable, "-c", code]
+    return NodeProcess("ftc_controller", [*head, *ros_args(params, params_file)],
                        Path(log_dir) / log_name, env)
+
+
+def names_joint_states() -> str:
+    from ftc_msgs_py import names
+
+    return names.TOPIC_JOINT_STATES
 
 
 def recorder(env: dict, log_dir, bag, *, log_name: str = "recorder.log", **params) -> NodeProcess:
