@@ -1,10 +1,12 @@
 """Experiment: the controller's ``/joint_states`` queue depth against the loop's latency.
 
-``python -m ftc_tools.bench.queue_depth [--depths 1,10] [--repeats 3] [--seconds 10] [--json FILE]``
+    python -m ftc_tools.bench.queue_depth [--depths 1,10] [--repeats 3] [--seconds 10]
+                                          [--json FILE]
 
 Runs the recorded closed loop (:func:`.measure.closed_loop_recorded`) per
-depth, ``--repeats`` times, the depths interleaved (the machine's load drifts), the controller's JointState subscription keeping that many messages
-(the project's QoS, ``ftc_msgs_py.qos``, keeps 10), and prints, per depth, the
+depth, ``--repeats`` times, the depths interleaved (the machine's load
+drifts), the controller's JointState subscription keeping that many messages
+(the project's QoS, ``ftc_msgs_py.qos``, keeps 10), and prints, per run, the
 latency paired state by state in the bag, the age of the applied torque in
 steps, the states the controller never answered and its bound violations. A
 controller slower than the states for a moment keeps a standing queue with a
