@@ -22,7 +22,7 @@ ftc_controller:
     # command filter time constant: omega a_d' = -(a_d - a) [s] (eq. 15); 0.0 < omega <= 10.0
     omega: 0.01
     # disturbance observer gain: D_hat = gamma (x2 - xi) [1/s] (eq. 6); 0.0 < gamma <= 1000000.0
-    gamma: 10.0
+    gamma: 200.0
     # finite-time exponent of sig(x)^p = sign(x) |x|^p (eqs. 6, 13, 14, 18); 0.0 < p < 1.0
     p: 0.6
     # learning rate of the RBF weights (eq. 18); 0.0 <= eta <= 10000.0
@@ -30,17 +30,17 @@ ftc_controller:
     # discretisation of the command filter, eq. 15: 'euler' (paper: a_d += dt (a - a_d)/omega, and a_d' = (a - a_d)/omega in eq. 17) or 'exact' (a_d += (a - a_d)(1 - e^(-dt/omega)), the exact step for a held a, and a_d' = that increment / dt in eq. 17)
     filter: "euler"
     # cap on 1/Je, the inverse Jacobian of the tracking map in eps_e' (section 4); inf = no cap (paper) (section 4 (eps_e')); 0.0 < inv_je_max
-    inv_je_max: .inf
+    inv_je_max: 3.0
     # initial observer estimate D_hat(0), one value for all joints or one per joint: xi(0) = q'(0) - D_hat0/gamma (paper: 0) [rad/s^2] (eq. 6); -1000000.0 <= d_hat0[i] <= 1000000.0
     d_hat0: [0.0]
     # NPFTCSC with the prescribed tracking-error map of Remark 10 (paper); false: eps_e = e1 (Je = 1, Phie_t = 0), observer and finite-time terms kept (Remark 10)
     tracking_map: true
     # kappa > 0: stretch eq. 15's time constant per joint to omega_k = max(omega, J2 dt / (kappa J1 Je)), so that the command filter's fast mode (rate J2 / (J1 Je omega)) keeps rate x dt <= kappa at the control period (core.discrete, issue 7); 0 = the constant omega (paper) (eq. 15); 0.0 <= omega_rate <= 10.0
-    omega_rate: 0.0
+    omega_rate: 0.15
     # the law's own torque limit per joint [N m] (one value or one per joint): the torque is clipped inside the law and the observer of eq. 6 integrates M^-1 of the clipped torque (no windup when the actuator saturates); inf = none (paper) [N m] (eqs. 6, 17); 0.0 < tau_limit[i]
-    tau_limit: [.inf]
+    tau_limit: [60.0, 30.0]
     # true: the observer of eq. 6 is integrated over the time that really elapsed between two answered measurements (their stamps), not over the nominal period, so a skipped or late JointState does not corrupt D_hat (issue 7); false = forward Euler over the period (paper) (eq. 6)
-    elapsed_dt: false
+    elapsed_dt: true
     # floor of the map margins x - lo, hi - x as a fraction of the bound width (numerical guard, counted when hit; not in the paper) (eq. 7); 0.0 < margin_floor < 0.01
     margin_floor: 1.0e-09
     # joint names, in the order of the model (joint 1 at the base); data[i] of a command is the torque of joints[i]; read-only
@@ -48,7 +48,7 @@ ftc_controller:
     # npftcsc: the paper's law; npcsc: the baseline (k1 = k3 = k5 = k7 = 0, no observer, identity tracking map) (sections 5-6 of control_law.md)
     law: "npftcsc"
     # named gain set; setting it sets its gains and options except those given in the same request
-    preset: "paper"
+    preset: "robust_1khz"
     # control rate the law discretises with (dt = 1/rate_hz): the rate of /joint_states [Hz]; 1.0 <= rate_hz <= 100000.0
     rate_hz: 1000.0
     # reference y_d(t), one expression per joint or one for all [rad] (section 4)

@@ -51,9 +51,10 @@ __all__ = [
     "config_path", "doc_path", "main",
 ]
 
-#: The preset the node starts from when none is given. (Issue 7 makes it
-#: ``robust_1khz``; this constant is the only place to change.)
-DEFAULT_PRESET = "paper"
+#: The preset the node (and so start_system.py) starts from when none is given:
+#: the one designed for the 1 kHz loop (issue 7, docs/robust_preset.md). The
+#: paper's law as printed stays available as ``preset: paper``.
+DEFAULT_PRESET = "robust_1khz"
 
 #: The laws the node runs (control_law.md sections 5 and 6).
 LAWS = ("npftcsc", "npcsc")

@@ -195,4 +195,7 @@ def test_descriptor_text_states_unit_equation_and_open_ends():
     s = schema.SPECS["omega"]
     assert "[s]" in s.ros_description() and "eq. 15" in s.ros_description()
     assert "0.0 < omega" in s.constraints_text()
-    assert math.isinf(schema.SPECS["inv_je_max"].default)
+    # defaults follow the default preset; the paper's own value (no cap) is infinite
+    from ftc_controller.core.presets import OPTION_DEFAULTS, preset
+    assert schema.SPECS["inv_je_max"].default == preset(schema.DEFAULT_PRESET)["options"]["inv_je_max"]
+    assert math.isinf(OPTION_DEFAULTS["inv_je_max"])
