@@ -149,7 +149,7 @@ def hostile_run(tmp_path_factory):
     stats_file = tmp / "sim_stats.json"
     rounds = 20
     # 250 Hz: the point is the bad input, not the rate; a loaded 2-core machine then keeps
-    # the loop's queues short (at 1 kHz a controller stall overflows its 10-deep queue)
+    # up with the loop (at 1 kHz the controller falls behind and drops states of its own)
     rate = 250.0
     started = []
     try:
@@ -174,8 +174,7 @@ def hostile_run(tmp_path_factory):
             probe.wait_for_subscribers(probe.state_publisher(), 2, START)
             probe.wait_for_subscribers(probe.command_publisher(), 2, START)
             time.sleep(0.5)
-            # one at a time, 100 Hz each: the nodes' subscriptions keep the last 10 messages
-            # (ftc_msgs_py.qos), shared with the loop
+            # one at a time, 100 Hz each, between the loop's own messages
             for k in range(rounds):
                 for i in range(max(len(_BAD_STATES), len(_BAD_COMMANDS))):
                     if i < len(_BAD_STATES):
@@ -203,21 +202,22 @@ def test_bad_input_into_the_running_system_is_dropped_and_counted_by_both_nodes(
     rounds = run["rounds"]
     assert all(run["alive"].values()), run["alive"]
     assert run["codes"] == {"arm_sim": 0, "ftc_controller": 0, "recorder": 0}, run["codes"]
-    # counted by reason. Exact counts per message are the package tests'; here the nodes'
-    # 10-deep queues are shared with the loop on a loaded machine and a stall can cost a few,
-    # so: no reason that was not injected, and most of each that was.
+    # counted by reason. Exact counts per message are the package tests'; here the states
+    # share the nodes' subscription queues with the loop, and how many a queue keeps is a
+    # design choice (a controller that keeps only the newest state never sees some of them),
+    # so: every reason injected is seen, none that was not, never more than were injected.
     want: dict = {}
     for _, reason in _BAD_STATES:
         want[reason] = want.get(reason, 0) + rounds
     got = {k: v for k, v in run["ctl_stats"]["dropped"].items() if v}
     print("controller drops", got, "of", want)
     assert set(got) == set(want), run["ctl_stats"]["dropped"]
-    assert all(0.8 * want[k] <= got[k] <= want[k] for k in got), (got, want)
+    assert all(1 <= got[k] <= want[k] for k in got), (got, want)
     sim_stats = run["sim_stats"]
     for key in ("dropped_nonfinite", "dropped_length"):
         n = rounds * sum(k == key for _, k in _BAD_COMMANDS)
         print(f"simulator {key} {sim_stats[key]} of {n}")
-        assert 0.8 * n <= sim_stats[key] <= n, sim_stats
+        assert 1 <= sim_stats[key] <= n, sim_stats
     for name, text in run["logs"].items():
         assert "Traceback" not in text, (name, text[-3000:])
 
@@ -258,7 +258,8 @@ def test_bad_input_never_reaches_the_wire_from_the_controller_nor_the_arm_and_is
     # on the command topic: exactly the injected non-finite and wrong-length commands (none
     # from the controller), and every valid one the simulator counted
     assert cmd_odd == rounds * len(_BAD_COMMANDS)
-    assert cmd_ok == sim_stats["commands"] > 0
+    # (the answer to the simulator's last state may come after it stopped counting)
+    assert 0 < sim_stats["commands"] <= cmd_ok <= sim_stats["commands"] + 1
 
 
 @pytest.mark.ros
