@@ -31,12 +31,12 @@ import time  # noqa: E402
 #: "+x": the paper preset with one change; "-x": robust_1khz without one of its changes.
 ABLATION = [
     ("paper", "the law as printed", "paper", "npftcsc", {}, {}, {}),
-    ("paper +gamma", "observer gain 10 -> 200", "paper", "npftcsc", {"gamma": 200.0}, {}, {}),
+    ("paper +gamma", "observer gain 10 -> 100", "paper", "npftcsc", {"gamma": 100.0}, {}, {}),
     ("paper +omega_rate", "rate-aware filter, kappa = 0.15", "paper", "npftcsc", {},
      {"omega_rate": 0.15}, {}),
     ("paper +1/Je<=3", "bounded 1/Je", "paper", "npftcsc", {}, {"inv_je_max": 3.0}, {}),
-    ("paper +gamma +omega_rate", "two changes", "paper", "npftcsc", {"gamma": 200.0}, {"omega_rate": 0.15}, {}),
-    ("paper +gamma +omega_rate +1/Je<=3", "three changes", "paper", "npftcsc", {"gamma": 200.0},
+    ("paper +gamma +omega_rate", "two changes", "paper", "npftcsc", {"gamma": 100.0}, {"omega_rate": 0.15}, {}),
+    ("paper +gamma +omega_rate +1/Je<=3", "three changes", "paper", "npftcsc", {"gamma": 100.0},
      {"omega_rate": 0.15, "inv_je_max": 3.0}, {}),
     ("robust_1khz", "the preset: the above + tau_limit [60, 30] + elapsed_dt", "robust_1khz", "npftcsc",
      {}, {}, {}),
@@ -45,7 +45,9 @@ ABLATION = [
      {"omega": 0.3}, {"omega_rate": 0.0}, {}),
     ("robust -1/Je<=3", "1/Je not capped", "robust_1khz", "npftcsc", {}, {"inv_je_max": math.inf}, {}),
     ("robust, 1/Je<=1", "a tighter cap", "robust_1khz", "npftcsc", {}, {"inv_je_max": 1.0}, {}),
-    ("robust -gamma", "observer gain 200 -> 10", "robust_1khz", "npftcsc", {"gamma": 10.0}, {}, {}),
+    ("robust -gamma", "observer gain 100 -> 10", "robust_1khz", "npftcsc", {"gamma": 10.0}, {}, {}),
+    ("robust, gamma 200", "a faster observer", "robust_1khz", "npftcsc", {"gamma": 200.0}, {}, {}),
+    ("robust, gamma 25", "a slower observer", "robust_1khz", "npftcsc", {"gamma": 25.0}, {}, {}),
     ("robust -tau_limit", "no torque limit in the law (this plant never clips)", "robust_1khz", "npftcsc",
      {}, {"tau_limit": math.inf}, {}),
     ("robust, k4 8", "a faster velocity loop", "robust_1khz", "npftcsc", {"k4": 8.0}, {}, {}),
@@ -53,8 +55,8 @@ ABLATION = [
      "npftcsc", {"k4": 8.0}, {"tau_limit": math.inf}, {}),
     ("robust, k2 3, k4 4", "another gain pair", "robust_1khz", "npftcsc", {"k2": 3.0, "k4": 4.0}, {}, {}),
     ("robust +filter exact", "exact step of eq. 15", "robust_1khz", "npftcsc", {}, {"filter": "exact"}, {}),
-    ("robust, gamma 181", "= the exact observer step: (1 - e^-gamma dt)/dt", "robust_1khz", "npftcsc",
-     {"gamma": 181.27}, {}, {}),
+    ("robust, gamma 95.16", "= the exact observer step: (1 - e^-gamma dt)/dt", "robust_1khz", "npftcsc",
+     {"gamma": 95.163}, {}, {}),
     ("robust +D_hat(0) oracle", "D_hat(0) = -M^-1 G(q0) with the model's G (not fair)", "robust_1khz",
      "npftcsc", {}, {"d_hat0": "oracle"}, {}),
     ("robust, k2 8", "a larger k2", "robust_1khz", "npftcsc", {"k2": 8.0}, {}, {}),
@@ -70,6 +72,10 @@ ENVELOPE = (
        for p in ("robust_1khz",) for d in (1, 2, 3, 4)]
     + [(f"{p}, d(t) x{s:g}", "disturbance amplitude", p, "npftcsc", {}, {}, {"dscale": s})
        for p in ("robust_1khz",) for s in (0.0, 3.0, 10.0, 30.0)]
+    + [(f"{p}, q1(0) = {q:g}", "initial position of joint 1 (paper: 0.2)", p, "npftcsc", {}, {}, {"q0": [q, 0.1]})
+       for p in ("robust_1khz",) for q in (-0.2, -0.1, 0.0, 0.1, 0.25, 0.3, 0.35)]
+    + [(f"{p}, q1'(0) = {v:g}", "initial velocity of joint 1 (paper: 0.4)", p, "npftcsc", {}, {}, {"dq0": [v, 0.5]})
+       for p in ("robust_1khz",) for v in (-0.3, 0.0, 0.8)]
 )
 
 #: control_law.md section 8, re-measured on the repo's core.
@@ -85,7 +91,36 @@ FACTS = [
      {"tracking_map": False}, {}),
 ]
 
-TABLES = {"ablation": ABLATION, "envelope": ENVELOPE, "facts": FACTS}
+TABLES = {"ablation": ABLATION, "envelope": ENVELOPE, "facts": FACTS, "poles": None}
+
+
+def poles_table() -> str:
+    """The sampled fast mode of the command filter, ``u_{k+1} = u_k - kappa u_{k-d}`` (core.discrete).
+
+    Largest root modulus of ``z^(d+1) - z^d + kappa`` (stable below 1) per delay ``d``, and the
+    mode's ``lambda dt = J2 dt / (J1 Je omega)`` of the paper's law at 1 kHz at a few states.
+    """
+    import numpy as np
+    from ftc_controller.core.discrete import boundary_layer_rate
+
+    lines = ["| kappa = lambda dt | " + " | ".join(f"delay {d}" for d in range(7)) + " |",
+             "|---" * 8 + "|"]
+    for kappa in (0.15, 0.25, 0.5, 1.0, 4.0):
+        cells = []
+        for d in range(7):
+            c = np.zeros(d + 2)
+            c[0], c[1] = 1.0, -1.0
+            c[-1] += kappa
+            cells.append(f"{max(abs(np.roots(c))):.3f}")
+        lines.append(f"| {kappa:g} | " + " | ".join(cells) + " |")
+    lines += ["", "| state (paper's law, omega = 0.01, 1 kHz) | J1 | J2 | Je | lambda dt |", "|---|---|---|---|---|"]
+    for what, J1, J2, Je in (("t = 0 (funnel +-2.5)", 0.1875, 0.36, 1.09),
+                             ("mid-range, funnel +-0.1", 0.25, 0.5, 0.05),
+                             ("q1 near a position bound, funnel +-0.1", 0.04, 0.5, 0.05),
+                             ("identity tracking map (Je = 1), mid-range", 0.25, 0.5, 1.0)):
+        lam = boundary_layer_rate(0.01, J1, J2, 1.0 / Je) * 1e-3
+        lines.append(f"| {what} | {J1:g} | {J2:g} | {Je:g} | {lam:.2f} |")
+    return "\n".join(lines)
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -114,7 +149,9 @@ def run_row(scenario, row, lc, *, duration=None, delay=0):
         options["d_hat0"] = (-np.linalg.solve(mass_matrix(model, q0), gravity(model, q0))).tolist()
     delay = int(run.get("delay", 0)) + int(delay)
     scale = float(run.get("dscale", 1.0))
-    batch = Batch(size=1, delay_steps=delay, disturbance_scale=scale) if (delay or scale != 1.0) else None
+    q0, dq0 = run.get("q0"), run.get("dq0")
+    batch = (Batch(size=1, delay_steps=delay, disturbance_scale=scale, q0=q0, dq0=dq0)
+             if (delay or scale != 1.0 or q0 is not None or dq0 is not None) else None)
     started = time.perf_counter()
     res = simulate(scenario, lc=lc, law=law, preset=preset, gains=gains, options=options, batch=batch,
                    duration=duration, rate_hz=run.get("rate_hz"))
@@ -153,6 +190,10 @@ def main(argv: list[str]) -> int:
     args = _parser().parse_args(argv)
     from ftc_controller.core.scenario import default_scenario_path, load_scenario
 
+    if args.table == "poles":
+        print(f"<!-- python scripts/ablation.py {' '.join(argv)} -->")
+        print(poles_table())
+        return 0
     scenario = load_scenario(args.scenario or str(default_scenario_path()))
     rows = TABLES[args.table]
     if args.only:

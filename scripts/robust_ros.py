@@ -39,6 +39,8 @@ def _parser() -> argparse.ArgumentParser:
                    help="controller option override (YAML value), repeatable")
     p.add_argument("--gain", action="append", default=[], metavar="KEY=VALUE",
                    help="controller gain override, repeatable")
+    p.add_argument("--sim", action="append", default=[], metavar="KEY=VALUE",
+                   help="simulator parameter override (YAML value), e.g. 'disturbance=[\"5*sin(t)\", \"0\"]'")
     p.add_argument("--out", default=None, help="base directory (default runs/robust_ros/<stamp>)")
     p.add_argument("--json", default=None, help="also write the rows as JSON here")
     return p
@@ -61,7 +63,7 @@ def _overrides(items, what):
     return out
 
 
-def _params_file(path: Path, lc: float, ctrl: dict) -> Path:
+def _params_file(path: Path, lc: float, ctrl: dict, sim: dict | None = None) -> Path:
     import yaml
 
     def model():
@@ -74,18 +76,18 @@ def _params_file(path: Path, lc: float, ctrl: dict) -> Path:
             return [plain(x) for x in v]
         return v
 
-    doc = {"arm_sim": {"ros__parameters": model()},
+    doc = {"arm_sim": {"ros__parameters": {**model(), **(sim or {})}},
            "ftc_controller": {"ros__parameters": {**model(), **{k: plain(v) for k, v in ctrl.items()}}}}
     text = yaml.safe_dump(doc, sort_keys=False).replace("'.inf'", ".inf")
     path.write_text(text)
     return path
 
 
-def run_one(preset, lc, clock, duration, ctrl, base: Path) -> dict:
+def run_one(preset, lc, clock, duration, ctrl, base: Path, sim: dict | None = None) -> dict:
     tag = f"{preset}-lc{lc:g}-{clock}"
     out = base / tag
     out.mkdir(parents=True, exist_ok=True)
-    params = _params_file(out / "params.yaml", lc, ctrl)
+    params = _params_file(out / "params.yaml", lc, ctrl, sim)
     summary = out / "summary_row.json"
     cmd = [sys.executable, str(HERE / "start_system.py"), "--preset", preset, "--params", str(params),
            "--duration", f"{duration:g}", "--summary-json", str(summary), "--out", str(out / "run"),
@@ -136,7 +138,9 @@ HEADER = ("| preset | lc [m] | clock | violations P V T [steps] | IAE | ISE | CE
 
 def main(argv: list[str]) -> int:
     args = _parser().parse_args(argv)
-    ctrl = {**_overrides(args.gain, "gain"), **_overrides(args.option, "option")}
+    gains = {k: float(v) for k, v in _overrides(args.gain, "gain").items()}   # ROS doubles, never integers
+    ctrl = {**gains, **_overrides(args.option, "option")}
+    sim = _overrides(args.sim, "sim")
     base = Path(args.out) if args.out else (HERE.parent / "runs" / "robust_ros" / time.strftime("%Y%m%d-%H%M%S"))
     base.mkdir(parents=True, exist_ok=True)
     print(f"<!-- python scripts/robust_ros.py {' '.join(argv)} ; runs in {base} -->")
@@ -145,7 +149,7 @@ def main(argv: list[str]) -> int:
     for preset in args.presets.split(","):
         for lc in (float(x) for x in args.lc.split(",")):
             for clock in args.clock.split(","):
-                r = run_one(preset.strip(), lc, clock.strip(), args.duration, ctrl, base)
+                r = run_one(preset.strip(), lc, clock.strip(), args.duration, ctrl, base, sim)
                 rows.append(r)
                 print(format_row(r), flush=True)
     if args.json:

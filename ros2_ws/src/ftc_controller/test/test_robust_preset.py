@@ -29,12 +29,12 @@ def test_robust_preset_keeps_every_bound_and_beats_the_targets_at_1khz(lc):
     m = _metrics(simulate(SCENARIO, lc=lc, preset="robust_1khz"))
     assert m["completed"] and m["steps"] == 20000
     assert m["violations"] == {"position": 0, "velocity": 0, "tracking": 0}
-    # measured 0.0747 / 0.0745 (python scripts/ablation.py --only robust_1khz); target 0.10
+    # measured 0.0747 / 0.0743 (python scripts/ablation.py --only robust_1khz); target 0.10
     assert m["IAE"] <= 0.10
-    # measured 0.00722 / 0.00721; target 0.012
+    # measured 0.00715 / 0.00712; target 0.012
     assert m["ISE"] <= 0.012
     if lc == 1.0:
-        assert m["CE"] <= 6.348           # measured 4.640; the paper's NPFTCSC 6.348
+        assert m["CE"] <= 6.348           # measured 4.646; the paper's NPFTCSC 6.348
     # the law's own limit is the simulator's actuator limit: nothing left for the actuator to clip
     assert m["max_abs_tau"][0] <= 60.0 + 1e-9 and m["max_abs_tau"][1] <= 30.0 + 1e-9
 
@@ -45,7 +45,7 @@ def test_robust_preset_keeps_every_bound_with_a_step_of_delay():
                           batch=Batch(size=1, delay_steps=1)))
     assert m["completed"]
     assert m["violations"] == {"position": 0, "velocity": 0, "tracking": 0}
-    assert m["IAE"] <= 0.10               # measured 0.0725 over these 5 s
+    assert m["IAE"] <= 0.10               # measured 0.0723 over these 5 s
 
 
 def test_paper_preset_is_the_printed_law_with_every_option_off():

@@ -84,11 +84,11 @@ PRESETS = {
     # issue 7, docs/robust_preset.md (scripts/ablation.py measures every change)
     "robust_1khz": {
         "description": "the paper's law run at 1 kHz: every printed gain but the observer's (gamma "
-                       "10 -> 200); rate-aware command filter (omega_rate 0.15), 1/Je capped at 3, torque "
+                       "10 -> 100); rate-aware command filter (omega_rate 0.15), 1/Je capped at 3, torque "
                        "limited inside the law to the actuator's [60, 30] N m with the observer seeing "
                        "the clipped torque, observer integrated over the elapsed interval",
         "gains": {"k1": 0.1, "k2": 5.0, "k3": 5.0, "k4": 2.0, "k5": 2.0, "k6": 2.0,
-                  "k7": 1.0, "omega": 0.01, "gamma": 200.0, "p": 3.0 / 5.0, "eta": 10.0},
+                  "k7": 1.0, "omega": 0.01, "gamma": 100.0, "p": 3.0 / 5.0, "eta": 10.0},
         "options": {**OPTION_DEFAULTS, "omega_rate": 0.15, "inv_je_max": 3.0, "tau_limit": [60.0, 30.0],
                     "elapsed_dt": True},
     },
