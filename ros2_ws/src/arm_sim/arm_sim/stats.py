@@ -76,6 +76,9 @@ class RunStats:
         self._lat_max = 0.0
 
     def add_latency(self, seconds: float) -> None:
+        # a clock read before a lock can make a tiny negative sample: it belongs in bin 0
+        # (a negative index would count it in the last bin and lift p99 above the max)
+        seconds = max(seconds, 0.0)
         i = int(seconds / LATENCY_BIN_S)
         self._hist[i if i < LATENCY_BINS else LATENCY_BINS - 1] += 1
         self._lat_n += 1

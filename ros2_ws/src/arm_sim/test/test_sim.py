@@ -103,3 +103,16 @@ def test_gui_without_a_display_raises_instead_of_exiting(monkeypatch):
     monkeypatch.delenv("DISPLAY", raising=False)
     with pytest.raises(RuntimeError, match="gui: .*DISPLAY is not set"):
         Sim(gui=True)
+
+
+def test_a_tiny_negative_latency_sample_does_not_lift_the_percentiles():
+    # found by the proof helper: 98 samples at 500 us and two at -30 us gave p99 99980 us
+    from arm_sim.stats import RunStats
+
+    s = RunStats(2, "realtime", 1000.0)
+    for _ in range(98):
+        s.add_latency(5e-4)
+    s.add_latency(-3e-5)
+    s.add_latency(-3e-5)
+    lat = s.latency_us()
+    assert lat["p99"] <= lat["max"] + 10.0  # one 10 us bin of resolution

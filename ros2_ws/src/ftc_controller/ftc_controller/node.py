@@ -117,9 +117,10 @@ class ControllerNode:
         self.pub_stats = self.node.create_publisher(
             String, names.TOPIC_CONTROLLER_STATS, qos.publisher_profile(names.TOPIC_CONTROLLER_STATS))
         self._stats_msg = String()
+        # depth 1: a starved controller answers the newest state, never a backlog
         self.sub = self.node.create_subscription(JointState, names.TOPIC_JOINT_STATES,
                                                  self._on_joint_state,
-                                                 qos.profile(names.TOPIC_JOINT_STATES))
+                                                 qos.latest_profile(names.TOPIC_JOINT_STATES))
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._ticks = 0
         self._announced_to = 0

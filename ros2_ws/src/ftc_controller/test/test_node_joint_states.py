@@ -99,6 +99,9 @@ def test_bad_joint_states_are_dropped_counted_and_node_stays_alive(running):
     for b in bad:
         t, q, dq = b.pop("t"), b.pop("q"), b.pop("dq")
         probe.send(t, q, dq, **b)
+        # spaced: the controller's JointState queue is depth 1 (newest wins,
+        # qos.latest_profile), so a burst would count only its last message
+        probe.spin_for(0.02)  # 9 x 20 ms stays well inside STALE (0.4 s)
     probe.spin_for(0.5)
     assert _cmds(probe) == before, "a bad JointState was answered with a command"
     assert probe.send_and_wait(0.003, Q0, DQ0), "the node stopped answering good states"

@@ -17,7 +17,7 @@ from __future__ import annotations
 from . import names
 
 __all__ = ["CONTROL_DEPTH", "profile", "publisher_profile", "recorder_profile", "bag_qos_dicts",
-           "PUBLISHER_HISTORY_DEPTH"]
+           "PUBLISHER_HISTORY_DEPTH", "latest_profile"]
 
 CONTROL_DEPTH = 10
 _DEPTHS = {
@@ -65,6 +65,20 @@ def publisher_profile(topic: str):
     p = profile(topic)
     if topic in _HIGH_RATE:
         p.depth = max(p.depth, PUBLISHER_HISTORY_DEPTH)
+    return p
+
+
+def latest_profile(topic: str):
+    """A *control input* subscription: ``profile(topic)`` with depth 1, the newest sample wins.
+
+    A controller starved for a few milliseconds must answer the newest
+    JointState, not work through a backlog of old ones. Measured with
+    ``python -m ftc_tools.bench.queue_depth --repeats 3`` (docs/benchmarks.md):
+    depth 10 gave a standing backlog, paired latency p99 11-14 ms and bounds
+    violated in 57-89 % of the steps; depth 1 gave p99 2-4 ms.
+    """
+    p = profile(topic)
+    p.depth = 1
     return p
 
 

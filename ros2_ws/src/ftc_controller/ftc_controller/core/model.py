@@ -52,11 +52,11 @@ class ArmModel:
                 raise ValueError(f"model.{f.name} must be a finite number, got {v!r}")
             if f.name != "g" and v <= 0:
                 raise ValueError(f"model.{f.name} must be positive, got {v!r}")
-        if self.I1 is None:
-            object.__setattr__(self, "I1", self.m1 * self.l1 ** 2 / 4.0)
-        if self.I2 is None:
-            object.__setattr__(self, "I2", self.m2 * self.l2 ** 2 / 4.0)
         try:
+            if self.I1 is None:
+                object.__setattr__(self, "I1", self.m1 * self.l1 ** 2 / 4.0)
+            if self.I2 is None:
+                object.__setattr__(self, "I2", self.m2 * self.l2 ** 2 / 4.0)
             p = self._compute_p()
         except OverflowError:
             p = (math.inf,)
