@@ -70,7 +70,7 @@ def main(argv):
             print(json.dumps({"error": "no subscriber matched in 30 s"}), flush=True)
             return 1
         time.sleep(0.01)
-    time.sleep(0.2)
+    time.sleep(1.0)  # let the readers finish matching too (0.2 s lost a first message under load)
     js = make_joint_state(names.JOINTS)
     cmd = make_command(2)
     diag = Float64MultiArray(layout=DIAGNOSTICS.to_msg_layout(), data=[0.0] * DIAGNOSTICS.size)
