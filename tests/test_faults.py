@@ -145,6 +145,13 @@ def test_killed_controller_gets_zero_torque_and_a_new_one_reengages_within_limit
     assert all(len(d) == 2 and all(math.isfinite(x) for x in d) for _, d in second_cmds)
     worst = max(max(abs(d[0]) / limit[0], abs(d[1]) / limit[1]) for _, d in second_cmds)
     assert worst <= 1.0, f"a command {worst:.3g} x its torque_limit"
+    # diagnostics travel on their own topic and may trail the commands on a loaded machine:
+    # wait until an engaged one from after the reset is in (flags bit 0 = engaged)
+    from ftc_msgs_py.layouts import DIAGNOSTICS
+    i_flags = DIAGNOSTICS.offsets["flags"][0]
+    probe.wait_for(lambda p: any(recv >= reset_at - 0.1 and int(msg.data[i_flags]) & 1
+                                 for recv, msg in p.diags), 20.0,
+                   "an engaged diagnostics message after the reset")
     engaged = [d for _, d in probe.diagnostics(since=reset_at - 0.1) if int(d["flags"][0]) & 1]
     d0 = min(engaged, key=lambda d: float(d["t"][0]))
     assert float(d0["t"][0]) == 0.0          # it engaged on the reset state, t = 0

@@ -22,7 +22,7 @@ ftc_controller:
     # command filter time constant: omega a_d' = -(a_d - a) [s] (eq. 15); 0.0 < omega <= 10.0
     omega: 0.01
     # disturbance observer gain: D_hat = gamma (x2 - xi) [1/s] (eq. 6); 0.0 < gamma <= 1000000.0
-    gamma: 200.0
+    gamma: 100.0
     # finite-time exponent of sig(x)^p = sign(x) |x|^p (eqs. 6, 13, 14, 18); 0.0 < p < 1.0
     p: 0.6
     # learning rate of the RBF weights (eq. 18); 0.0 <= eta <= 10000.0
