@@ -69,7 +69,7 @@ ENVELOPE = (
     [(f"{p} @ {int(r)} Hz", "control rate", p, "npftcsc", {}, {}, {"rate_hz": r})
      for p in ("robust_1khz", "paper") for r in (250.0, 500.0, 2000.0, 10000.0)]
     + [(f"{p}, delay {d}", "extra periods of delay", p, "npftcsc", {}, {}, {"delay": d})
-       for p in ("robust_1khz",) for d in (1, 2, 3, 4)]
+       for p in ("robust_1khz",) for d in (1, 2, 3, 4, 6, 10)]
     + [(f"{p}, d(t) x{s:g}", "disturbance amplitude", p, "npftcsc", {}, {}, {"dscale": s})
        for p in ("robust_1khz",) for s in (0.0, 3.0, 10.0, 30.0)]
     + [(f"{p}, q1(0) = {q:g}", "initial position of joint 1 (paper: 0.2)", p, "npftcsc", {}, {}, {"q0": [q, 0.1]})
@@ -129,7 +129,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--lc", default="0.5,1.0", help="centroid offsets to run, comma separated (default: 0.5,1.0)")
     p.add_argument("--duration", type=float, default=None, help="simulated time [s] (default: the scenario's 20 s)")
     p.add_argument("--delay", type=int, default=0, help="extra periods of delay for every row (default 0)")
-    p.add_argument("--only", default=None, help="comma-separated row keys to run (default: all)")
+    p.add_argument("--only", default=None,
+                   help="row keys to run, separated by ',' (or by ';' when a key has a comma) (default: all)")
     p.add_argument("--scenario", default=None, help="scenario YAML (default: scenarios/paper.yaml)")
     p.add_argument("--json", default=None, help="also write the rows as JSON to this file")
     return p
@@ -197,7 +198,7 @@ def main(argv: list[str]) -> int:
     scenario = load_scenario(args.scenario or str(default_scenario_path()))
     rows = TABLES[args.table]
     if args.only:
-        want = [k.strip() for k in args.only.split(",")]
+        want = [k.strip() for k in (args.only.split(";") if ";" in args.only else args.only.split(","))]
         unknown = set(want) - {r[0] for r in rows}
         if unknown:
             sys.stderr.write(f"ablation.py: --only: unknown row {sorted(unknown)[0]!r} "

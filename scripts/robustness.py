@@ -48,6 +48,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--lc", type=float, default=0.5, help="nominal centroid offsets lc1 = lc2 [m] (default 0.5)")
     p.add_argument("--seed", type=int, default=7, help="seed of the draws and the noise (default 7)")
     p.add_argument("--controllers", default=",".join(CONTROLLERS), help="comma separated subset")
+    p.add_argument("--gains", nargs="*", default=[], metavar="K=V",
+                   help="gain overrides for the law's controllers (not the PD), e.g. k4=8")
     p.add_argument("--figure", default=None, help="PNG to draw (default: none)")
     p.add_argument("--json", default=None, help="per-run results as JSON")
     p.add_argument("--scenario", default=None, help="scenario YAML (default scenarios/paper.yaml)")
@@ -105,7 +107,7 @@ def _progress(label):
     return report
 
 
-def run_controller(name, scenario, D, *, lc, duration, seed):
+def run_controller(name, scenario, D, *, lc, duration, seed, gains=None):
     """Metrics (list of dicts, in draw order) of one controller over every draw."""
     from ftc_controller.core.baselines import simulate_pd
     from ftc_controller.core.offline import Batch, simulate
@@ -126,8 +128,8 @@ def run_controller(name, scenario, D, *, lc, duration, seed):
             prog(1, 1)
         else:
             law, preset = ("npcsc", "paper") if name == "npcsc" else ("npftcsc", name)
-            ms = simulate(scenario, lc=lc, law=law, preset=preset, batch=batch, duration=duration,
-                          progress=_progress(label)).metrics
+            ms = simulate(scenario, lc=lc, law=law, preset=preset, gains=gains or {}, batch=batch,
+                          duration=duration, progress=_progress(label)).metrics
         for j, i in enumerate(idx):
             out[i] = ms[j]
     return out
@@ -226,8 +228,12 @@ def main(argv: list[str]) -> int:
                          if bad else "robustness.py: --runs must be >= 2\n")
         return 2
     D = draws(scenario, args.runs, args.lc, args.seed)
+    gains = {}
+    for item in args.gains:
+        key, _, value = item.partition("=")
+        gains[key.strip()] = float(value)
     started = time.perf_counter()
-    results = {nm: run_controller(nm, scenario, D, lc=args.lc, duration=args.duration, seed=args.seed)
+    results = {nm: run_controller(nm, scenario, D, lc=args.lc, duration=args.duration, seed=args.seed, gains=gains)
                for nm in names}
     dur = args.duration if args.duration is not None else scenario.duration
     head = (f"<!-- python scripts/robustness.py {' '.join(argv)} : {args.runs} runs per controller, {dur:g} s, "
