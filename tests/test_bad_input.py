@@ -95,6 +95,7 @@ def test_absurd_finite_states_never_give_a_non_finite_or_over_limit_command(node
             time.sleep(0.1)
             send_good()                                     # still answers, and finitely
         send(Q0, DQ0, dt=1e6)                               # a stamp 11.6 days ahead
+        time.sleep(0.05)  # the controller's state queue is depth 1: a burst keeps only its last
         send(Q0, DQ0)
         time.sleep(0.5)
         probe.wait_for(lambda p: p.controller_stats and p.controller_stats[-1]["received"]
