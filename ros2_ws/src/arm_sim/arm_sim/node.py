@@ -85,8 +85,6 @@ from .wire import ClockWire, JointStateWire
 
 __all__ = ["ArmSimNode", "main"]
 
-_REPUBLISH_S = 0.05        # state 0 re-sent this often until the controller answers it
-_FIRST_ANSWER_MAX_S = 2.0  # ... for at most this long
 _SETTLE_S = 0.25          # after the first matches, for the remaining endpoints to match
 _STATS_PERIOD_S = 1.0
 _SWITCH_INTERVAL_S = 2e-4
@@ -291,10 +289,9 @@ class ArmSimNode(Node):
                 self.get_logger().info(f"realtime_priority {prio} not permitted ({exc}): "
                                        "normal scheduling")
         stats = self.stats
-        stop = self._stop
-        self._await_first_answer(stop)
         with self._lock:
             pacer = Pacer(self._dt)
+        stop = self._stop
         while not stop.is_set():
             pacer.wait()
             with self._lock:
@@ -310,36 +307,6 @@ class ArmSimNode(Node):
                 stats.late_steps = pacer.late
                 stats.resyncs = pacer.resyncs
                 stats.max_late = pacer.max_late
-
-    def _await_first_answer(self, stop: threading.Event) -> None:
-        """Start the realtime clock only once the controller has answered state 0.
-
-        A state published before the controller's reader has finished matching is
-        lost, and an arm left falling for the first second of a realtime run
-        leaves its bounds before the controller ever engages (seen in launcher
-        runs). So state 0 is re-published every ``_REPUBLISH_S`` until a valid
-        command answers it, for at most ``_FIRST_ANSWER_MAX_S`` (a controller may
-        rightly refuse to engage), and only when a controller is expected
-        (``wait_for_start``, or one matched during ``wait_for_controller``).
-        """
-        if self.cfg.wait_for_controller <= 0 or not (self.cfg.wait_for_start
-                                                     or self._matched_at is not None):
-            return
-        deadline = time.monotonic() + min(self.cfg.wait_for_controller, _FIRST_ANSWER_MAX_S)
-        while not stop.is_set():
-            with self._lock:
-                now = time.monotonic()
-                if not self._awaiting:            # answered: the clock starts now
-                    self._t_start = now
-                    self._cmd = (self._cmd[0], now, self._cmd[2])
-                    return
-                if now > deadline:
-                    break
-                if now - self._published_at >= _REPUBLISH_S:
-                    self._publish_state_locked(self.cfg.q0, self.cfg.dq0, self._zero)
-            time.sleep(0.002)
-        self.get_logger().warning(f"no answer to the initial state within "
-                                  f"{_FIRST_ANSWER_MAX_S:g} s: stepping anyway")
 
     # -- callbacks (executor thread) --------------------------------------------------------------
 
