@@ -51,12 +51,6 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-def _value(text: str):
-    import yaml
-
-    return yaml.safe_load(text)
-
-
 def main(argv: list[str]) -> int:
     a = _parser().parse_args(argv)
     parts = [x.strip() for x in a.parts.split(",") if x.strip()]
@@ -69,15 +63,11 @@ def main(argv: list[str]) -> int:
         return 2
     from ftc_tools.bench import measure, report
 
-    params = dict(measure.WORKLOAD)
-    if a.preset:
-        params["preset"] = a.preset
-    for item in a.p:
-        if ":=" not in item:
-            sys.stderr.write(f"bench.py: -p expects NAME:=VALUE (got {item!r})\n")
-            return 2
-        k, v = item.split(":=", 1)
-        params[k.strip()] = _value(v)
+    try:
+        params = measure.workload_params(a.preset, a.p)
+    except ValueError as exc:
+        sys.stderr.write(f"bench.py: {exc}\n")
+        return 2
 
     t_start = time.monotonic()
 

@@ -42,20 +42,14 @@ def main(argv: list[str]) -> int:
         sys.stderr.write(f"soak.py: --minutes {a.minutes:g} leaves under 130 s after the "
                          f"{a.warmup:g} s warm-up\n")
         return 2
-    import yaml
-
     from ftc_msgs_py.paths import repo_root
     from ftc_tools.bench import measure, report, soak
 
-    params = dict(measure.WORKLOAD)
-    if a.preset:
-        params["preset"] = a.preset
-    for item in a.p:
-        if ":=" not in item:
-            sys.stderr.write(f"soak.py: -p expects NAME:=VALUE (got {item!r})\n")
-            return 2
-        k, v = item.split(":=", 1)
-        params[k.strip()] = yaml.safe_load(v)
+    try:
+        params = measure.workload_params(a.preset, a.p)
+    except ValueError as exc:
+        sys.stderr.write(f"soak.py: {exc}\n")
+        return 2
     out = Path(a.out) if a.out else repo_root() / "runs" / time.strftime("soak-%Y%m%d-%H%M%S")
     machine = measure.machine_info()
 

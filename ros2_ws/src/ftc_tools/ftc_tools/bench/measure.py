@@ -47,6 +47,25 @@ __all__ = ["WORKLOAD", "machine_info", "controller_step", "offline_runs", "close
 WORKLOAD = {"preset": "robust_1khz"}
 
 
+def workload_params(preset: str | None, overrides) -> dict:
+    """The controller parameters of a benchmark: :data:`WORKLOAD`, ``--preset``, ``-p NAME:=VALUE``.
+
+    Values are YAML, as ``ros2 param set`` reads them. ``ValueError`` names
+    an override without ``:=``.
+    """
+    import yaml
+
+    params = dict(WORKLOAD)
+    if preset:
+        params["preset"] = preset
+    for item in overrides:
+        if ":=" not in item:
+            raise ValueError(f"-p expects NAME:=VALUE (got {item!r})")
+        k, v = item.split(":=", 1)
+        params[k.strip()] = yaml.safe_load(v)
+    return params
+
+
 def _noop(_text: str) -> None:
     pass
 
