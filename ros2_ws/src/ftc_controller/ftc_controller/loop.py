@@ -46,7 +46,7 @@ import numpy as np
 
 from ftc_msgs_py.layouts import DIAGNOSTICS, FLAGS
 
-from .core.law import DIAG_JOINT_FIELDS, init_state, step
+from .core.law import DIAG_JOINT_FIELDS, SAMPLE_FIELDS, init_state, step
 from .settings import Settings
 
 __all__ = ["ControlLoop", "STEPPED", "NOT_ENGAGED", "DROPPED", "DROP_REASONS"]
@@ -190,7 +190,9 @@ class ControlLoop:
         self.stale = False
         self.last_t = t
         law = cfg.law
-        sample = law.signals.sample(t)
+        sample = law.signals.sample_row(t)          # plain floats: the law's single-run fast path
+        q = q.tolist() if type(q) is not list else q
+        dq = dq.tolist() if type(dq) is not list else dq
         outside = _outside(q, dq, sample, cfg.joints)
         diag = self.diag
         if fresh:
@@ -298,13 +300,17 @@ class ControlLoop:
         return out
 
 
+_POS_LO, _POS_HI, _VEL_LO, _VEL_HI = (SAMPLE_FIELDS.index(k) for k in ("pos_lo", "pos_hi", "vel_lo", "vel_hi"))
+
+
 def _outside(q, dq, sample, joints) -> str | None:
-    """Text naming the first joint outside (or on) its position or velocity bound, or None."""
-    ql, dql = q.tolist(), dq.tolist()
-    for kind, x, lo, hi, unit in (("position", ql, sample.pos_lo, sample.pos_hi, "rad"),
-                                  ("velocity", dql, sample.vel_lo, sample.vel_hi, "rad/s")):
-        lo = lo.tolist() if hasattr(lo, "tolist") else lo
-        hi = hi.tolist() if hasattr(hi, "tolist") else hi
+    """Text naming the first joint outside (or on) its position or velocity bound, or None.
+
+    ``q``, ``dq``: lists of floats; ``sample``: a ``core.signals.SampleRow``.
+    """
+    cols = sample.columns
+    for kind, x, lo, hi, unit in (("position", q, cols[_POS_LO], cols[_POS_HI], "rad"),
+                                  ("velocity", dq, cols[_VEL_LO], cols[_VEL_HI], "rad/s")):
         for i, xi in enumerate(x):
             if not lo[i] < xi < hi[i]:
                 return (f"{joints[i]} {kind} {xi:.6g} {unit} is not inside "

@@ -141,8 +141,9 @@ def elapsed_correction(xi, xi_rate, h, dt, max_gap=MAX_GAP_S):
 
     Parameters
     ----------
-    xi : array_like
-        The observer state one nominal period ``dt`` after the last answered measurement.
+    xi : array_like or list of floats
+        The observer state one nominal period ``dt`` after the last answered measurement
+        (lists in, list out: the single-run fast path).
     xi_rate : array_like
         The rate ``xi'`` of eq. 6 used then.
     h : float
@@ -155,4 +156,7 @@ def elapsed_correction(xi, xi_rate, h, dt, max_gap=MAX_GAP_S):
     h = min(max(float(h), 0.0), float(max_gap))
     if h == dt:
         return xi
+    if type(xi) is list and type(xi_rate) is list:    # the single-run fast path: floats
+        c = h - dt
+        return [x + c * r for x, r in zip(xi, xi_rate)]
     return np.asarray(xi, dtype=float) + (h - dt) * np.asarray(xi_rate, dtype=float)

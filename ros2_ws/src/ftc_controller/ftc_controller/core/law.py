@@ -42,6 +42,7 @@ References
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -52,8 +53,9 @@ from .model import ArmModel
 from .observer import estimate, initial_xi, sig, xi_rate
 from .presets import GAIN_NAMES, OPTION_DEFAULTS, OPTIONS, preset as _preset
 from .rbf import RBFLayout, _features_aug, features
+from .signals import SAMPLE_FIELDS, SampleRow
 
-__all__ = ["LAWS", "SAMPLE_FIELDS", "DIAG_JOINT_FIELDS", "LawConfig", "ControllerState", "SampleRow",
+__all__ = ["LAWS", "SAMPLE_FIELDS", "DIAG_JOINT_FIELDS", "LawConfig", "ControllerState", "SampleRow", "StepDiag",
            "make_config", "init_state", "step", "sig"]
 
 #: The two laws: the paper's NPFTCSC and the reconstructed baseline NPCSC.
@@ -62,14 +64,12 @@ LAWS = ("npftcsc", "npcsc")
 #: Gains that NPCSC sets to zero (control_law.md section 6).
 NPCSC_ZERO_GAINS = ("k1", "k3", "k5", "k7")
 
-#: Fields of a ``Sample`` of the time signals, in the order the law reads them.
-SAMPLE_FIELDS = ("yd", "yd_dot", "pos_lo", "pos_hi", "pos_dlo", "pos_dhi",
-                 "vel_lo", "vel_hi", "vel_dlo", "vel_dhi", "trk_lo", "trk_hi", "trk_dlo", "trk_dhi")
-
 #: Per-joint diagnostics the step computes (names of ``ftc_msgs_py.layouts.DIAGNOSTIC_FIELDS``).
 DIAG_JOINT_FIELDS = ("q", "dq", "yd", "yd_dot", "pos_lo", "pos_hi", "vel_lo", "vel_hi", "trk_lo", "trk_hi",
                      "eps1", "eps2", "eps_r", "e1", "eps_e", "e2", "v1", "v2", "zeta1", "zeta2",
                      "a", "a_d", "D_hat", "Wphi", "tau_cmd")
+
+_DIAG_INDEX = {name: k for k, name in enumerate(DIAG_JOINT_FIELDS)}
 
 #: Indices in SAMPLE_FIELDS of the sample values that go into the diagnostics.
 _SAMPLE_DIAG = (0, 1, 2, 3, 6, 7, 10, 11)
@@ -148,26 +148,6 @@ class ControllerState:
         arrays = (np.array(getattr(self, f), dtype=float) for f in ("W_hat", "xi", "zeta1", "zeta2", "a_d"))
         rate = None if self.xi_rate is None else np.array(self.xi_rate, dtype=float)
         return ControllerState(*arrays, t=self.t, xi_rate=rate)
-
-
-class SampleRow:
-    """One instant of the time signals as plain floats: the single-run fast path's input.
-
-    ``columns[k]`` is the list of ``n`` floats of ``SAMPLE_FIELDS[k]`` (e.g. a
-    row of a ``(T, 14, n)`` block, ``.tolist()``); the fields are also
-    attributes (``row.yd``).
-    """
-
-    __slots__ = ("columns",)
-
-    def __init__(self, columns):
-        self.columns = columns
-
-    def __getattr__(self, name):
-        try:
-            return self.columns[SAMPLE_FIELDS.index(name)]
-        except ValueError:
-            raise AttributeError(name) from None
 
 
 def make_config(*, law: str = "npftcsc", preset: str = "paper", gains: dict | None = None,
@@ -261,69 +241,149 @@ def step(t, q, dq, state: ControllerState, config: LawConfig, sample=None, out=N
     """
     if sample is None:
         sample = config.signals.sample(t)
-    if config._fast and _is_vector(q) and _is_vector(dq) and state.xi.ndim == 1 and _finite(q, dq):
+    if config._fast and _is_vector(q) and _is_vector(dq) and state.xi.ndim == 1:
         try:
-            return _step(t, q, dq, state, config, sample, out, fast=True)
+            result = _step_single(t, q, dq, state, config, sample, out)
         except (ArithmeticError, ValueError):
-            pass  # non-finite or degenerate numbers: numpy turns them into inf/nan instead
+            result = None  # degenerate numbers: numpy turns them into inf/nan instead
+        if result is not None:
+            return result
     with np.errstate(all="ignore"):
-        return _step(t, np.asarray(q, dtype=float), np.asarray(dq, dtype=float), state, config,
-                     sample, out, fast=False)
+        return _step_array(t, np.asarray(q, dtype=float), np.asarray(dq, dtype=float), state, config,
+                           sample, out)
+
+
+class StepDiag(Mapping):
+    """The ``diag`` of a single-run step: the ``(25, n)`` block's rows by name, and the scalars.
+
+    Keys: :data:`DIAG_JOINT_FIELDS` (row ``k`` of :attr:`block`, a view),
+    ``w_norm``, ``t``, ``floored``; a read-only mapping built without a dict
+    of 25 views (the node reads two keys per step).
+    """
+
+    __slots__ = ("block", "w_norm", "t", "floored")
+
+    _SCALARS = ("w_norm", "t", "floored")
+
+    def __init__(self, block, w_norm, t, floored):
+        self.block = block
+        self.w_norm = w_norm
+        self.t = t
+        self.floored = floored
+
+    def __getitem__(self, key):
+        k = _DIAG_INDEX.get(key)
+        if k is not None:
+            return self.block[k]
+        if key in StepDiag._SCALARS:
+            return getattr(self, key)
+        raise KeyError(key)
+
+    def __iter__(self):
+        yield from DIAG_JOINT_FIELDS
+        yield from StepDiag._SCALARS
+
+    def __len__(self):
+        return len(DIAG_JOINT_FIELDS) + len(StepDiag._SCALARS)
 
 
 # ---------------------------------------------------------------------------- internals
-
-
-def _finite(q, dq) -> bool:
-    """Plain-float check that every measurement is finite (inf - inf is nan too)."""
-    return math.isfinite(sum(q) + sum(dq)) if type(q) is list else bool(np.isfinite(np.sum(q) + np.sum(dq)))
 
 
 def _is_vector(x) -> bool:
     return type(x) is list or (isinstance(x, np.ndarray) and x.ndim == 1)
 
 
-def _step(t, q, dq, state, config, sample, out, *, fast):
-    """Eqs. 4, 6, 13-18 around :func:`_elementwise`.
+def _step_single(t, q, dq, state, config, sample, out):
+    """Eqs. 4, 6, 13-18 for one run, in plain floats (the node's hot path, ``step``'s fast path).
 
-    Fast path: each joint's element-wise terms in plain floats, then the
-    2 x 2 and network algebra. Array path: all joints at once on
-    ``(..., n)`` arrays (per-run gains get a joint axis).
+    The same functions as :func:`_step_array` (:func:`_elementwise` per
+    joint on floats, :func:`.discrete.saturate`, :func:`.observer.sig`) with
+    everything of size ``n`` kept as Python floats; numpy only for the
+    network (``phi``, ``W_hat^T phi`` and eq. 18 on the ``(l, n)`` weights).
     """
+    qc = q if type(q) is list else q.tolist()
+    dqc = dq if type(dq) is list else dq.tolist()
+    q0, q1 = qc
+    w0, w1 = dqc
+    if not math.isfinite(q0 + q1 + w0 + w1):       # inf - inf is nan too
+        return None                                # the array path makes inf/nan of it
+    g = config.gains
+    dt = config.dt
+    opts = config.options
+    xi = state.xi.tolist()
+    if opts["elapsed_dt"] and state.t is not None and state.xi_rate is not None:
+        # issue 7: the observer (eq. 6) integrated over the interval that really elapsed since
+        # the last measurement answered, not over the nominal period (core.discrete)
+        xi = elapsed_correction(xi, state.xi_rate.tolist(), t - state.t, dt)
+    z1c, z2c, adc = state.zeta1.tolist(), state.zeta2.tolist(), state.a_d.tolist()
+    # per joint: the 14 SAMPLE_FIELDS
+    rows = sample.joints if type(sample) is SampleRow else list(zip(*_sample_columns(sample, True)))
+    W = state.W_hat
+    phi = _features_aug(config.rbf, np.array((q0, q1, w0, w1, q0 * q0 + q1 * q1 + w0 * w0 + w1 * w1, 1.0)))
+    Wphi = (phi @ W).tolist()                                              # eq. 4
+    j0 = _elementwise(config, g, q0, w0, rows[0], xi[0], z1c[0], z2c[0], adc[0], Wphi[0])
+    j1 = _elementwise(config, g, q1, w1, rows[1], xi[1], z1c[1], z2c[1], adc[1], Wphi[1])
+    u0, u1 = j0[_U], j1[_U]
+
+    # eq. 17: tau = M(q) u, closed-form 2 x 2 with the controller's model
+    p1, p2, p3, _, _ = config.model.p
+    c2 = math.cos(q1)
+    m11 = p1 + p2 + 2.0 * p3 * c2
+    m12 = p2 + p3 * c2
+    tau_c = [m11 * u0 + m12 * u1, m12 * u0 + p2 * u1]
+    xi_n = [j0[_NEXT[0]], j1[_NEXT[0]]]
+    limit = opts["tau_limit"]
+    if limit[0] != math.inf or limit[1] != math.inf:
+        # the law's own torque limit (issue 7): the observer (eq. 6) integrates M^-1 of the clipped torque
+        tau_c, u_sat, _ = saturate(tau_c, limit, m11, m12, p2)
+        if config.ftc:
+            xi_n = [xi_n[0] + dt * (u_sat[0] - u0), xi_n[1] + dt * (u_sat[1] - u1)]
+
+    # eq. 18: w_hat_i' = eta (v2_i / J2_i phi - k6 w_hat_i - k7 sig(w_hat_i)^p), forward Euler
+    c_eta = dt * g["eta"]
+    W_n = W * (1.0 - c_eta * g["k6"])
+    W_n += phi[:, None] * np.array((c_eta * j0[_RW], c_eta * j1[_RW]))
+    k7 = g["k7"]
+    if k7 != 0.0:
+        W_n -= (c_eta * k7) * sig(W, g["p"])
+
+    next_state = ControllerState(W_n, np.array(xi_n), np.array((j0[_NEXT[1]], j1[_NEXT[1]])),
+                                 np.array((j0[_NEXT[2]], j1[_NEXT[2]])),
+                                 np.array((j0[_NEXT[3]], j1[_NEXT[3]])))
+    if opts["elapsed_dt"]:
+        next_state.t = t
+        next_state.xi_rate = np.array(((xi_n[0] - xi[0]) / dt, (xi_n[1] - xi[1]) / dt))
+    # the (25, n) diagnostics: column i = joint i's DIAG_JOINT_FIELDS
+    if out is None:
+        out = np.empty((len(DIAG_JOINT_FIELDS), _N))
+    r0, r1 = rows
+    out[:, 0] = (q0, w0) + tuple(r0[k] for k in _SAMPLE_DIAG) + j0[:_NDIAG] + (tau_c[0],)
+    out[:, 1] = (q1, w1) + tuple(r1[k] for k in _SAMPLE_DIAG) + j1[:_NDIAG] + (tau_c[1],)
+    diag = StepDiag(out, math.sqrt(float(np.vdot(W, W))), t, j0[_FL] or j1[_FL])
+    return np.array(tau_c), next_state, diag
+
+
+def _step_array(t, q, dq, state, config, sample, out):
+    """Eqs. 4, 6, 13-18 on ``(..., n)`` arrays: every joint at once, per-run gains get a joint axis."""
     g = config.gains
     dt = config.dt
     k6, k7, p, eta = g["k6"], g["k7"], g["p"], g["eta"]
     W = state.W_hat
     xi = state.xi
     if config.options["elapsed_dt"] and state.t is not None and state.xi_rate is not None:
-        # issue 7: the observer (eq. 6) integrated over the interval that really elapsed since
-        # the last measurement answered, not over the nominal period (core.discrete)
+        # issue 7: the observer (eq. 6) integrated over the interval that really elapsed
         xi = elapsed_correction(xi, state.xi_rate, t - state.t, dt)
 
-    if fast:
-        qc, dqc = _columns(q, True), _columns(dq, True)
-        xic = _columns(xi, True)
-        z1c, z2c, adc = (_columns(getattr(state, f), True) for f in ("zeta1", "zeta2", "a_d"))
-        scols = _sample_columns(sample, True)
-        zz = qc[0] * qc[0] + qc[1] * qc[1] + dqc[0] * dqc[0] + dqc[1] * dqc[1]
-        phi = _features_aug(config.rbf, np.array(qc + dqc + [zz, 1.0]))   # eq. 4
-        Wphic = (phi @ W).tolist()
-        joints = [_elementwise(config, g, qc[i], dqc[i], [c[i] for c in scols], xic[i], z1c[i], z2c[i],
-                               adc[i], Wphic[i]) for i in range(_N)]
-        u = [j[_U] for j in joints]
-        r_w = np.array([j[_RW] for j in joints])
-        floored = joints[0][_FL] or joints[1][_FL]
-        c2 = math.cos(qc[1])
-    else:
-        phi = features(config.rbf, np.concatenate(np.broadcast_arrays(q, dq), axis=-1))   # eq. 4
-        Wphi = np.matmul(phi[..., None, :], W)[..., 0, :]
-        gj = {name: _expand(value, 1) for name, value in g.items()}
-        cols = [np.asarray(getattr(sample, name), dtype=float) for name in SAMPLE_FIELDS]
-        allj = _elementwise(config, gj, q, dq, cols, xi, state.zeta1, state.zeta2, state.a_d, Wphi)
-        u = [allj[_U][..., 0], allj[_U][..., 1]]
-        r_w = allj[_RW]
-        floored = np.any(allj[_FL], axis=-1)
-        c2 = np.cos(q[..., 1])
+    phi = features(config.rbf, np.concatenate(np.broadcast_arrays(q, dq), axis=-1))   # eq. 4
+    Wphi = np.matmul(phi[..., None, :], W)[..., 0, :]
+    gj = {name: _expand(value, 1) for name, value in g.items()}
+    cols = [np.asarray(getattr(sample, name), dtype=float) for name in SAMPLE_FIELDS]
+    allj = _elementwise(config, gj, q, dq, cols, xi, state.zeta1, state.zeta2, state.a_d, Wphi)
+    u = [allj[_U][..., 0], allj[_U][..., 1]]
+    r_w = allj[_RW]
+    floored = np.any(allj[_FL], axis=-1)
+    c2 = np.cos(q[..., 1])
 
     # eq. 17: tau = M(q) u, closed-form 2 x 2 with the controller's model
     p1, p2, p3, _, _ = config.model.p
@@ -338,58 +398,37 @@ def _step(t, q, dq, state, config, sample, out, *, fast):
         if config.ftc:
             xi_fix = [dt * (u_sat[0] - u[0]), dt * (u_sat[1] - u[1])]
 
-    # eq. 18: w_hat_i' = eta (v2_i / J2_i phi - k6 w_hat_i - k7 sig(w_hat_i)^p), forward Euler
-    if fast:
-        W_n = W * (1.0 - dt * eta * k6)
-        W_n += phi[:, None] * (r_w * (dt * eta))
-        if k7 != 0.0:
-            W_n -= (dt * eta * k7) * sig(W, p)
-    else:
-        # on the (..., n, l) memory layout (W_hat is handed out as its (..., l, n) view):
-        # the outer product phi v2/J2 then runs along l, and two buffers serve every pass
-        Wm = np.swapaxes(W, -1, -2)
-        c_eta = dt * _expand(eta, 2)
-        Wm_n = np.multiply(Wm, 1.0 - c_eta * _expand(k6, 2), order="C")
-        tmp = np.multiply(phi[..., None, :], (r_w * (dt * _expand(eta, 1)))[..., :, None])
-        Wm_n += tmp
-        if np.any(np.asarray(k7) != 0.0):
-            # (dt eta k7) sig(W)^p = copysign(exp(p ln|W| + ln(dt eta k7)), W); ln 0 = -inf gives 0
-            np.abs(Wm, out=tmp)
-            np.log(tmp, out=tmp)
-            tmp *= _expand(p, 2)
-            tmp += np.log(c_eta * _expand(k7, 2))
-            np.exp(tmp, out=tmp)
-            np.copysign(tmp, Wm, out=tmp)
-            Wm_n -= tmp
-        W_n = np.swapaxes(Wm_n, -1, -2)
+    # eq. 18 on the (..., n, l) memory layout (W_hat is handed out as its (..., l, n) view):
+    # the outer product phi v2/J2 then runs along l, and two buffers serve every pass
+    Wm = np.swapaxes(W, -1, -2)
+    c_eta = dt * _expand(eta, 2)
+    Wm_n = np.multiply(Wm, 1.0 - c_eta * _expand(k6, 2), order="C")
+    tmp = np.multiply(phi[..., None, :], (r_w * (dt * _expand(eta, 1)))[..., :, None])
+    Wm_n += tmp
+    if np.any(np.asarray(k7) != 0.0):
+        # (dt eta k7) sig(W)^p = copysign(exp(p ln|W| + ln(dt eta k7)), W); ln 0 = -inf gives 0
+        np.abs(Wm, out=tmp)
+        np.log(tmp, out=tmp)
+        tmp *= _expand(p, 2)
+        tmp += np.log(c_eta * _expand(k7, 2))
+        np.exp(tmp, out=tmp)
+        np.copysign(tmp, Wm, out=tmp)
+        Wm_n -= tmp
+    W_n = np.swapaxes(Wm_n, -1, -2)
 
-    if fast:
-        tau = np.array(tau_c)
-        next_state = ControllerState(W_n, *(np.array([j[k] for j in joints]) for k in _NEXT))
-        if xi_fix is not None:
-            next_state.xi = next_state.xi + xi_fix
-        # one (n, 25) array, rows of DIAG_JOINT_FIELDS as (n,) views of its transpose
-        joint = np.array([(qc[i], dqc[i]) + tuple(scols[k][i] for k in _SAMPLE_DIAG)
-                          + joints[i][:_NDIAG] + (tau_c[i],) for i in range(_N)]).T
+    tau = np.stack(np.broadcast_arrays(*tau_c), axis=-1)
+    shape = tau.shape
+    next_state = ControllerState(W_n, *(_full(allj[k], shape) for k in _NEXT))
+    if xi_fix is not None:
+        next_state.xi = next_state.xi + np.stack(np.broadcast_arrays(*xi_fix), axis=-1)
+    values = [q, dq] + [cols[k] for k in _SAMPLE_DIAG] + list(allj[:_NDIAG]) + [tau]
+    diag = {}
+    for j, (name, value) in enumerate(zip(DIAG_JOINT_FIELDS, values)):
         if out is not None:
-            out[...] = joint
-            joint = out
-        diag = dict(zip(DIAG_JOINT_FIELDS, joint))
-        diag["w_norm"] = math.sqrt(float(np.vdot(W, W)))
-    else:
-        tau = np.stack(np.broadcast_arrays(*tau_c), axis=-1)
-        shape = tau.shape
-        next_state = ControllerState(W_n, *(_full(allj[k], shape) for k in _NEXT))
-        if xi_fix is not None:
-            next_state.xi = next_state.xi + np.stack(np.broadcast_arrays(*xi_fix), axis=-1)
-        values = [q, dq] + [cols[k] for k in _SAMPLE_DIAG] + list(allj[:_NDIAG]) + [tau]
-        diag = {}
-        for j, (name, value) in enumerate(zip(DIAG_JOINT_FIELDS, values)):
-            if out is not None:
-                out[j] = value
-                value = out[j]
-            diag[name] = value
-        diag["w_norm"] = np.sqrt(np.einsum("...ln,...ln->...", W, W))
+            out[j] = value
+            value = out[j]
+        diag[name] = value
+    diag["w_norm"] = np.sqrt(np.einsum("...ln,...ln->...", W, W))
     if config.options["elapsed_dt"]:
         next_state.t = t
         next_state.xi_rate = (next_state.xi - np.asarray(xi, dtype=float)) / dt

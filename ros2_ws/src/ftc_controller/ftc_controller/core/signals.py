@@ -34,6 +34,7 @@ Examples
 from __future__ import annotations
 
 import numbers
+from operator import itemgetter
 import reprlib
 from dataclasses import dataclass, field
 
@@ -41,7 +42,7 @@ import numpy as np
 
 from .expr import Expr, ExprError, parse
 
-__all__ = ["SignalError", "VectorSignal", "BoundPair", "TimeSignals", "Sample", "SAMPLE_FIELDS"]
+__all__ = ["SignalError", "VectorSignal", "BoundPair", "TimeSignals", "Sample", "SampleRow", "SAMPLE_FIELDS"]
 
 
 _repr = reprlib.Repr()  # bounded: a value may be any (even self-referencing) YAML structure
@@ -269,6 +270,37 @@ class Sample:
         return {f: getattr(self, f) for f in SAMPLE_FIELDS}
 
 
+class SampleRow:
+    """One instant of the time signals as plain floats: the single-run fast path's input.
+
+    ``columns[k]`` is the sequence of ``n`` floats of ``SAMPLE_FIELDS[k]`` (e.g. a
+    row of a ``(T, 14, n)`` block, ``.tolist()``); ``joints[i]`` the 14 values
+    of joint ``i`` in :data:`SAMPLE_FIELDS` order (built from the columns when
+    not given). The fields are also attributes (``row.yd``, a sequence).
+    """
+
+    __slots__ = ("columns", "joints")
+
+    def __init__(self, columns, joints=None):
+        self.columns = columns
+        self.joints = joints if joints is not None else list(zip(*columns))
+
+    def __getattr__(self, name):
+        try:
+            return self.columns[SAMPLE_FIELDS.index(name)]
+        except ValueError:
+            raise AttributeError(name) from None
+
+
+def _getters(index) -> tuple:
+    """One ``itemgetter`` per row of ``index`` that returns the row's values as a tuple (even of one)."""
+    out = []
+    for row in index:
+        row = [int(j) for j in row]
+        out.append(itemgetter(*row) if len(row) > 1 else (lambda v, j=row[0]: (v[j],)))
+    return tuple(out)
+
+
 def _check_n(*signals) -> int:
     ns = {s.n for s in signals}
     if len(ns) != 1:
@@ -284,7 +316,8 @@ class TimeSignals:
     reference's) are evaluated once per call.
     """
 
-    __slots__ = ("reference", "position", "velocity", "tracking", "n", "_uniq", "_fns", "_idx")
+    __slots__ = ("reference", "position", "velocity", "tracking", "n", "_uniq", "_fns", "_idx",
+                 "_row_idx", "_joint_idx")
 
     def __init__(self, reference: VectorSignal, position: BoundPair, velocity: BoundPair, tracking: BoundPair):
         n = _check_n(reference, position, velocity, tracking)
@@ -297,6 +330,9 @@ class TimeSignals:
                         ("tracking", tracking), ("n", n), ("_uniq", uniq),
                         ("_fns", tuple(e.float_fn for e in uniq)), ("_idx", flat.reshape(len(rows), n))):
             set_(self, name, v)
+        # sample_row: which unique value goes to each field (rows) and each joint (columns)
+        set_(self, "_row_idx", _getters(self._idx))
+        set_(self, "_joint_idx", _getters(self._idx.T))
 
     def __setattr__(self, name, value):
         raise AttributeError("TimeSignals is immutable")
@@ -337,6 +373,16 @@ class TimeSignals:
         block = np.ascontiguousarray(cols[self._idx].transpose(0, 2, 1))  # (14, T, n)
         block.setflags(write=False)
         return Sample.from_block(block)
+
+    def sample_row(self, t: float) -> SampleRow:
+        """All 14 time functions at one time ``t``, as plain floats (:class:`SampleRow`).
+
+        The same numbers as ``sample(t)`` (the same float functions), without
+        building arrays: the controller's per-state input.
+        """
+        t = float(t)
+        vals = [f(t) for f in self._fns]
+        return SampleRow([get(vals) for get in self._row_idx], [get(vals) for get in self._joint_idx])
 
     def __eq__(self, other):
         return isinstance(other, TimeSignals) and all(

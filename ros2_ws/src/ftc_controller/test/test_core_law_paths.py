@@ -1,0 +1,116 @@
+"""The law's two paths agree: the single-run float path (the node's) against the array path.
+
+``core.law.step`` takes ``_step_single`` for one run with float gains and
+``_step_array`` for batches; a batch of one (``q`` of shape ``(1, 2)``)
+forces the array path on the same numbers. Both must give the same
+torques, next states and diagnostics (to 1e-12: the paths differ only in
+rounding, e.g. ``|x|**p`` against ``exp(p ln|x|)``) for every preset and
+option that changes the step, over many steps along a busy trajectory.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from ftc_controller.core import law, model, rbf
+from ftc_controller.core.signals import SampleRow, TimeSignals
+
+SIGNALS = TimeSignals.from_spec(
+    reference="0.5*sin(t)",
+    position=("-0.55 + 0.1*sin(5*t)", "0.45 + 0.1*sin(t)"),
+    velocity=("-1 + 0.5*cos(0.5*t)", "1 - 0.5*sin(0.5*t)"),
+    tracking=("-(2.4*exp(-5*t) + 0.1)", "2.4*exp(-5*t) + 0.1"), n=2)
+LAYOUT = rbf.grid_layout([3, 3, 3, 3], [-1, -1, -1.5, -1.5], [1, 1, 1.5, 1.5], 1.0)
+ARM = model.ArmModel()
+
+CASES = {
+    "paper": dict(preset="paper"),
+    "robust_1khz": dict(preset="robust_1khz"),
+    "npcsc": dict(preset="paper", law="npcsc"),
+    # small torque limit: the law's own clipping and the observer's fix are exercised
+    "clipped": dict(preset="robust_1khz", options={"tau_limit": [2.0, 1.0]}),
+    "exact_filter": dict(preset="paper", options={"filter": "exact", "tracking_map": False}),
+}
+
+
+def _config(case):
+    kw = dict(CASES[case])
+    return law.make_config(law=kw.pop("law", "npftcsc"), model=ARM, rbf=LAYOUT, signals=SIGNALS,
+                           dt=1e-3, **kw)
+
+
+def _close(a, b, what):
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    scale = max(1.0, float(np.max(np.abs(b))) if b.size else 1.0)
+    assert np.max(np.abs(a - b)) <= 1e-12 * scale, what
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_single_path_equals_array_path_over_a_trajectory(case):
+    cfg = _config(case)
+    rng = np.random.default_rng(11)
+    t = 0.3
+    q = np.array([0.5 * math.sin(t) + 0.01, 0.5 * math.sin(t) - 0.02])
+    dq = np.array([0.2, -0.1])
+    single = law.init_state(t, q, dq, cfg)
+    batch = law.init_state(t, q[None], dq[None], cfg)
+    clipped = 0
+    for k in range(200):
+        # uneven stamps (elapsed_dt), a wandering state well inside the bounds
+        t += 1e-3 * (1.0 + (0.5 if k % 7 == 3 else 0.0))
+        q = np.clip(q + rng.normal(0, 2e-3, 2), -0.3, 0.3)
+        dq = np.clip(dq + rng.normal(0, 2e-2, 2), -0.4, 0.4)
+        row = SIGNALS.sample_row(t)
+        tau_s, single_n, d_s = law.step(t, q.tolist(), dq.tolist(), single, cfg, sample=row)
+        tau_b, batch_n, d_b = law.step(t, q[None], dq[None], batch, cfg, sample=SIGNALS.sample(t))
+        assert type(d_s) is law.StepDiag and not isinstance(d_b, law.StepDiag)  # both paths ran
+        _close(tau_s, tau_b[0], f"tau at step {k}")
+        for name in ("W_hat", "xi", "zeta1", "zeta2", "a_d"):
+            _close(getattr(single_n, name), getattr(batch_n, name)[0], f"{name} at step {k}")
+        if cfg.options["elapsed_dt"]:
+            assert single_n.t == batch_n.t == t
+            _close(single_n.xi_rate, batch_n.xi_rate[0], f"xi_rate at step {k}")
+        for name in law.DIAG_JOINT_FIELDS:
+            _close(d_s[name], np.broadcast_to(d_b[name], (1, 2))[0], f"diag {name} at step {k}")
+        _close(d_s["w_norm"], d_b["w_norm"][0], f"w_norm at step {k}")
+        assert bool(d_s["floored"]) == bool(d_b["floored"][0])
+        limit = cfg.options["tau_limit"]
+        clipped += any(abs(x) >= lim for x, lim in zip(tau_s.tolist(), limit))
+        single, batch = single_n, batch_n
+    if case == "clipped":
+        assert clipped > 0, "the small limit never clipped: the case tests nothing"
+
+
+def test_non_finite_measurement_takes_the_array_path():
+    cfg = _config("robust_1khz")
+    st = law.init_state(0.1, np.array([0.1, 0.0]), np.array([0.0, 0.0]), cfg)
+    tau, _, d = law.step(0.101, [math.nan, 0.0], [0.0, 0.0], st, cfg, sample=SIGNALS.sample_row(0.101))
+    assert not np.all(np.isfinite(tau))
+    assert not isinstance(d, law.StepDiag)
+
+
+def test_step_diag_is_a_read_only_mapping_of_the_block():
+    cfg = _config("paper")
+    st = law.init_state(0.0, np.array([0.2, 0.1]), np.array([0.4, 0.5]), cfg)
+    out = np.zeros((len(law.DIAG_JOINT_FIELDS), 2))
+    _, _, d = law.step(0.0, [0.2, 0.1], [0.4, 0.5], st, cfg, out=out)
+    assert list(d) == list(law.DIAG_JOINT_FIELDS) + ["w_norm", "t", "floored"]
+    assert len(d) == len(list(d))
+    assert np.shares_memory(d["eps1"], out) and d["q"].tolist() == [0.2, 0.1]
+    assert d["t"] == 0.0 and d["w_norm"] == 0.0 and d["floored"] is False
+    with pytest.raises(KeyError):
+        d["nope"]
+    with pytest.raises(TypeError):
+        d["q"] = 1.0
+
+
+def test_sample_row_equals_sample():
+    for t in (0.0, 0.37, 12.5):
+        row = SIGNALS.sample_row(t)
+        s = SIGNALS.sample(t)
+        for k, name in enumerate(law.SAMPLE_FIELDS):
+            assert list(row.columns[k]) == getattr(s, name).tolist() == list(getattr(row, name))
+            assert [row.joints[i][k] for i in range(2)] == getattr(s, name).tolist()
+    built = SampleRow([list(c) for c in SIGNALS.sample_row(0.2).columns])
+    assert built.joints == SIGNALS.sample_row(0.2).joints
