@@ -78,7 +78,12 @@ def test_float_path_equals_array_path(text):
                 assert fi == ai, (text, ti, fi, ai)
             else:
                 # libm vs numpy SIMD kernels may differ in the last bits; chains can amplify that
-                assert math.isclose(fi, ai, rel_tol=1e-9, abs_tol=1e-12), (text, ti, fi, ai)
+                if not math.isclose(fi, ai, rel_tol=1e-9, abs_tol=1e-12):
+                    # only where f is ill-conditioned at ti: one ulp of t already moves it by more
+                    # than the tolerance (sin(exp(t)) at t = 40: exp's last bit is worth ~32 rad)
+                    near = [expr(math.nextafter(float(ti), d)) for d in (-math.inf, math.inf)]
+                    assert any(not math.isclose(fi, v, rel_tol=1e-9, abs_tol=1e-12) for v in near), \
+                        (text, ti, fi, ai)
 
 
 @settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
