@@ -146,23 +146,26 @@ ERRORS = [
     ({"constraints": {"position": {"lo": "0.5"}}},
      "constraints.position: lo(0) = 0.5 must be below hi(0) = 0.45 (joint 1)"),
     ({"constraints": {"velocity": {"lo": "-1 + 2*t"}}},
-     "constraints.velocity: lo(t) = "),  # crosses hi(t) = 1 - 0.5 sin(0.5 t) near t = 0.8 s
+     # crosses hi(t) = 1 - 0.5 sin(0.5 t) between t = 0.892 s (0.784 < 0.78431) and 0.893 s
+     "constraints.velocity: lo >= hi for joint 1 at t = 0.893 s (0.786 >= 0.784094)"),
     ({"constraints": {"tracking": {"hi": "1/(t - 1)"}}}, "initial.q: the initial tracking error e1 = 0.897942"),
     ({"constraints": {"tracking": {"hi": "2.5/(1 + 0*t) + 1/(t - 3)**2"}}},
-     "constraints.tracking.hi: value is not finite at t = 3"),
-    ({"constraints": {"tracking": {"hi": "sqrt(3 - t) + 2"}}},
-     "constraints.tracking.hi: value is not finite at t = 3"),
+     "constraints.tracking.hi: not finite at t = 3 s (inf, joint 1)"),
+    ({"constraints": {"tracking": {"hi": "sqrt(3 - t) + 2"}}},  # d/dt = -0.5/sqrt(3 - t)
+     "constraints.tracking.hi: time derivative not finite at t = 3 s (-inf, joint 1)"),
     ({"initial": {"q": [0.5, 0.1]}},
      "initial.q: q[0] = 0.5 is not strictly inside the position bounds (-0.55, 0.45) at t = 0 (joint 1)"),
     ({"initial": {"q": [0.2, 0.45]}}, "initial.q: q[1] = 0.45 is not strictly inside the position bounds"),
     ({"initial": {"dq": [0.4, -0.5]}},
      "initial.dq: dq[1] = -0.5 is not strictly inside the velocity bounds (-0.5, 1) at t = 0 (joint 2)"),
     ({"reference": "0.5 + t"}, "reference: y_d(0) = 0.5 is not strictly inside the position bounds"),
-    ({"reference": "0.4 + t"}, "reference: y_d(t) = "),
+    # 0.4 + t meets 0.45 + 0.1 sin t between t = 0.055 s (0.455 < 0.4555) and 0.056 s
+    ({"reference": "0.4 + t"}, "reference: leaves the position bounds at t = 0.056 s (y_d = 0.456 "),
     ({"reference": ["t", "x"]}, "reference[1]: unknown name 'x'"),
     ({"reference": None}, "reference: expected an expression (a string) or a number (got None)"),
     ({"disturbance": "exp(t)**1e4"}, "disturbance: exponent 10000 too large"),
-    ({"disturbance": "exp(t*100)"}, "disturbance: value is not finite at t = "),
+    # exp(100 t) overflows once 100 t > 709.78: first at t = 7.098 s
+    ({"disturbance": "exp(t*100)"}, "disturbance: not finite at t = 7.098 s (inf, joint 1)"),
     ({"model": {"m1": -2.3}}, "model.m1: must be > 0 (got -2.3)"),
     ({"model": {"lc2": "half"}}, "model.lc2: expected a number (got 'half')"),
     ({"model": {"mass": 1}}, "model.mass: unknown key"),
@@ -269,3 +272,48 @@ def test_initial_state_on_the_bound_counts_as_outside():
     near = load_scenario({"initial": {"q": [0.4499, 0.1]}, "controller": {"law": "npcsc"}})
     assert math.isclose(near.q0[0], 0.4499)
     assert np.all(np.isfinite(load_scenario({}).signals.sample(np.linspace(0, 20, 101)).trk_dlo))
+
+
+# --- the up-front check of the signals over the run (core.signal_check) ---------------------
+
+def _refusal(mapping) -> ScenarioError:
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(mapping)
+    return info.value
+
+
+def test_run_check_names_the_item_the_joint_the_time_and_the_value():
+    # d/dt exp(1000 t) overflows once 1000 t > 709.78 - ln 1000 = 702.875: first at t = 0.703 s
+    err = _refusal({"constraints": {"position": {"hi": ["0.45 + 0.1*sin(t)", "exp(1000*t)"]}}})
+    assert (err.key, err.value) == ("constraints.position.hi[1]", "exp(1000*t)")
+    assert str(err) == ("constraints.position.hi[1]: time derivative not finite at t = 0.703 s "
+                        "(inf, joint 2) (got 'exp(1000*t)')")
+
+
+def test_run_check_refuses_a_pole_between_control_instants():
+    # 2 + 0.001/(t - 5.0005): 0 at t = 5.000 s, 4 at 5.001 s, derivative -4000 at both
+    err = _refusal({"constraints": {"tracking": {"hi": "2 + 0.001/(t - 5.0005)"}}})
+    assert err.key == "constraints.tracking.hi"
+    assert "a pole or a change faster than the 0.001 s check grid between t = 5 s and 5.001 s" in str(err)
+
+
+def test_run_check_grid_steps_at_most_1_ms_at_a_slow_control_rate():
+    # at 10 Hz the control instants are 0.1 s apart; the grid splits them into 1 ms steps
+    err = _refusal({"rate_hz": 10, "constraints": {"tracking": {"hi": "2 + 0.001/(t - 5.0005)"}}})
+    assert "check grid between t = 5 s and 5.001 s" in str(err)
+
+
+def test_run_check_covers_the_scenarios_own_duration_only():
+    # lo = t - 25 reaches hi = 1 - 0.5 sin(0.5 t) after the paper's 20 s: accepted; a 30 s run is not
+    bound = {"constraints": {"velocity": {"lo": ["-1 + 0.5*cos(0.5*t)", "t - 25"]}}}
+    assert load_scenario(bound).duration == 20.0
+    err = _refusal({**bound, "duration": 30.0})
+    assert err.key == "constraints.velocity"
+    assert str(err).startswith("constraints.velocity: lo >= hi for joint 2 at t = 25.")
+
+
+def test_run_check_of_a_long_run_uses_a_coarser_grid_and_still_passes_the_paper():
+    s = load_scenario({"duration": 2000.0})             # 2,000,001 instants > 200,001 grid points
+    assert s.duration == 2000.0
+    err = _refusal({"duration": 2000.0, "constraints": {"velocity": {"lo": "t - 1500"}}})
+    assert err.key == "constraints.velocity"

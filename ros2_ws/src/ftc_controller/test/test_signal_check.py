@@ -142,3 +142,24 @@ def test_result_is_cached_per_signals_and_span():
     a = sc.check_signals(s, 0.0, 60.0)
     assert sc.check_signals(_signals(velocity=(["-1", "t - 2"], "1")), 0.0, 60.0) is a
     assert sc.check_signals(s, 0.0, 2.5) is None
+
+
+def test_extra_signals_need_finite_values_only():
+    from ftc_controller.core.signals import VectorSignal
+
+    good = VectorSignal.from_spec("1/(t - 5.0005)", 2, key="disturbance")   # poles allowed here
+    assert sc.check_signals(_signals(), 0.0, 60.0, extra=(("disturbance", good),)) is None
+    bad = VectorSignal.from_spec(["0", "exp(100*t)"], 2, key="disturbance")
+    f = sc.check_signals(_signals(), 0.0, 60.0, extra=(("disturbance", bad),))
+    # exp(100 t) overflows once 100 t > 709.78: first at t = 7.098 s
+    assert (f.kind, f.key, f.joint, f.t) == (sc.NOT_FINITE, "disturbance", 1, pytest.approx(7.098))
+
+
+def test_check_grid_of_a_huge_span_or_a_tiny_step_is_coarsened_not_overflowed():
+    # span / step = 1e300 / 1e-5 overflows to inf: found by the scenario fuzz (duration x 1e300)
+    t, step = sc.check_grid(0.0, 1e300, 1e-5, max_points=11)
+    assert (len(t), step, t[-1]) == (11, 1e299, 1e300)
+    # on a grid coarsened beyond the step asked for, sin(5 t) is not resolved: no pole test then
+    assert sc.check_signals(_signals(), 0.0, 1e300, max_points=11) is None
+    with pytest.raises(ValueError):
+        sc.check_grid(-1e308, 1e308)

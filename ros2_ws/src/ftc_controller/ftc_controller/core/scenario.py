@@ -16,9 +16,16 @@ Besides the types, the loader checks what the law needs to start and run:
 ``lo < hi`` for every bound, the initial state strictly inside the position
 and velocity bounds at ``t = 0``, the reference strictly inside the position
 bounds, and (for ``npftcsc``) the initial mapped tracking error ``e1(0)``
-inside the tracking bounds; and, on a grid over ``[0, duration]`` (at most
-5001 points), that every signal and its derivative is finite, ``lo < hi``
-and the reference inside the position bounds.
+inside the tracking bounds; and, over ``[0, duration]``, what
+:func:`~.signal_check.check_signals` checks (every signal and its analytic
+derivative finite, no pole between grid points, ``lo < hi``, the reference
+strictly inside the position bounds) and a finite disturbance, on a grid
+holding every control instant with steps of at most 1 ms (at most 200,001
+points)::
+
+    constraints.position.hi[1]: time derivative not finite at t = 0.703 s (inf, joint 2) (got 'exp(1000*t)')
+    constraints.velocity: lo >= hi for joint 1 at t = 0.893 s (0.786 >= 0.784094) (got {'hi': ..., 'lo': '-1 + 2*t'})
+    reference: leaves the position bounds at t = 0.056 s (y_d = 0.456 not strictly inside (-0.522364, 0.455597), joint 1) (got '0.4 + t')
 
 ``controller.gains`` accepts any name ``[a-z_][a-z0-9_]*`` with a finite
 number and ``controller.options`` any such name with a number, a string or a
@@ -44,6 +51,7 @@ import numpy as np
 import yaml
 
 from . import presets as _presets
+from . import signal_check as _signal_check
 from .model import ArmModel
 from .signals import BoundPair, SignalError, TimeSignals, VectorSignal
 
@@ -55,7 +63,7 @@ LAWS = ("npftcsc", "npcsc")
 """``npftcsc``: the paper's law; ``npcsc``: the baseline of control_law.md section 6."""
 
 _MAX_FILE_BYTES = 1 << 20
-_MAX_GRID_POINTS = 5001
+_MAX_GRID_POINTS = 200_001  # 200 s at 1 kHz; a longer run is checked on a coarser grid
 _MAX_NEURONS = 1_000_000
 _NAME_RE = re.compile(r"[a-z_][a-z0-9_]*\Z", re.ASCII)
 _NUMBER_TEXT_RE = re.compile(r"[ ]*[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?[ ]*\Z", re.ASCII)
@@ -380,38 +388,20 @@ def _check_start(signals: TimeSignals, q0, dq0, law: str, texts: dict) -> None:
 
 def _check_run(signals: TimeSignals, disturbance: VectorSignal, duration: float, rate_hz: float,
                texts: dict) -> None:
-    """Finite signals, ``lo < hi`` and the reference inside the position bounds over the run."""
-    count = int(min(_MAX_GRID_POINTS, max(2, math.floor(duration * rate_hz) + 1)))
-    t = np.linspace(0.0, duration, count)
-    g = signals.sample(t)
-    checks = [("reference", g.yd, g.yd_dot)]
-    for kind, pre in (("position", "pos"), ("velocity", "vel"), ("tracking", "trk")):
-        checks += [(f"constraints.{kind}.lo", getattr(g, f"{pre}_lo"), getattr(g, f"{pre}_dlo")),
-                   (f"constraints.{kind}.hi", getattr(g, f"{pre}_hi"), getattr(g, f"{pre}_dhi"))]
-    checks.append(("disturbance", disturbance.value(t), None))
-    for key, v, d in checks:
-        for arr, what in ((v, "value"), (d, "time derivative")):
-            if arr is None:
-                continue
-            bad = ~np.isfinite(arr)
-            if bad.any():
-                k, j = np.argwhere(bad)[0]
-                raise ScenarioError(key, texts[key], f"{what} is not finite at t = {_fmt(t[k])} "
-                                                     f"(joint {j + 1}: {arr[k, j]})")
-    for kind, pre in (("position", "pos"), ("velocity", "vel"), ("tracking", "trk")):
-        lo, hi = getattr(g, f"{pre}_lo"), getattr(g, f"{pre}_hi")
-        bad = ~(lo < hi)
-        if bad.any():
-            k, j = np.argwhere(bad)[0]
-            raise ScenarioError(f"constraints.{kind}", texts[f"constraints.{kind}"],
-                                f"lo(t) = {_fmt(lo[k, j])} reaches hi(t) = {_fmt(hi[k, j])} at t = {_fmt(t[k])} "
-                                f"(joint {j + 1})")
-    bad = ~((g.pos_lo < g.yd) & (g.yd < g.pos_hi))
-    if bad.any():
-        k, j = np.argwhere(bad)[0]
-        raise ScenarioError("reference", texts["reference"],
-                            f"y_d(t) = {_fmt(g.yd[k, j])} leaves the position bounds ({_fmt(g.pos_lo[k, j])}, "
-                            f"{_fmt(g.pos_hi[k, j])}) at t = {_fmt(t[k])} (joint {j + 1})")
+    """The law's signals over the whole run (:func:`~.signal_check.check_signals`: values and
+    derivatives finite, no pole, ``lo < hi``, the reference inside the position bounds, a
+    finite disturbance), on a grid that holds every control instant ``k / rate_hz`` (the period
+    split into steps of at most 1 ms; at most :data:`_MAX_GRID_POINTS` points)."""
+    dt = 1.0 / rate_hz
+    step = dt / max(1, math.ceil(dt / _signal_check.DEFAULT_STEP - 1e-9))
+    fault = _signal_check.check_signals(signals, 0.0, duration, step=step,
+                                        max_points=_MAX_GRID_POINTS,
+                                        extra=(("disturbance", disturbance),))
+    if fault is not None:
+        per_joint = {k for k, v in texts.items() if isinstance(v, (list, tuple)) and len(v) > 1}
+        where = fault.where(per_joint)
+        value = texts[fault.key][fault.joint] if where.endswith("]") else texts[fault.key]
+        raise ScenarioError(where, value, fault.reason())
 
 
 def _readonly(values) -> np.ndarray:

@@ -29,7 +29,7 @@ equation maps ``y_d'`` through ``Phi2``).
 
 The grid
     Points ``t0 + k step`` (and ``t1``), at most ``max_points`` of them (a
-    longer horizon gets a coarser step). Evaluation is vectorised and in
+    longer horizon gets a coarser step, and then no pole test). Evaluation is vectorised and in
     chunks, so memory stays bounded and a failure early in the horizon
     stops the work. A pole between two grid points (``1/(t - 5.0005)``) is
     finite at both; it is caught because the value then changes against
@@ -124,24 +124,28 @@ class SignalFault:
             return self.key
         return f"{self.key}[{self.joint}]"
 
-    def message(self, per_joint=None) -> str:
-        """One line, ``"<key>: <reason>"``, naming the joint, the time and the value(s)."""
+    def reason(self) -> str:
+        """What is wrong, naming the joint, the time and the value(s) (no key)."""
         j = self.joint + 1
         t = _fmt_t(self.t)
         if self.kind == NOT_FINITE:
             what = "time derivative not finite" if self.derivative else "not finite"
-            return f"{self.where(per_joint)}: {what} at t = {t} s ({self.values[0]}, joint {j})"
+            return f"{what} at t = {t} s ({self.values[0]}, joint {j})"
         if self.kind == UNRESOLVED:
             v0, v1, d0, d1 = self.values
-            return (f"{self.where(per_joint)}: a pole or a change faster than the {_fmt(self.step)} s "
-                    f"check grid between t = {t} s and {_fmt_t(self.t_end)} s (the value goes "
-                    f"{_fmt(v0)} -> {_fmt(v1)} against its derivative {_fmt(d0)}, {_fmt(d1)}; joint {j})")
+            return (f"a pole or a change faster than the {_fmt(self.step)} s check grid between "
+                    f"t = {t} s and {_fmt_t(self.t_end)} s (the value goes {_fmt(v0)} -> {_fmt(v1)} "
+                    f"against its derivative {_fmt(d0)}, {_fmt(d1)}; joint {j})")
         if self.kind == ORDER:
             lo, hi = self.values
-            return f"{self.key}: lo >= hi for joint {j} at t = {t} s ({_fmt(lo)} >= {_fmt(hi)})"
+            return f"lo >= hi for joint {j} at t = {t} s ({_fmt(lo)} >= {_fmt(hi)})"
         yd, lo, hi = self.values
-        return (f"{self.where(per_joint)}: leaves the position bounds at t = {t} s (y_d = {_fmt(yd)} "
-                f"not strictly inside ({_fmt(lo)}, {_fmt(hi)}), joint {j})")
+        return (f"leaves the position bounds at t = {t} s (y_d = {_fmt(yd)} not strictly inside "
+                f"({_fmt(lo)}, {_fmt(hi)}), joint {j})")
+
+    def message(self, per_joint=None) -> str:
+        """One line, ``"<key>: <reason>"`` (``per_joint`` as for :meth:`where`)."""
+        return f"{self.where(per_joint)}: {self.reason()}"
 
 
 def check_grid(t0: float, t1: float, step: float = DEFAULT_STEP, max_points: int = MAX_POINTS):
@@ -155,10 +159,14 @@ def check_grid(t0: float, t1: float, step: float = DEFAULT_STEP, max_points: int
     if max_points < 2:
         raise ValueError(f"max_points must be at least 2, got {max_points}")
     span = t1 - t0
-    count = math.floor(span / step * (1 + 1e-12)) + 1
-    if count > max_points - 1:
+    if not math.isfinite(span):
+        raise ValueError(f"check span [{t0}, {t1}] is too long")
+    steps = span / step * (1 + 1e-12)        # may be inf for a tiny step: then coarsen
+    if not steps < max_points - 1:
         step = span / (max_points - 1)
         count = max_points - 1
+    else:
+        count = math.floor(steps) + 1
     t = t0 + step * np.arange(count, dtype=float)
     if t[-1] < t1:
         t = np.append(t, t1)
@@ -166,7 +174,8 @@ def check_grid(t0: float, t1: float, step: float = DEFAULT_STEP, max_points: int
 
 
 def check_signals(signals, t0: float, t1: float, *, step: float = DEFAULT_STEP,
-                  max_points: int = MAX_POINTS, keys: dict | None = None) -> SignalFault | None:
+                  max_points: int = MAX_POINTS, keys: dict | None = None,
+                  extra: tuple = ()) -> SignalFault | None:
     """The earliest fault of ``signals`` (a ``TimeSignals``) on ``[t0, t1]``, or ``None``.
 
     Checks (module doc): values and analytic derivatives finite, no pole
@@ -174,22 +183,24 @@ def check_signals(signals, t0: float, t1: float, *, step: float = DEFAULT_STEP,
     and ``lo1 < y_d < hi1``. At one time a non-finite value is reported
     before a pole, before ``lo >= hi``, before the reference leaving.
     ``keys`` may rename the four key prefixes (as ``TimeSignals.from_spec``).
-    Results are cached per ``(signals, t0, t1, step, max_points, keys)``.
+    ``extra``: ``(key, VectorSignal)`` pairs whose values need only be finite
+    (a scenario's disturbance). Results are cached per argument set.
     """
     k = dict(_DEFAULT_KEYS)
     k.update(keys or {})
     return _cached(signals, float(t0), float(t1), float(step), int(max_points),
-                   tuple(sorted(k.items())))
+                   tuple(sorted(k.items())), tuple(extra))
 
 
 @functools.lru_cache(maxsize=64)
-def _cached(signals, t0, t1, step, max_points, keys):
-    t, step = check_grid(t0, t1, step, max_points)
+def _cached(signals, t0, t1, step, max_points, keys, extra):
+    t, used = check_grid(t0, t1, step, max_points)
+    poles = used <= step  # on a coarsened grid a smooth signal may turn inside a step: no pole test
     k = dict(keys)
     start = 0
     while True:
         stop = min(len(t), start + _CHUNK)
-        fault = _check_chunk(signals, t[start:stop], step, k)
+        fault = _check_chunk(signals, t[start:stop], used, k, extra, poles)
         if fault is not None or stop >= len(t):
             return fault
         start = stop - 1  # chunks share a point: a pole across their border is seen
@@ -200,6 +211,19 @@ def _first(mask: np.ndarray):
     """Index of the first ``True`` of a 1-d mask, or ``None``."""
     i = int(mask.argmax())
     return i if mask[i] else None
+
+
+def _first_against(v: np.ndarray, d: np.ndarray):
+    """First ``k`` where ``v`` changes from ``t_k`` to ``t_k+1`` against the sign of its
+    derivative at both ends, by more than rounding (``_REL_TOL`` of the values), or ``None``."""
+    dv = v[1:] - v[:-1]
+    cand = np.flatnonzero((dv * d[:-1] < 0) & (dv * d[1:] < 0))  # few or none: cheap to refine
+    if cand.size:
+        size = np.maximum(np.abs(v[cand]), np.abs(v[cand + 1]))
+        real = cand[np.abs(dv[cand]) > _REL_TOL * size]
+        if real.size:
+            return int(real[0])
+    return None
 
 
 def _series(signals, keys: dict) -> list:
@@ -215,7 +239,8 @@ def _series(signals, keys: dict) -> list:
     return out
 
 
-def _check_chunk(signals, t: np.ndarray, step: float, keys: dict) -> SignalFault | None:
+def _check_chunk(signals, t: np.ndarray, step: float, keys: dict, extra=(),
+                 poles: bool = True) -> SignalFault | None:
     # every distinct expression once (Expr compares structurally); 1-d arrays over t
     memo: dict = {}
 
@@ -238,17 +263,19 @@ def _check_chunk(signals, t: np.ndarray, step: float, keys: dict) -> SignalFault
                 found.append((i, _PRIORITY[NOT_FINITE],
                               SignalFault(NOT_FINITE, key, j, float(t[i]), (float(ev(expr)[i]),),
                                           derivative=is_d, step=step)))
-    if len(t) > 1:
+    for key, sig in extra:
+        for j, e in enumerate(sig.exprs):
+            a = ev(e)
+            if not np.isfinite(a).all():
+                i = _first(~np.isfinite(a))
+                found.append((i, _PRIORITY[NOT_FINITE],
+                              SignalFault(NOT_FINITE, key, j, float(t[i]), (float(a[i]),), step=step)))
+    if poles and len(t) > 1:
         pole_seen: dict = {}
         with np.errstate(all="ignore"):
             for key, j, e, d in series:
                 if (e, d) not in pole_seen:
-                    v, dd = ev(e), ev(d)
-                    dv = v[1:] - v[:-1]
-                    d0, d1 = dd[:-1], dd[1:]
-                    bad = (d0 * d1 > 0) & (dv * d0 < 0)
-                    bad &= np.abs(dv) > _REL_TOL * np.maximum(np.abs(v[1:]), np.abs(v[:-1]))
-                    pole_seen[(e, d)] = _first(bad)
+                    pole_seen[(e, d)] = _first_against(ev(e), ev(d))
                 i = pole_seen[(e, d)]
                 if i is not None:
                     v, dd = ev(e), ev(d)
