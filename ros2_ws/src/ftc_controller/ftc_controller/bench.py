@@ -12,7 +12,7 @@ whole law), with the paper's 81-neuron layout. It also times the parts on
 the same inputs, so the core law's share is visible:
 
 - ``law_step_us``: ``core.law.step`` alone (the core-law helper's part);
-- ``sample_us``: ``TimeSignals.sample`` (the expressions helper's part);
+- ``sample_us``: ``TimeSignals.sample_row`` (the time signals as floats);
 - ``convert_us``: ``ftc_msgs_py.convert.joint_state_arrays`` (the full
   by-name matching; the node takes a checked fast path when the names come
   in the order of ``joints``, as here).
@@ -110,12 +110,12 @@ def controller_step_us(steps: int = 20000, warmup: int = 1000, *, profile: bool 
             a = time.perf_counter_ns()
             _, qa, dqa = joint_state_arrays(msg, joints)
             b = time.perf_counter_ns()
-            sample = law.signals.sample(t)
+            sample = law.signals.sample_row(t)      # what the node's loop feeds the law
             c = time.perf_counter_ns()
             if state is None:
                 state = init_state(t, qa, dqa, law, sample)
             d = time.perf_counter_ns()
-            _, state, _ = step(t, qa, dqa, state, law, sample)
+            _, state, _ = step(t, qa.tolist(), dqa.tolist(), state, law, sample)
             e = time.perf_counter_ns()
             validate_ns.append(b - a)
             sample_ns.append(c - b)

@@ -99,6 +99,7 @@ class ControlLoop:
             "received": 0, "stepped": 0, "dropped": {r: 0 for r in DROP_REASONS},
             "saturations": 0, "floors": 0, "violations": 0, "not_engaged": 0,
             "stale_events": 0, "engagements": 0, "rbf_resets": 0, "period_mismatch": 0,
+            "effort_ignored": 0,
         }
         self._times = np.zeros(_TIMES, dtype=np.float32)
         self._n_times = 0
@@ -162,11 +163,14 @@ class ControlLoop:
     # -- the step ----------------------------------------------------------------------------
 
     def on_state(self, t: float, q: np.ndarray, dq: np.ndarray, now: float | None = None,
-                 started_ns: int | None = None) -> str:
+                 started_ns: int | None = None, effort=None) -> str:
         """Handle one valid state: :data:`STEPPED`, :data:`NOT_ENGAGED` or :data:`DROPPED`.
 
         ``now``: wall clock [s] (``time.monotonic()``); ``started_ns``:
-        ``perf_counter_ns`` when the callback began (for ``compute_us``).
+        ``perf_counter_ns`` when the callback began (for ``compute_us``);
+        ``effort``: the state's reported applied torque per joint (in the
+        order of ``joints``), or None; the law uses it under the option
+        ``applied_torque``, and only when it has ``n`` finite values.
         """
         if started_ns is None:
             started_ns = time.perf_counter_ns()
@@ -221,7 +225,13 @@ class ControlLoop:
         if outside is not None:
             c["violations"] += 1
 
-        tau_cmd, next_state, d = step(t, q, dq, self.state, law, sample, self._joint_out)
+        applied = None
+        if effort is not None and law.options["applied_torque"]:
+            applied = effort if type(effort) is list else list(effort)
+            if len(applied) != cfg.n or not math.isfinite(sum(applied)):
+                applied = None
+                c["effort_ignored"] += 1
+        tau_cmd, next_state, d = step(t, q, dq, self.state, law, sample, self._joint_out, applied)
         saturated = False
         tau = []
         for x, lim in zip(tau_cmd.tolist(), cfg.torque_limit.tolist()):

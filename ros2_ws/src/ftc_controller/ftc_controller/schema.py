@@ -273,6 +273,7 @@ _OPTION_SPECS = {
     "tau_limit": dict(type="double array", unit="N m", eq="eqs. 6, 17", length="joints|1",
                       range=(0.0, math.inf), lo_open=True),
     "elapsed_dt": dict(type="bool", eq="eq. 6"),
+    "applied_torque": dict(type="bool", eq="eq. 6"),
 }
 
 #: Options whose core value is one number or one per joint (a double array parameter).
@@ -329,6 +330,14 @@ def _scenario_specs() -> list[ParamSpec]:
                 f"{'lower' if side == 'lo' else 'upper'} bound of the {what}, "
                 "one expression per joint or one for all",
                 unit=unit, eq="eq. 3", length="joints|1", expression=True, group="constraints"))
+    specs.append(ParamSpec(
+        "check_horizon", "double", 60.0,
+        "horizon of the up-front check of the reference and the bounds: on [t, t + check_horizon] "
+        "(t the latest state's stamp, 0 at start-up; a 1 ms grid) every value and time derivative "
+        "must be finite, without a pole between grid points, lo < hi for every pair and the "
+        "reference strictly inside the position bounds, or the set is refused; 0 disables",
+        unit="s", eq="control_law.md sections 2, 4", range=(0.0, 600.0), group="constraints",
+        notes="cost about 10 ms per 60 s of horizon (one request or start-up)"))
     specs += [
         ParamSpec("rbf.grid", "integer array", [3, 3, 3, 3],
                   "RBF centres per input dimension of Z = [q, q'] (a full grid: 81 neurons)",
@@ -548,11 +557,45 @@ def state_inside_changed_bounds(v: dict, ctx: RuleContext) -> str | None:
     return None
 
 
+#: The parameters the time signals are built from.
+_SIGNAL_KEYS = ("reference",) + tuple(f"constraints.{kind}.{side}" for kind in _BOUND_KINDS
+                                      for side in ("lo", "hi"))
+
+
+def signals_hold_over_horizon(v: dict, ctx: RuleContext) -> str | None:
+    """Over ``[t, t + check_horizon]`` (a 1 ms grid; ``t`` the latest state's stamp, 0 at
+    start-up) the reference and every bound, and their analytic time derivatives, are finite,
+    have no pole between grid points, ``lo < hi`` for position, velocity and tracking, and the
+    reference stays strictly inside the position bounds (control_law.md section 2: the mapping
+    needs ``lo, hi, lo', hi'`` and ``J > 0``; section 4: ``eps_r = Phi1^-1(y_d)``, ``eps_r'``).
+    Nothing is asked of 0 and the tracking bounds (their target ``eps_e = 0`` is the funnel's
+    midpoint). ``check_horizon = 0`` disables the check."""
+    if ctx.changed and not ({"check_horizon", "joints", *_SIGNAL_KEYS} & ctx.changed):
+        return None
+    horizon = float(v["check_horizon"])
+    if horizon == 0.0:
+        return None
+    from .core.signal_check import check_signals
+
+    fault = check_signals(ctx.signals, ctx.t, ctx.t + horizon)
+    if fault is None:
+        return None
+    per_joint = {k for k in _SIGNAL_KEYS if len(v[k]) > 1}
+    if fault.key in _SIGNAL_KEYS:
+        got = f"{fault.key} = {_item(v, fault.key, fault.joint)!r}"
+    else:  # a pair: constraints.<kind>
+        kind = fault.key.split(".")[1]
+        got = (f"lo = {_spec_text(v, kind, 'lo', fault.joint)!r}, "
+               f"hi = {_spec_text(v, kind, 'hi', fault.joint)!r}")
+    return (f"{fault.message(per_joint)}; checked over check_horizon = {horizon:g} s from "
+            f"t = {ctx.t:g} s ({got})")
+
+
 RULES: tuple[Rule, ...] = tuple(
     Rule(f.__name__, " ".join((f.__doc__ or "").split()), f)
     for f in (joint_vectors_match_joints, rbf_box_is_ordered, signals_build,
               bounds_ordered_now, reference_inside_position_bounds,
-              state_inside_changed_bounds))
+              state_inside_changed_bounds, signals_hold_over_horizon))
 
 
 def _as_list(x) -> list:
@@ -561,6 +604,11 @@ def _as_list(x) -> list:
 
 def _spec_text(v: dict, kind: str, side: str, i: int) -> str:
     items = list(v[f"constraints.{kind}.{side}"])
+    return items[i] if len(items) > 1 else items[0]
+
+
+def _item(v: dict, name: str, i: int) -> str:
+    items = list(v[name])
     return items[i] if len(items) > 1 else items[0]
 
 

@@ -226,7 +226,7 @@ def test_options_change_only_what_they_name(busy_state):
     assert pd["eps_e"] == pytest.approx(pd["e1"]) and pd["D_hat"] == pytest.approx(bd["D_hat"])
     assert config().options == {"filter": "euler", "inv_je_max": math.inf, "d_hat0": 0.0,
                                 "tracking_map": True, "omega_rate": 0.0, "tau_limit": (math.inf, math.inf),
-                                "elapsed_dt": False,
+                                "elapsed_dt": False, "applied_torque": False,
                                 "margin_floor": 1e-9}
 
 
@@ -238,6 +238,7 @@ def test_options_change_only_what_they_name(busy_state):
     ({"options": {"filter": "rk4"}}, "options.filter"),
     ({"options": {"bogus": 1}}, "options.bogus"),
     ({"options": {"tracking_map": "yes"}}, "options.tracking_map"),
+    ({"options": {"applied_torque": 2}}, "options.applied_torque"),
     ({"law_name": "pid"}, "law"),
     ({"dt": 0.0}, "dt"),
 ])

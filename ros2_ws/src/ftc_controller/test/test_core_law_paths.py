@@ -31,6 +31,8 @@ CASES = {
     # small torque limit: the law's own clipping and the observer's fix are exercised
     "clipped": dict(preset="robust_1khz", options={"tau_limit": [2.0, 1.0]}),
     "exact_filter": dict(preset="paper", options={"filter": "exact", "tracking_map": False}),
+    # the observer re-integrated with a reported torque that differs from the law's
+    "applied": dict(preset="robust_1khz", options={"applied_torque": True}),
 }
 
 
@@ -62,8 +64,12 @@ def test_single_path_equals_array_path_over_a_trajectory(case):
         q = np.clip(q + rng.normal(0, 2e-3, 2), -0.3, 0.3)
         dq = np.clip(dq + rng.normal(0, 2e-2, 2), -0.4, 0.4)
         row = SIGNALS.sample_row(t)
-        tau_s, single_n, d_s = law.step(t, q.tolist(), dq.tolist(), single, cfg, sample=row)
-        tau_b, batch_n, d_b = law.step(t, q[None], dq[None], batch, cfg, sample=SIGNALS.sample(t))
+        # a reported torque: the last one, off by a little (a late command, the actuator's limit)
+        applied = None if single.tau_prev is None else single.tau_prev + rng.normal(0, 0.5, 2)
+        tau_s, single_n, d_s = law.step(t, q.tolist(), dq.tolist(), single, cfg, sample=row,
+                                        applied=None if applied is None else applied.tolist())
+        tau_b, batch_n, d_b = law.step(t, q[None], dq[None], batch, cfg, sample=SIGNALS.sample(t),
+                                       applied=None if applied is None else applied[None])
         assert type(d_s) is law.StepDiag and not isinstance(d_b, law.StepDiag)  # both paths ran
         _close(tau_s, tau_b[0], f"tau at step {k}")
         for name in ("W_hat", "xi", "zeta1", "zeta2", "a_d"):
@@ -71,6 +77,11 @@ def test_single_path_equals_array_path_over_a_trajectory(case):
         if cfg.options["elapsed_dt"]:
             assert single_n.t == batch_n.t == t
             _close(single_n.xi_rate, batch_n.xi_rate[0], f"xi_rate at step {k}")
+        if cfg.options["applied_torque"]:
+            _close(single_n.tau_prev, batch_n.tau_prev[0], f"tau_prev at step {k}")
+            _close(single_n.m_prev, batch_n.m_prev[0], f"m_prev at step {k}")
+        else:
+            assert single_n.tau_prev is None and batch_n.tau_prev is None
         for name in law.DIAG_JOINT_FIELDS:
             _close(d_s[name], np.broadcast_to(d_b[name], (1, 2))[0], f"diag {name} at step {k}")
         _close(d_s["w_norm"], d_b["w_norm"][0], f"w_norm at step {k}")
@@ -114,3 +125,37 @@ def test_sample_row_equals_sample():
             assert [row.joints[i][k] for i in range(2)] == getattr(s, name).tolist()
     built = SampleRow([list(c) for c in SIGNALS.sample_row(0.2).columns])
     assert built.joints == SIGNALS.sample_row(0.2).joints
+
+
+def _two_steps(cfg, applied):
+    t0, q, dq = 0.5, [0.25, 0.2], [0.3, -0.2]
+    st = law.init_state(t0, np.array(q), np.array(dq), cfg)
+    tau0, st1, _ = law.step(t0, q, dq, st, cfg, sample=SIGNALS.sample_row(t0))
+    t1 = t0 + 2e-3      # a late state: the interval the torque acted over is 2 ms
+    q1, dq1 = [0.2503, 0.1998], [0.31, -0.21]
+    reported = None if applied is None else applied(tau0.tolist())
+    tau1, st2, d = law.step(t1, q1, dq1, st1, cfg, sample=SIGNALS.sample_row(t1), applied=reported)
+    return st1, st2, d, tau0
+
+
+def test_applied_torque_equal_to_the_laws_changes_nothing():
+    on = _config("applied")
+    off = law.make_config(preset="robust_1khz", model=ARM, rbf=LAYOUT, signals=SIGNALS, dt=1e-3)
+    _, st_on, d_on, _ = _two_steps(on, lambda tau: list(tau))
+    _, st_off, d_off, _ = _two_steps(off, None)
+    assert st_on.xi.tolist() == st_off.xi.tolist()            # exactly: the same doubles
+    assert d_on["D_hat"].tolist() == d_off["D_hat"].tolist()
+
+
+def test_applied_torque_moves_the_observer_by_h_minv_of_the_difference():
+    cfg = _config("applied")
+    delta = [-4.0, 1.5]                      # N m: e.g. the actuator clipped, or the old command acted
+    st1, st2_same, d_same, _ = _two_steps(cfg, lambda tau: list(tau))
+    _, st2, d, _ = _two_steps(cfg, lambda tau: [tau[0] + delta[0], tau[1] + delta[1]])
+    m11, m12, m22 = st1.m_prev.tolist()
+    assert [m11, m12, m22] == pytest.approx(
+        model.mass_matrix(ARM, np.array([0.25, 0.2])).ravel()[[0, 1, 3]].tolist(), rel=1e-12)
+    du = np.linalg.solve(np.array([[m11, m12], [m12, m22]]), np.array(delta))
+    # D_hat = gamma (dq - xi): xi is h M^-1 delta higher, h = the 2 ms that elapsed (elapsed_dt)
+    gamma = cfg.gains["gamma"]
+    assert (d["D_hat"] - d_same["D_hat"]) == pytest.approx(-gamma * 2e-3 * du, rel=1e-9)

@@ -55,7 +55,8 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["filter_time_constant", "boundary_layer_rate", "saturate", "elapsed_correction", "MAX_GAP_S"]
+__all__ = ["filter_time_constant", "boundary_layer_rate", "saturate", "minv2", "applied_correction",
+           "elapsed_correction", "elapsed_interval", "MAX_GAP_S"]
 
 #: Longest interval the observer is integrated over at once [s]; a longer gap is a stall.
 MAX_GAP_S = 0.1
@@ -132,8 +133,50 @@ def saturate(tau, limit, m11, m12, m22):
         s1 = np.clip(t1, -l1, l1)
         s2 = np.clip(t2, -l2, l2)
         clipped = (s1 != t1) | (s2 != t2)
+    return [s1, s2], minv2(m11, m12, m22, s1, s2), clipped
+
+
+def minv2(m11, m12, m22, t1, t2):
+    """``M^-1 [t1, t2]`` for the symmetric 2 x 2 ``M`` (closed form; floats or arrays)."""
     det = m11 * m22 - m12 * m12
-    return [s1, s2], [(m22 * s1 - m12 * s2) / det, (m11 * s2 - m12 * s1) / det], clipped
+    return [(m22 * t1 - m12 * t2) / det, (m11 * t2 - m12 * t1) / det]
+
+
+def applied_correction(xi, applied, tau_prev, m_prev, h):
+    """Eq. 6's state re-integrated with the torque the plant reports as applied.
+
+    The observer advanced ``xi`` over the last interval with ``M^-1 tau_prev``
+    (the law's own, clipped torque). When the plant reports that ``applied``
+    acted instead (``JointState.effort``: after the actuator's saturation, a
+    command timeout, or a command that arrived after the step began), the
+    difference is added back: ``xi + h M(q_prev)^-1 (applied - tau_prev)``.
+    With a command that arrived in time ``applied == tau_prev`` and nothing
+    changes (exactly: the torque travels as the same doubles).
+
+    Parameters
+    ----------
+    xi : list of floats or array_like ``(..., n)``
+        Observer state at the new measurement (after any elapsed-time correction).
+    applied, tau_prev : list of floats or array_like ``(..., n)``
+        Reported and assumed torque over the interval [N m].
+    m_prev : sequence ``(m11, m12, m22)`` (floats or arrays ``(...)``)
+        The controller's ``M(q)`` at the step that assumed ``tau_prev``.
+    h : float
+        Length of the interval the torque acted over [s].
+    """
+    m11, m12, m22 = m_prev
+    if type(xi) is list:
+        d1, d2 = minv2(m11, m12, m22, applied[0] - tau_prev[0], applied[1] - tau_prev[1])
+        return [xi[0] + h * d1, xi[1] + h * d2]
+    applied = np.asarray(applied, dtype=float)
+    tau_prev = np.asarray(tau_prev, dtype=float)
+    d1, d2 = minv2(m11, m12, m22, applied[..., 0] - tau_prev[..., 0], applied[..., 1] - tau_prev[..., 1])
+    return np.asarray(xi, dtype=float) + h * np.stack(np.broadcast_arrays(d1, d2), axis=-1)
+
+
+def elapsed_interval(h, max_gap=MAX_GAP_S) -> float:
+    """The interval ``h`` [s] since the last answered measurement, clipped to ``[0, max_gap]``."""
+    return min(max(float(h), 0.0), float(max_gap))
 
 
 def elapsed_correction(xi, xi_rate, h, dt, max_gap=MAX_GAP_S):
@@ -153,7 +196,7 @@ def elapsed_correction(xi, xi_rate, h, dt, max_gap=MAX_GAP_S):
     dt : float
         The nominal control period [s].
     """
-    h = min(max(float(h), 0.0), float(max_gap))
+    h = elapsed_interval(h, max_gap)
     if h == dt:
         return xi
     if type(xi) is list and type(xi_rate) is list:    # the single-run fast path: floats

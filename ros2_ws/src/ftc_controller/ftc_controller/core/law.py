@@ -47,7 +47,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .discrete import elapsed_correction, filter_time_constant, saturate
+from .discrete import applied_correction, elapsed_correction, elapsed_interval, filter_time_constant, saturate
 from .mapping import _invert
 from .model import ArmModel
 from .observer import estimate, initial_xi, sig, xi_rate
@@ -131,7 +131,10 @@ class ControllerState:
     ``zeta1``, ``zeta2`` (eqs. 13-14), ``a_d`` (eq. 15), each ``(..., n)``.
     ``t`` and ``xi_rate``: the time of the measurement the state was advanced
     from and the observer's rate then (set by :func:`step`, ``None`` after
-    :func:`init_state`); the option ``elapsed_dt`` uses them.
+    :func:`init_state`); the option ``elapsed_dt`` uses them. ``tau_prev``
+    ``(..., n)`` and ``m_prev`` ``(..., 3)`` (``m11, m12, m22``): the torque
+    the law assumed for the interval after that measurement and its ``M(q)``
+    (set by :func:`step` under the option ``applied_torque``).
     :func:`step` never writes into the arrays of a state it is given (a next
     state may share an unchanged array with its predecessor).
     """
@@ -143,11 +146,14 @@ class ControllerState:
     a_d: np.ndarray
     t: object = None
     xi_rate: object = None
+    tau_prev: object = None
+    m_prev: object = None
 
     def copy(self) -> "ControllerState":
         arrays = (np.array(getattr(self, f), dtype=float) for f in ("W_hat", "xi", "zeta1", "zeta2", "a_d"))
-        rate = None if self.xi_rate is None else np.array(self.xi_rate, dtype=float)
-        return ControllerState(*arrays, t=self.t, xi_rate=rate)
+        extra = {f: (None if getattr(self, f) is None else np.array(getattr(self, f), dtype=float))
+                 for f in ("xi_rate", "tau_prev", "m_prev")}
+        return ControllerState(*arrays, t=self.t, **extra)
 
 
 def make_config(*, law: str = "npftcsc", preset: str = "paper", gains: dict | None = None,
@@ -208,7 +214,7 @@ def init_state(t, q, dq, config: LawConfig, sample=None) -> ControllerState:
                            zeta1=zeros, zeta2=zeros.copy(), a_d=a_d)
 
 
-def step(t, q, dq, state: ControllerState, config: LawConfig, sample=None, out=None):
+def step(t, q, dq, state: ControllerState, config: LawConfig, sample=None, out=None, applied=None):
     """One control step: the torque of eq. 17 and the states one period on.
 
     Parameters
@@ -227,6 +233,10 @@ def step(t, q, dq, state: ControllerState, config: LawConfig, sample=None, out=N
         Shape ``(len(DIAG_JOINT_FIELDS),) + batch + (n,)``: receives the
         per-joint diagnostics (the ``diag`` entries are then its rows), so a
         caller can record a trace without copying.
+    applied : array_like ``(..., n)``, optional
+        The torque the plant reports as applied over the interval that ended
+        at ``t`` (``JointState.effort``); used by the option ``applied_torque``
+        (ignored without it, or when ``None``).
 
     Returns
     -------
@@ -243,14 +253,14 @@ def step(t, q, dq, state: ControllerState, config: LawConfig, sample=None, out=N
         sample = config.signals.sample(t)
     if config._fast and _is_vector(q) and _is_vector(dq) and state.xi.ndim == 1:
         try:
-            result = _step_single(t, q, dq, state, config, sample, out)
+            result = _step_single(t, q, dq, state, config, sample, out, applied)
         except (ArithmeticError, ValueError):
             result = None  # degenerate numbers: numpy turns them into inf/nan instead
         if result is not None:
             return result
     with np.errstate(all="ignore"):
         return _step_array(t, np.asarray(q, dtype=float), np.asarray(dq, dtype=float), state, config,
-                           sample, out)
+                           sample, out, applied)
 
 
 class StepDiag(Mapping):
@@ -294,7 +304,7 @@ def _is_vector(x) -> bool:
     return type(x) is list or (isinstance(x, np.ndarray) and x.ndim == 1)
 
 
-def _step_single(t, q, dq, state, config, sample, out):
+def _step_single(t, q, dq, state, config, sample, out, applied=None):
     """Eqs. 4, 6, 13-18 for one run, in plain floats (the node's hot path, ``step``'s fast path).
 
     The same functions as :func:`_step_array` (:func:`_elementwise` per
@@ -316,6 +326,12 @@ def _step_single(t, q, dq, state, config, sample, out):
         # issue 7: the observer (eq. 6) integrated over the interval that really elapsed since
         # the last measurement answered, not over the nominal period (core.discrete)
         xi = elapsed_correction(xi, state.xi_rate.tolist(), t - state.t, dt)
+    use_applied = opts["applied_torque"] and config.ftc
+    if use_applied and applied is not None and state.tau_prev is not None:
+        # the observer (eq. 6) re-integrated with the torque the plant reports as applied
+        app = applied if type(applied) is list else [float(v) for v in applied]
+        h = elapsed_interval(t - state.t) if opts["elapsed_dt"] else dt
+        xi = applied_correction(xi, app, state.tau_prev.tolist(), state.m_prev.tolist(), h)
     z1c, z2c, adc = state.zeta1.tolist(), state.zeta2.tolist(), state.a_d.tolist()
     # per joint: the 14 SAMPLE_FIELDS
     rows = sample.joints if type(sample) is SampleRow else list(zip(*_sample_columns(sample, True)))
@@ -354,6 +370,10 @@ def _step_single(t, q, dq, state, config, sample, out):
     if opts["elapsed_dt"]:
         next_state.t = t
         next_state.xi_rate = np.array(((xi_n[0] - xi[0]) / dt, (xi_n[1] - xi[1]) / dt))
+    if use_applied:
+        next_state.t = t
+        next_state.tau_prev = np.array(tau_c)
+        next_state.m_prev = np.array((m11, m12, p2))
     # the (25, n) diagnostics: column i = joint i's DIAG_JOINT_FIELDS
     if out is None:
         out = np.empty((len(DIAG_JOINT_FIELDS), _N))
@@ -364,7 +384,7 @@ def _step_single(t, q, dq, state, config, sample, out):
     return np.array(tau_c), next_state, diag
 
 
-def _step_array(t, q, dq, state, config, sample, out):
+def _step_array(t, q, dq, state, config, sample, out, applied=None):
     """Eqs. 4, 6, 13-18 on ``(..., n)`` arrays: every joint at once, per-run gains get a joint axis."""
     g = config.gains
     dt = config.dt
@@ -374,6 +394,11 @@ def _step_array(t, q, dq, state, config, sample, out):
     if config.options["elapsed_dt"] and state.t is not None and state.xi_rate is not None:
         # issue 7: the observer (eq. 6) integrated over the interval that really elapsed
         xi = elapsed_correction(xi, state.xi_rate, t - state.t, dt)
+    use_applied = config.options["applied_torque"] and config.ftc
+    if use_applied and applied is not None and state.tau_prev is not None:
+        # the observer (eq. 6) re-integrated with the torque the plant reports as applied
+        h = elapsed_interval(t - state.t) if config.options["elapsed_dt"] else dt
+        xi = applied_correction(xi, applied, state.tau_prev, np.moveaxis(state.m_prev, -1, 0), h)
 
     phi = features(config.rbf, np.concatenate(np.broadcast_arrays(q, dq), axis=-1))   # eq. 4
     Wphi = np.matmul(phi[..., None, :], W)[..., 0, :]
@@ -432,6 +457,10 @@ def _step_array(t, q, dq, state, config, sample, out):
     if config.options["elapsed_dt"]:
         next_state.t = t
         next_state.xi_rate = (next_state.xi - np.asarray(xi, dtype=float)) / dt
+    if use_applied:
+        next_state.t = t
+        next_state.tau_prev = tau
+        next_state.m_prev = np.stack(np.broadcast_arrays(m11, m12, np.broadcast_to(p2, np.shape(m11))), axis=-1)
     diag["t"] = t
     diag["floored"] = floored
     return tau, next_state, diag
@@ -594,9 +623,10 @@ def _checked_options(options: dict) -> dict:
     if isinstance(lim, bool) or arr is None or np.any(np.isnan(arr)) or np.any(arr <= 0):
         raise ValueError(f"options.tau_limit: must be one positive number or {_N} (inf: no limit), got {lim!r}")
     out["tau_limit"] = tuple(float(v) for v in arr)
-    if not isinstance(out["elapsed_dt"], (bool, int, float)) or out["elapsed_dt"] not in (0, 1):
-        raise ValueError(f"options.elapsed_dt: must be true or false, got {out['elapsed_dt']!r}")
-    out["elapsed_dt"] = bool(out["elapsed_dt"])
+    for key in ("elapsed_dt", "applied_torque"):
+        if not isinstance(out[key], (bool, int, float)) or out[key] not in (0, 1):
+            raise ValueError(f"options.{key}: must be true or false, got {out[key]!r}")
+        out[key] = bool(out[key])
     floor = out["margin_floor"]
     if isinstance(floor, bool) or not isinstance(floor, (int, float)) or not 0.0 < floor < 0.01:
         raise ValueError(f"options.margin_floor: must be in (0, 0.01), got {floor!r}")

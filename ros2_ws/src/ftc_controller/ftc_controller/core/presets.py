@@ -63,6 +63,11 @@ OPTIONS = {
                    "between two answered measurements (their stamps), not over the nominal period, "
                    "so a skipped or late JointState does not corrupt D_hat (issue 7); false = "
                    "forward Euler over the period (paper)"),
+    "applied_torque": (False,
+                       "true: the observer of eq. 6 integrates M^-1 of the torque the plant reports as "
+                       "applied over the last interval (JointState.effort: after the actuator's "
+                       "saturation, a command timeout, or a command that came after the step began) "
+                       "instead of the torque the law computed; false = the law's own torque (paper)"),
     "margin_floor": (1e-9,
                      "floor of the map margins x - lo, hi - x as a fraction of the "
                      "bound width (numerical guard, counted when hit; not in the paper)"),
