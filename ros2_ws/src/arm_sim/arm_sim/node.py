@@ -39,12 +39,37 @@ Clocks (``clock`` parameter):
   ``lockstep_timeout`` without one it steps with the held command (counted).
   With a deterministic controller two runs give identical trajectories.
 
-Before the run starts the node waits (up to ``wait_for_controller`` s) for a
-command publisher and a JointState subscriber, plus a short settling delay for
-the remaining endpoint matches (messages sent before a match are lost); with
-``wait_for_start`` it waits instead, without limit, for a call of ``~/start``
-(the launcher calls it once every endpoint, the recorder's too, has matched). A run
-of ``duration`` > 0 sim seconds ends by itself; SIGINT and SIGTERM end it too.
+Starting a run (state 0, sim time 0) without losing it:
+
+1. *Start condition.* Without ``wait_for_start`` the node tries to start at
+   once; with it, at the call of ``~/start`` (which answers at once, saying
+   whether the run started or waits for the matches below).
+2. *Matches.* A message published before its reader has matched the writer is
+   lost (``shared/dds/README.md``), and the ROS graph shows endpoints, not
+   matches: a node can be in the graph while its reader still misses states.
+   So state 0 goes out only once **every** ``/joint_states`` and ``/clock``
+   reader and every command writer that this node's graph shows is matched by
+   this node's writers and reader (``get_subscription_count()`` /
+   ``get_publisher_count()`` against the graph's counts), and a *controller* is
+   among them: a node that both publishes commands and reads JointStates. A
+   writer that has matched a reliable reader repairs what that reader missed
+   while its own side was still matching, so state 0 reaches it. After
+   ``wait_for_controller`` s without that (0: do not wait) the run starts
+   anyway, with a warning that lists what was missing.
+3. *First answer (realtime clock).* The realtime clock starts only once the
+   controller has answered state 0 (at most ``_FIRST_ANSWER_MAX_S``; a
+   controller rightly does not answer an initial state outside its bounds).
+   State 0 is published once: stamps stay strictly increasing on the
+   ``k dt`` grid. Without this a controller that took its first state late (a
+   depth-1 queue keeps only the newest, and a starved process takes it tens of
+   milliseconds late) found an arm that had fallen out of its bounds: with the
+   paper's initial state, zero torque and the disturbance the arm leaves the
+   velocity bound at t = 43 ms and is outside until t = 7.6 s, and the
+   controller does not engage outside the bounds (Assumption 1), so a run
+   ended with no control step at all. The lockstep clock waits for every
+   answer anyway (``lockstep_timeout``).
+
+A run of ``duration`` > 0 sim seconds ends by itself; SIGINT and SIGTERM end it too.
 Either way the final statistics are published, logged and written to
 ``stats_file``, then rclpy is shut down and the process exits 0 (2 for bad
 parameters).
@@ -85,7 +110,8 @@ from .wire import ClockWire, JointStateWire
 
 __all__ = ["ArmSimNode", "main"]
 
-_SETTLE_S = 0.25          # after the first matches, for the remaining endpoints to match
+_UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"  # rmw's node name of an endpoint not yet described
+_FIRST_ANSWER_MAX_S = 2.0  # realtime: the clock starts at the answer to state 0, or after this
 _STATS_PERIOD_S = 1.0
 _SWITCH_INTERVAL_S = 2e-4
 _SPIN_SLICE_S = 0.05      # executor slice: how soon a signal or the end of a run is seen
@@ -133,6 +159,10 @@ class ArmSimNode(Node):
         self._lock = threading.Lock()
         self._running = False
         self._started = False
+        self._start_requested = False
+        self._wait_t0 = time.monotonic()
+        self._answered = threading.Event()   # the answer to state 0 came
+        self._handshake = False               # realtime: wait for it before the clock starts
         self._stop: threading.Event | None = None
         self._thread: threading.Thread | None = None
         self._restart_pacer = False
@@ -179,43 +209,73 @@ class ArmSimNode(Node):
         """Arm the run: wait for the controller (see :meth:`tick`), then step until ``stop``."""
         self._stop = stop
         self._wait_t0 = time.monotonic()
-        self._matched_at = None
         limit = self.cfg.wait_for_controller
         if self.cfg.wait_for_start:
             self.get_logger().info(f"waiting for a call of /{names.NODE_SIM}/start")
-        elif limit > 0:
-            self.get_logger().info(f"waiting up to {limit:g} s for a controller on "
-                                   f"{names.TOPIC_COMMANDS} and {names.TOPIC_JOINT_STATES}")
+        else:
+            self._start_requested = True
+            if limit > 0:
+                self.get_logger().info(
+                    f"waiting up to {limit:g} s for a controller on {names.TOPIC_COMMANDS} and "
+                    f"{names.TOPIC_JOINT_STATES}, every reader and writer matched")
         self.tick()
+
+    def peers_matched(self) -> tuple[bool, str]:
+        """Whether state 0 may go out (module doc, step 2), and a text of the counts.
+
+        True when this node's graph shows a controller (a node publishing
+        commands and subscribing JointStates) and every reader of
+        ``/joint_states`` and ``/clock`` and every command writer in the graph
+        has matched this node's endpoints.
+        """
+        js = self.get_subscriptions_info_by_topic(names.TOPIC_JOINT_STATES)
+        writers = self.get_publishers_info_by_topic(names.TOPIC_COMMANDS)
+        n_clock = self.count_subscribers(names.TOPIC_CLOCK)
+        m_js = self._pub_js.get_subscription_count()
+        m_clock = self._pub_clock.get_subscription_count()
+        m_cmd = self._sub_cmd.get_publisher_count()
+        # an endpoint seen before its node's description shows as _NODE_NAME_UNKNOWN_: a
+        # controller is recognised by name only
+        commanding = {(i.node_namespace, i.node_name) for i in writers
+                      if i.node_name != _UNKNOWN_NODE}
+        reading = {(i.node_namespace, i.node_name) for i in js}
+        controllers = sorted(f"{ns.rstrip('/')}/{n}" for ns, n in commanding & reading)
+        ok = bool(controllers) and m_js >= len(js) and m_clock >= n_clock and m_cmd >= len(writers)
+        text = (f"matched {names.TOPIC_JOINT_STATES} readers {m_js}/{len(js)}, "
+                f"{names.TOPIC_CLOCK} readers {m_clock}/{n_clock}, {names.TOPIC_COMMANDS} writers "
+                f"{m_cmd}/{len(writers)} (matched/in the graph); controller "
+                f"{', '.join(controllers) if controllers else 'none yet'}")
+        return ok, text
 
     def tick(self) -> None:
         """Called from the executor thread between spins: start the run once the peers matched."""
-        if self._running or self._started or self._stop is None or self._stop.is_set():
+        if (self._running or self._started or not self._start_requested or self._stop is None
+                or self._stop.is_set()):
             return
-        if self.cfg.wait_for_start:
-            return  # the ~/start service starts the run
-        now = time.monotonic()
         limit = self.cfg.wait_for_controller
+        handshake = False
         if limit > 0:
-            matched = (self._sub_cmd.get_publisher_count() > 0
-                       and self._pub_js.get_subscription_count() > 0)
-            if matched and self._matched_at is None:
-                self._matched_at = now
-                self.get_logger().info(f"controller found after {now - self._wait_t0:.2f} s")
-            if self._matched_at is not None:
-                if now - self._matched_at < _SETTLE_S:
-                    return
-            elif now - self._wait_t0 <= limit:
+            ok, text = self.peers_matched()
+            waited = time.monotonic() - self._wait_t0
+            if ok:
+                self.get_logger().info(f"controller found after {waited:.2f} s: {text}")
+                handshake = True
+            elif waited <= limit:
                 return
             else:
-                self.get_logger().warning(f"no controller after {limit:g} s: starting anyway")
-        self._start_run()
+                self.get_logger().warning(f"no controller after {limit:g} s ({text}): "
+                                          "starting anyway")
+        self._start_run(handshake)
 
-    def _start_run(self) -> None:
+    def _start_run(self, handshake: bool = False) -> None:
         self._started = True
+        self._handshake = handshake and not self._lockstep
         with self._lock:
             self._running = True
             self._begin_locked()
+        self.get_logger().info(f"run started ({self.cfg.clock} clock, sim time 0)"
+                               + (": the clock starts at the answer to state 0"
+                                  if self._handshake else ""))
         if not self._lockstep:
             self._thread = threading.Thread(target=self._realtime_loop, name="arm_sim_pacer",
                                             daemon=True)
@@ -229,6 +289,7 @@ class ArmSimNode(Node):
         self._t_start = time.monotonic()
         self._cmd = (self._zero, self._t_start, 0)
         self._timed_out = False
+        self._answered.clear()
         self._publish_state_locked(self.cfg.q0, self.cfg.dq0, self._zero)
 
     def _publish_state_locked(self, q, dq, effort) -> None:
@@ -289,9 +350,11 @@ class ArmSimNode(Node):
                 self.get_logger().info(f"realtime_priority {prio} not permitted ({exc}): "
                                        "normal scheduling")
         stats = self.stats
+        stop = self._stop
+        if self._handshake:
+            self._await_first_answer(stop)
         with self._lock:
             pacer = Pacer(self._dt)
-        stop = self._stop
         while not stop.is_set():
             pacer.wait()
             with self._lock:
@@ -307,6 +370,26 @@ class ArmSimNode(Node):
                 stats.late_steps = pacer.late
                 stats.resyncs = pacer.resyncs
                 stats.max_late = pacer.max_late
+
+    def _await_first_answer(self, stop: threading.Event) -> None:
+        """Realtime: start the clock at the controller's answer to state 0 (module doc, step 3)."""
+        t0 = time.monotonic()
+        answered = False
+        while not stop.is_set() and time.monotonic() - t0 < _FIRST_ANSWER_MAX_S:
+            if self._answered.wait(_SPIN_SLICE_S):
+                answered = True
+                break
+        with self._lock:
+            now = time.monotonic()
+            self._t_start = now                     # wall time of the run from here
+            if not answered:
+                self._cmd = (self._cmd[0], now, self._cmd[2])
+        if answered:
+            self.get_logger().info(f"state 0 answered after {now - t0:.3f} s: the clock starts")
+        elif not stop.is_set():
+            self.get_logger().warning(
+                f"no answer to state 0 within {_FIRST_ANSWER_MAX_S:g} s: the clock starts anyway "
+                "(a controller does not answer an initial state outside its bounds)")
 
     # -- callbacks (executor thread) --------------------------------------------------------------
 
@@ -350,6 +433,8 @@ class ArmSimNode(Node):
             if self._awaiting:
                 stats.add_latency(now - self._published_at)
                 self._awaiting = False
+                if self._k == 0:
+                    self._answered.set()
                 if self._lockstep and self._running:
                     self._advance_locked(tau)
 
@@ -368,17 +453,25 @@ class ArmSimNode(Node):
             self._advance_locked(self._torque_locked(time.monotonic()))
 
     def _on_start(self, request, response):
-        if self._started:
+        if self._started or self._start_requested:
             response.success = False
             response.message = "the run has already started"
         elif self._stop is None or self._stop.is_set():
             response.success = False
             response.message = "the node is not ready (starting up or shutting down)"
         else:
-            self._start_run()
+            self._start_requested = True
+            self._wait_t0 = time.monotonic()
+            self.tick()
             response.success = True
-            response.message = f"run started ({self.cfg.clock} clock, sim time 0)"
-            self.get_logger().info(response.message)
+            if self._started:
+                response.message = f"run started ({self.cfg.clock} clock, sim time 0)"
+            else:
+                response.message = (
+                    f"run starts ({self.cfg.clock} clock, sim time 0) once every reader and "
+                    f"writer has matched (at most {self.cfg.wait_for_controller:g} s): "
+                    + self.peers_matched()[1])
+                self.get_logger().info(response.message)
         return response
 
     def _on_reset(self, request, response):

@@ -76,11 +76,14 @@ PARAMETERS: tuple[Param, ...] = (
           "lockstep only: wall time to wait for the answer to a state before stepping with the "
           "held command (counted); 0 waits forever"),
     Param("wait_for_controller", "double", 10.0, "s",
-          "before the run starts, wait up to this long for a command publisher and a "
-          "JointState subscriber; 0 starts at once"),
+          "before state 0, wait up to this long for a controller (a node publishing commands "
+          "and reading JointStates) with every JointState and /clock reader and command "
+          "writer in the graph matched (counted from ~/start with wait_for_start); then "
+          "start anyway. 0 starts at once"),
     Param("wait_for_start", "bool", False, "",
           "do not start by itself: wait (without limit) for a call of ~/start "
-          "(std_srvs/Trigger), the launcher's start signal; wait_for_controller is then unused"),
+          "(std_srvs/Trigger), the launcher's start signal; the run then starts as soon as "
+          "the controller has matched (wait_for_controller)"),
     Param("disturbance", "string[]", list(PAPER_DISTURBANCE), "N m",
           "d(t) added to the commanded torque, one expression per joint or one for all "
           "(whitelist grammar); [] for none. Default: Section 4 of the paper"),

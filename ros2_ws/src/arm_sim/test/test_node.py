@@ -215,3 +215,5 @@ def test_wait_for_start_holds_the_run_until_the_start_service(sim_process, peer_
     assert sim.wait(timeout=30.0) == 0, sim.log()
     peer.wait_for(lambda p: p.states and p.states[-1][1] >= 0.3 - 1e-9, 5.0, "the last state")
     assert min(s[1] for s in peer.states) < 0.05  # the run began at sim time 0
+    # the peer never answers state 0: the realtime clock started anyway after a bounded wait
+    assert "no answer to state 0" in sim.log(), sim.log()

@@ -1,0 +1,181 @@
+"""State 0 is not lost at the start of a run, and the realtime clock waits for its answer.
+
+The race this guards against (seen in ``scripts/start_system.py`` runs): the
+simulator started while the controller's JointState reader was in the ROS graph
+but not yet matched (or not there at all while another reader, the recorder's,
+was), so the first states went nowhere; the arm, with zero torque, left its
+velocity bound at t = 43 ms and the controller, which engages only inside the
+bounds, never stepped. Here a scripted controller creates its reader only after
+the start was asked for: the simulator must hold state 0 until that reader has
+matched, and start its realtime clock only at the answer to state 0, which the
+controller sends late on purpose. No timing is asserted, only order: nothing
+before the reader exists, state 0 first, state 1 after the answer.
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+import time
+
+import pytest
+
+pytestmark = pytest.mark.ros
+
+DT = 1e-3                 # arm_sim rate_hz default
+ANSWER_DELAY_S = 0.3      # the scripted controller answers state 0 this late
+DURATION = 0.3            # sim seconds of each run
+
+
+class _Peer:
+    """A node of this process (own context, the test's domain) recording JointStates.
+
+    ``command=True`` gives it a command publisher; :meth:`read` creates its
+    JointState reader (depth 1, as ``ftc_controller``'s; the recorder-like peer
+    gets a deep one). ``answer=True``: it answers every state with a command,
+    state 0 only after ``ANSWER_DELAY_S``.
+    """
+
+    def __init__(self, env, name, *, command=False, answer=False, deep=False):
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.signals import SignalHandlerOptions
+        from std_msgs.msg import Float64MultiArray
+        from std_srvs.srv import Trigger
+
+        from ftc_msgs_py import names, qos
+
+        os.environ["ROS_DOMAIN_ID"] = env["ROS_DOMAIN_ID"]
+        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = env["ROS_AUTOMATIC_DISCOVERY_RANGE"]
+        self.ctx = Context()
+        rclpy.init(context=self.ctx, domain_id=int(env["ROS_DOMAIN_ID"]),
+                   signal_handler_options=SignalHandlerOptions.NO)
+        self.node = rclpy.create_node(name, context=self.ctx)
+        self.lock = threading.Lock()
+        self.states: list[tuple[float, float]] = []   # (monotonic receive time, stamp)
+        self.answered_at: float | None = None          # when state 0 was answered
+        self.answer = answer
+        self.deep = deep
+        self.sub = None
+        self._msg = Float64MultiArray
+        self.pub = (self.node.create_publisher(Float64MultiArray, names.TOPIC_COMMANDS,
+                                               qos.profile(names.TOPIC_COMMANDS))
+                    if command else None)
+        self._start = self.node.create_client(Trigger, f"/{names.NODE_SIM}/start")
+        self._trigger = Trigger
+        self.executor = SingleThreadedExecutor(context=self.ctx)
+        self.executor.add_node(self.node)
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self):
+        try:
+            while self.ctx.ok():
+                self.executor.spin_once(timeout_sec=0.05)
+        except Exception:  # noqa: BLE001 - the context is gone
+            pass
+
+    def read(self) -> None:
+        """Create the JointState reader now."""
+        from sensor_msgs.msg import JointState
+
+        from ftc_msgs_py import names, qos
+
+        prof = (qos.recorder_profile if self.deep else qos.latest_profile)(names.TOPIC_JOINT_STATES)
+        self.sub = self.node.create_subscription(JointState, names.TOPIC_JOINT_STATES,
+                                                 self._on_state, prof)
+
+    def _on_state(self, msg) -> None:
+        from ftc_msgs_py.convert import stamp_to_sec
+
+        t = stamp_to_sec(msg.header.stamp)
+        with self.lock:
+            self.states.append((time.monotonic(), t))
+        if self.answer:
+            if t == 0.0:
+                time.sleep(ANSWER_DELAY_S)        # a slow first step
+                with self.lock:
+                    self.answered_at = time.monotonic()
+            cmd = self._msg()
+            cmd.data = [0.0, 0.0]
+            self.pub.publish(cmd)
+
+    def snapshot(self) -> list[tuple[float, float]]:
+        with self.lock:
+            return list(self.states)
+
+    def call_start(self, timeout: float = 30.0):
+        if not self._start.wait_for_service(timeout_sec=timeout):
+            raise TimeoutError("no /arm_sim/start service")
+        future = self._start.call_async(self._trigger.Request())
+        deadline = time.monotonic() + timeout
+        while not future.done() and time.monotonic() < deadline:
+            time.sleep(0.01)
+        return future.result()
+
+    def close(self) -> None:
+        import rclpy
+
+        rclpy.try_shutdown(context=self.ctx)
+        self._thread.join(timeout=5)
+        self.node.destroy_node()
+
+
+def _wait(predicate, timeout: float, what: str):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return
+        time.sleep(0.02)
+    raise TimeoutError(f"timed out waiting for {what}")
+
+
+@pytest.fixture
+def peers(ros_env):
+    made = []
+
+    def make(name, **kw) -> _Peer:
+        p = _Peer(ros_env, name, **kw)
+        made.append(p)
+        return p
+
+    yield make
+    for p in made:
+        p.close()
+
+
+@pytest.mark.parametrize("how", ["wait_for_start", "wait_for_controller"])
+def test_state_0_waits_for_the_controllers_reader_and_the_clock_for_its_answer(
+        sim_process, peers, how):
+    recorder = peers("fake_recorder", deep=True)
+    recorder.read()                            # one reader matched: not enough
+    ctl = peers("fake_controller", command=True, answer=True)   # no reader yet
+    params = {"clock": "realtime", "duration": DURATION, "wait_for_controller": 60.0}
+    if how == "wait_for_start":
+        params["wait_for_start"] = True
+    sim = sim_process(**params)
+    _wait(lambda: recorder.sub.get_publisher_count() > 0 and ctl.pub.get_subscription_count() > 0,
+          60.0, "the simulator to match the peers")
+    if how == "wait_for_start":
+        res = ctl.call_start()
+        assert res.success, res.message
+    time.sleep(1.0)                            # time enough for a start that does not wait
+    assert not recorder.snapshot(), "the run started without the controller's reader: " + sim.log()
+
+    ctl.read()
+    assert sim.wait(timeout=60.0) == 0, sim.log()
+    _wait(lambda: recorder.snapshot() and recorder.snapshot()[-1][1] >= DURATION - 1e-9, 10.0,
+          "the recorder to get the last state")
+    log = sim.log()
+    assert "controller found" in log and "state 0 answered" in log, log
+    got = ctl.snapshot()
+    assert got and got[0][1] == 0.0, f"the controller's first state is t = {got[:1]}: {log}"
+    # the recorder (deep, reliable) has every state once, on the 1 ms grid from 0
+    rec = recorder.snapshot()
+    steps = [round(t / DT) for _, t in rec]
+    assert steps == list(range(round(DURATION / DT) + 1)), steps[:10]
+    assert all(abs(t - k * DT) < 1e-9 for (_, t), k in zip(rec, steps))
+    # the clock started at the answer to state 0: state 1 came after it (same host clock)
+    assert ctl.answered_at is not None
+    assert rec[1][0] > ctl.answered_at, (rec[:2], ctl.answered_at)
