@@ -337,7 +337,8 @@ def _scenario_specs() -> list[ParamSpec]:
         "must be finite, without a pole between grid points, lo < hi for every pair and the "
         "reference strictly inside the position bounds, or the set is refused; 0 disables",
         unit="s", eq="control_law.md sections 2, 4", range=(0.0, 600.0), group="constraints",
-        notes="cost about 10 ms per 60 s of horizon (one request or start-up)"))
+        notes="a 60 s horizon takes about 13 ms per request or start-up (measured; it grows "
+              "linearly with the horizon)"))
     specs += [
         ParamSpec("rbf.grid", "integer array", [3, 3, 3, 3],
                   "RBF centres per input dimension of Z = [q, q'] (a full grid: 81 neurons)",

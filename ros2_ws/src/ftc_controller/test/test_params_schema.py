@@ -199,3 +199,63 @@ def test_descriptor_text_states_unit_equation_and_open_ends():
     from ftc_controller.core.presets import OPTION_DEFAULTS, preset
     assert schema.SPECS["inv_je_max"].default == preset(schema.DEFAULT_PRESET)["options"]["inv_je_max"]
     assert math.isinf(OPTION_DEFAULTS["inv_je_max"])
+
+
+# --- the up-front check over check_horizon (rule signals_hold_over_horizon) ----------------
+
+_HORIZON_REFUSALS = [
+    # d/dt exp(1000 t) overflows once 1000 t > 709.78 - ln 1000 = 702.875: at t = 0.703 s
+    ({"constraints.position.hi": ["0.45 + 0.1*sin(t)", "exp(1000*t)"]},
+     "constraints.position.hi[1]: time derivative not finite at t = 0.703 s (inf, joint 2); "
+     "checked over check_horizon = 60 s from t = 0 s (constraints.position.hi = 'exp(1000*t)')"),
+    # lo = t - 2.8 reaches hi = 1 at t = 3.8 s
+    ({"constraints.velocity.lo": ["-1", "t - 2.8"], "constraints.velocity.hi": ["1"]},
+     "constraints.velocity: lo >= hi for joint 2 at t = 3.8 s (1 >= 1); checked over "
+     "check_horizon = 60 s from t = 0 s (lo = 't - 2.8', hi = '1')"),
+    # 0.3 + 0.1 t meets 0.45 + 0.1 sin t between t = 2.267 s and 2.268 s
+    ({"reference": ["0.5*sin(t)", "0.3 + 0.1*t"]},
+     "reference[1]: leaves the position bounds at t = 2.268 s (y_d = 0.5268 not strictly inside "),
+    # 1/(t - 5)**2 is infinite on the grid point t = 5 s
+    ({"constraints.tracking.hi": ["0.1 + 1/(t - 5)**2"]},
+     "constraints.tracking.hi: not finite at t = 5 s (inf, joint 1)"),
+    # a pole between the grid points 5.000 and 5.001 s
+    ({"constraints.tracking.hi": ["2 + 0.001/(t - 5.0005)"]},
+     "constraints.tracking.hi: a pole or a change faster than the 0.001 s check grid between "
+     "t = 5 s and 5.001 s"),
+]
+
+
+@pytest.mark.parametrize("changes,message", _HORIZON_REFUSALS, ids=[m[:40] for _, m in _HORIZON_REFUSALS])
+def test_check_refuses_signals_that_fail_within_the_horizon(changes, message):
+    result = schema.check(_values(**changes))
+    assert not result.ok
+    assert result.reason.startswith(message), result.reason
+
+
+def test_check_horizon_bounds_the_check_and_zero_disables_it():
+    pole = {"constraints.tracking.hi": ["0.1 + 1/(t - 5)**2"]}
+    assert schema.check(_values(check_horizon=4.9, **pole)).ok      # [0, 4.9] s holds
+    assert not schema.check(_values(check_horizon=5.0, **pole)).ok
+    assert schema.check(_values(check_horizon=0.0, **pole)).ok      # disabled
+    assert "check_horizon: 600.1 is out of range" in schema.check(_values(check_horizon=600.1)).reason
+    assert "check_horizon: -1.0 is out of range" in schema.check(_values(check_horizon=-1.0)).reason
+
+
+def test_horizon_starts_at_the_latest_state_time():
+    # lo = t - 2.8 < hi = 1 until t = 3.8 s: from t = 1 s a 2 s horizon holds, a 3 s one does not
+    v = _values(**{"constraints.velocity.lo": ["-1", "t - 2.8"], "constraints.velocity.hi": ["1"]},
+                check_horizon=2.0)
+    assert schema.check(v, t=1.0).ok
+    bad = schema.check({**v, "check_horizon": 3.0}, t=1.0)
+    assert "lo >= hi for joint 2 at t = 3.8 s" in bad.reason and "from t = 1 s" in bad.reason
+
+
+def test_horizon_check_runs_when_a_signal_or_the_horizon_changes_only():
+    pole = _values(check_horizon=60.0, **{"constraints.tracking.hi": ["0.1 + 1/(t - 5)**2"]})
+    assert schema.check(pole, changed={"k2"}).ok                    # accepted before: not re-checked
+    assert not schema.check(pole, changed={"check_horizon"}).ok
+    assert not schema.check(pole, changed={"constraints.tracking.hi"}).ok
+
+
+def test_paper_defaults_pass_the_longest_horizon():
+    assert schema.check(_values(check_horizon=600.0)).ok
