@@ -3,9 +3,20 @@
 Deadline ``k`` is ``t0 + k * period`` (never ``now + period``), so a late step
 does not push the schedule: the next one is simply due sooner. A step is
 *late* when it starts more than ``late_threshold`` after its deadline. After
-a stall longer than ``resync_after`` (the process was stopped, the machine
-swapped) the schedule is re-anchored instead of bursting through the missed
-steps; each re-anchor is counted in ``resyncs``.
+a stall longer than ``resync_after`` (the process was descheduled, stopped,
+the machine swapped) the schedule is re-anchored instead of bursting through
+the missed steps; each re-anchor is counted in ``resyncs``.
+
+Why re-anchor after only :data:`RESYNC_AFTER_S` (2 ms): the steps of a burst
+follow each other within microseconds, so no command can answer them; a
+burst of ``m`` steps is ``m`` periods of the plant running open loop on the
+held torque, and after ``command_timeout`` on zero torque. A realtime run
+(18:17, 13 Dec) lost its arm that way: a 50 ms stall of the simulator
+process, then 50 back-to-back steps on a stale command and zero torque,
+while the controller was answering in time. A simulator that falls behind
+should slow the simulated world down (as Gazebo's real-time factor does),
+not fast-forward it open loop: sim time then lags the wall clock by the
+stall, which the rate in the statistics shows.
 
 Sleeping: ``time.sleep`` to ``spin`` seconds before the deadline, then a
 short busy wait. On Linux the calling thread's timer slack (50 us by default)
@@ -20,10 +31,12 @@ import ctypes
 import sys
 import time
 
-__all__ = ["Pacer", "tighten_timer_slack", "LATE_THRESHOLD_S"]
+__all__ = ["Pacer", "tighten_timer_slack", "LATE_THRESHOLD_S", "RESYNC_AFTER_S"]
 
 #: A step that starts later than this after its deadline is late [s].
 LATE_THRESHOLD_S = 5e-4
+#: A step later than this re-anchors the schedule (module doc) [s].
+RESYNC_AFTER_S = 2e-3
 _PR_SET_TIMERSLACK = 29
 
 
@@ -56,7 +69,7 @@ class Pacer:
     """
 
     def __init__(self, period: float, *, late_threshold: float = LATE_THRESHOLD_S,
-                 spin: float = 0.0, resync_after: float = 0.1, clock=time.monotonic,
+                 spin: float = 0.0, resync_after: float = RESYNC_AFTER_S, clock=time.monotonic,
                  sleep=time.sleep):
         if not period > 0:
             raise ValueError(f"period must be > 0, got {period!r}")

@@ -11,7 +11,7 @@ Keys of :meth:`RunStats.as_dict` (counts since the run started or was reset):
 ``target_rate_hz``          the ``rate_hz`` parameter
 ``late_steps``, ``late_pct`` realtime: steps started > 0.5 ms after their deadline
 ``max_late_us``             realtime: the latest step start past its deadline [us]
-``resyncs``                 realtime: schedule re-anchored after a stall > 0.1 s
+``resyncs``                 realtime: schedule re-anchored after a stall > 2 ms (pacing)
 ``commands``                valid commands received
 ``dropped``                 commands dropped (total); by reason in ``dropped_nonfinite``
                             (a NaN or inf value) and ``dropped_length`` (wrong length)

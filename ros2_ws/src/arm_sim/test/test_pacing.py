@@ -47,6 +47,19 @@ def test_a_long_stall_reanchors_instead_of_bursting():
     assert clock.now == pytest.approx(100.0 + 2e-3 + 0.5 + 2e-3)
 
 
+def test_a_few_milliseconds_stall_does_not_run_the_plant_open_loop():
+    # 5 ms late: bursting would take 5 steps back to back, none of them answerable by a command
+    clock = FakeClock(overshoots=[0.0, 0.005, 0.0, 0.0])
+    pacer = Pacer(1e-3, clock=clock, sleep=clock.sleep)
+    starts = []
+    for _ in range(4):
+        pacer.wait()
+        starts.append(clock.now)
+    assert pacer.resyncs == 1
+    gaps = [b - a for a, b in zip(starts, starts[1:])]
+    assert gaps[1] == pytest.approx(1e-3) and gaps[2] == pytest.approx(1e-3)
+
+
 def test_pacer_rejects_a_non_positive_period():
     with pytest.raises(ValueError, match="period"):
         Pacer(0.0)
