@@ -139,6 +139,34 @@ def test_bounds_change_refused_when_the_current_state_would_be_outside(running):
     assert r.successful, r.reason
 
 
+def test_signals_failing_within_the_check_horizon_are_refused_with_the_reason(running):
+    proc, probe, client = running
+    # ftc_param.py set (set_parameters): d/dt exp(1000 t) overflows at t = 0.703 s
+    results = client.set(NODE, [_p("constraints.position.hi", ["0.45 + 0.1*sin(t)", "exp(1000*t)"])])
+    assert not results[0].successful
+    assert results[0].reason.startswith(
+        "constraints.position.hi[1]: time derivative not finite at t = 0.703 s (inf, joint 2)"), \
+        results[0].reason
+    assert _get(client, "constraints.position.hi") == ["0.45 + 0.1*sin(t)"]
+    # lo = t - 2.8 reaches hi = 1 at t = 3.8 s
+    r = client.set_atomically(NODE, [_p("constraints.velocity.lo", ["-1", "t - 2.8"]),
+                                     _p("constraints.velocity.hi", ["1"])])
+    assert not r.successful
+    assert r.reason.startswith("constraints.velocity: lo >= hi for joint 2 at t = 3.8 s (1 >= 1)"), r.reason
+    # 0.3 + 0.1 t leaves 0.45 + 0.1 sin t at t = 2.268 s
+    r = client.set_atomically(NODE, [_p("reference", ["0.5*sin(t)", "0.3 + 0.1*t"])])
+    assert not r.successful and r.reason.startswith("reference[1]: leaves the position bounds at "
+                                                    "t = 2.268 s"), r.reason
+    # a pole at t = 5 s: beyond a 4 s horizon it is accepted; raising the horizon over it is refused
+    assert client.set_atomically(NODE, [_p("check_horizon", 4.0)]).successful
+    pole = _p("constraints.tracking.hi", ["0.1 + 1/(t - 5)**2"])
+    assert client.set_atomically(NODE, [pole]).successful
+    r = client.set_atomically(NODE, [_p("check_horizon", 60.0)])
+    assert not r.successful and r.reason.startswith(
+        "constraints.tracking.hi: not finite at t = 5 s (inf, joint 1)"), r.reason
+    assert _get(client, "check_horizon") == 4.0
+
+
 def test_preset_sets_its_gains_unless_overridden_in_the_same_request(running):
     proc, probe, client = running
     assert all(r.successful for r in client.set(NODE, [_p("k2", 9.0), _p("k4", 9.0)]))
@@ -151,7 +179,11 @@ def test_bad_parameters_file_stops_the_node_with_the_reason(ros_env, tmp_path):
     for body, words in (({"k2": 7, "p": 0.5}, ["k2", "7.0"]),
                         ({"p": 1.5}, ["p", "1.5"]),
                         ({"constraints": {"position": {"hi": ["exec(t)"]}}},
-                         ["constraints.position.hi[0]", "exec"])):
+                         ["constraints.position.hi[0]", "exec"]),
+                        # parses, holds at t = 0, but its derivative overflows at t = 0.703 s
+                        ({"constraints": {"position": {"hi": ["0.45 + 0.1*sin(t)", "exp(1000*t)"]}}},
+                         ["constraints.position.hi[1]: time derivative not finite at t = 0.703 s "
+                          "(inf, joint 2)", "check_horizon = 60 s"])):
         f = tmp_path / "bad.yaml"
         f.write_text(yaml.safe_dump({"ftc_controller": {"ros__parameters": body}}))
         proc = ControllerProcess(ros_env, params_file=f)
@@ -160,6 +192,8 @@ def test_bad_parameters_file_stops_the_node_with_the_reason(ros_env, tmp_path):
         assert "invalid parameters" in out
         for w in words:
             assert w in out, (w, out)
+        lines = [line for line in out.splitlines() if "invalid parameters" in line]
+        assert len(lines) == 1 and all(w in lines[0] for w in words), out   # one line says it all
 
 
 def test_a_late_parameter_events_reader_is_sent_every_parameter(running):
