@@ -799,6 +799,13 @@ def markdown_text() -> str:
         "logged, and counted as `rbf_resets` in the stats).",
         "- A change of the position or velocity bounds that would put the current state "
         "outside them is refused.",
+        "- A change of the reference, a bound or `check_horizon` is checked over "
+        "`[t, t + check_horizon]` (`t` the latest state's stamp, 0 at start-up; a 1 ms grid, "
+        "`ftc_controller.core.signal_check`): a value or analytic derivative that is not finite, "
+        "a pole between grid points, `lo >= hi`, or the reference on or outside the position "
+        "bounds refuses it, e.g. `constraints.velocity: lo >= hi for joint 2 at t = 3.8 s "
+        "(1 >= 1)`. At start-up such a parameters file stops the node (exit 2, one line). "
+        "Beyond the horizon the law's non-finite torque is still dropped (and counted).",
         "- A ROS double parameter refuses an integer value (`ros2 param set ... k2 7` fails "
         "on any ROS 2; write `7.0`).",
         "",
