@@ -301,11 +301,17 @@ class ArmSimNode(Node):
         self._pub_clock.publish(self._clock_wire.fill(t))
 
     def _torque_locked(self, now: float) -> tuple:
-        """The command to apply now: the held one, or zero once it is too old."""
+        """The command to apply now: the held one, or zero once it is too old.
+
+        The age is counted in sim time, the steps since the command arrived, in
+        both clocks: a controller that had no new state to answer (the
+        simulator itself stalled and re-anchored its schedule, see
+        ``arm_sim.pacing``) has not gone silent.
+        """
         tau, received, k_received = self._cmd
         timeout = self.cfg.command_timeout
         if timeout > 0:
-            age = (self._k - k_received) * self._dt if self._lockstep else now - received
+            age = (self._k - k_received) * self._dt
             if age > timeout:
                 if not self._timed_out:
                     self._timed_out = True
