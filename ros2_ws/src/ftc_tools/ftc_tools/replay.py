@@ -269,6 +269,8 @@ class ReplayInput:
     """What the replay reads of a bag: the stepped states and the recorded answers.
 
     ``t``, ``q``, ``dq``: the states the controller stepped (``(S,)``, ``(S, n)``);
+    ``effort``: their reported applied torque (``(S, n)``, NaN where the bag has
+    no JointState for a step; the law's option ``applied_torque`` reads it);
     ``fresh``: True where the recorded controller (re)started its state;
     ``recorded``: the recorded trace on those steps (diagnostics fields);
     ``from_diag``: steps whose state came from the diagnostics (no JointState).
@@ -284,6 +286,7 @@ class ReplayInput:
     from_diag: int = 0
     notes: list = field(default_factory=list)
     source: str = "diagnostics"
+    effort: np.ndarray | None = None
 
 
 def _reorder(names_in_bag, joints):
@@ -304,18 +307,20 @@ def replay_input(bag: bag_reader.Bag, history: ParameterHistory | None = None) -
     diag = bag.topic(names.TOPIC_DIAGNOSTICS)
     notes: list[str] = []
     stamps = np.zeros(0)
-    pos = vel = np.zeros((0, n))
+    pos = vel = eff = np.zeros((0, n))
     if js is not None and js.count:
         idx = _reorder(js.fields["names"], joints)
         stamps = js.fields["stamp"]
         pos, vel = js.fields["position"][:, idx], js.fields["velocity"][:, idx]
+        eff = js.fields["effort"]
+        eff = eff[:, idx] if eff.ndim == 2 and eff.shape[1] >= n else np.full(pos.shape, np.nan)
     trace = bag_reader.trace_from_diagnostics(diag) if diag is not None and diag.count else {}
     if trace and "t" in trace and "flags" in trace:
-        return _from_diagnostics(trace, stamps, pos, vel, joints, history, notes)
-    return _from_commands(bag, stamps, pos, vel, joints, history, notes)
+        return _from_diagnostics(trace, stamps, pos, vel, eff, joints, history, notes)
+    return _from_commands(bag, stamps, pos, vel, eff, joints, history, notes)
 
 
-def _from_diagnostics(trace, stamps, pos, vel, joints, history, notes) -> ReplayInput:
+def _from_diagnostics(trace, stamps, pos, vel, eff, joints, history, notes) -> ReplayInput:
     flags = np.nan_to_num(trace["flags"]).astype(np.int64)
     engaged = (flags & _ENGAGED) != 0
     rows = np.nonzero(engaged)[0]
@@ -334,6 +339,7 @@ def _from_diagnostics(trace, stamps, pos, vel, joints, history, notes) -> Replay
     t = trace["t"][rows]
     q = trace["q"][rows].astype(float).copy()
     dq = trace["dq"][rows].astype(float).copy()
+    effort = np.full(q.shape, np.nan)
     from_diag = t.size
     if stamps.size:
         order = np.argsort(stamps, kind="stable")
@@ -342,6 +348,7 @@ def _from_diagnostics(trace, stamps, pos, vel, joints, history, notes) -> Replay
         hit = s_sorted[k] == t
         src = order[k[hit]]
         q[hit], dq[hit] = pos[src], vel[src]
+        effort[hit] = eff[src]
         from_diag = int((~hit).sum())
     if from_diag:
         notes.append(f"{from_diag} of {t.size} stepped states have no JointState in the bag: "
@@ -349,10 +356,10 @@ def _from_diagnostics(trace, stamps, pos, vel, joints, history, notes) -> Replay
     recorded = {name: np.asarray(v)[rows] for name, v in trace.items()}
     recorded["floored"] = (flags[rows] & _FLOORED) != 0
     return ReplayInput(t=t, q=q, dq=dq, fresh=fresh, recorded=recorded, joints=joints,
-                       history=history, from_diag=from_diag, notes=notes)
+                       history=history, from_diag=from_diag, notes=notes, effort=effort)
 
 
-def _from_commands(bag, stamps, pos, vel, joints, history, notes) -> ReplayInput:
+def _from_commands(bag, stamps, pos, vel, eff, joints, history, notes) -> ReplayInput:
     cmds = bag.topic(names.TOPIC_COMMANDS)
     if stamps.size == 0 or cmds is None or not cmds.count:
         raise ReplayError("the bag has neither the controller's diagnostics nor joint states and "
@@ -367,7 +374,8 @@ def _from_commands(bag, stamps, pos, vel, joints, history, notes) -> ReplayInput
     recorded = {"t": t, "q": pos[:m], "dq": vel[:m], "tau": tau[:m, :len(joints)],
                 "tau_cmd": tau[:m, :len(joints)]}
     return ReplayInput(t=t, q=pos[:m].copy(), dq=vel[:m].copy(), fresh=fresh, recorded=recorded,
-                       joints=joints, history=history, notes=notes, source="commands")
+                       joints=joints, history=history, notes=notes, source="commands",
+                       effort=eff[:m].copy())
 
 
 # --- one pass --------------------------------------------------------------------------------
@@ -467,14 +475,17 @@ def replay_pass(inp: ReplayInput, overrides: dict | None = None, switches: list 
                               what=what + f" after the retune at t = {r.stamp:.6g} s")
             pending += 1
         law = settings.law
-        sample = law.signals.sample(t)
+        sample = law.signals.sample_row(t)      # as the node's loop: the law's float path
         if inp.fresh[k] or state is None:
             state = init_state(t, q, dq, law, sample)
             state_key = settings.rbf_key
         elif settings.rbf_key != state_key:
             state = dataclasses.replace(state, W_hat=np.zeros((law.rbf.size, n)))
             state_key = settings.rbf_key
-        tau_cmd, nxt, d = step(t, q, dq, state, law, sample)
+        applied = None
+        if inp.effort is not None and np.all(np.isfinite(inp.effort[k])):
+            applied = inp.effort[k].tolist()    # what the node passes (option applied_torque)
+        tau_cmd, nxt, d = step(t, q.tolist(), dq.tolist(), state, law, sample, applied=applied)
         tau = np.clip(tau_cmd, -settings.torque_limit, settings.torque_limit)
         if not np.all(np.isfinite(tau)):
             nonfinite += 1
