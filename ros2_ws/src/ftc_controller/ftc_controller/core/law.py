@@ -44,6 +44,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from operator import itemgetter
 
 import numpy as np
 
@@ -471,6 +472,9 @@ _NDIAG = 14                      # eps1 ... Wphi: the diagnostics, in DIAG_JOINT
 _U, _NEXT, _RW, _FL = 14, (15, 16, 17, 18), 19, 20   # u; next xi, zeta1, zeta2, a_d; v2/J2; floored
 
 
+_ELEMENTWISE_GAINS = itemgetter("k1", "k2", "k3", "k4", "k5", "omega", "gamma", "p")
+
+
 def _elementwise(config, g, q, dq, s, xi, z1, z2, a_d, Wphi):
     """Everything of the law that is element-wise per joint (floats or ``(..., n)`` arrays).
 
@@ -481,8 +485,7 @@ def _elementwise(config, g, q, dq, s, xi, z1, z2, a_d, Wphi):
     opts = config.options
     dt = config.dt
     ftc = config.ftc
-    k1, k2, k3, k4, k5, omega, gamma, p = (g[name] for name in ("k1", "k2", "k3", "k4", "k5", "omega",
-                                                                 "gamma", "p"))
+    k1, k2, k3, k4, k5, omega, gamma, p = _ELEMENTWISE_GAINS(g)
     eps1, eps_r, e1, eps_e, eps2, J2, P2t, a, floored, J1, inv_je = _joint_terms(
         config.tracking_map, q, dq, s, k2, opts["inv_je_max"], opts["margin_floor"])
     if opts["omega_rate"] > 0.0:                    # eq. 15, time constant stretched to the rate (issue 7)
