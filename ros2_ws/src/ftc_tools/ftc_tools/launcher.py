@@ -12,16 +12,29 @@ terminal reaches the launcher only, and its output in
    reports its publishers matched;
 3. the simulator (``wait_for_start:=true``: it takes no step before the
    start signal), until its endpoints are in the graph and the recorder
-   reports its publishers matched; then 0.5 s for the simulator and the
-   controller to match each other (the graph shows endpoints, not matches),
-   and the start signal: a call of ``/arm_sim/start`` (``std_srvs/Trigger``).
-   A simulator without that service starts by itself once it has matched a
-   command publisher and a JointState subscriber (``wait_for_controller``),
-   which races with the recorder; the analysis reports a bag that starts
-   late (``loop.recorded_from``).
+   reports its publishers matched; then the start signal: a call of
+   ``/arm_sim/start`` (``std_srvs/Trigger``).
+
+What the launcher sees in *its* graph says nothing about what the simulator
+and the controller have matched of each other: runs were seen where, at the
+start signal, the simulator's own graph did not show the controller at all
+(discovery under load can take more than a second), so the first states went
+nowhere, the arm fell out of its bounds at t = 43 ms and the controller, which
+engages only inside them, never stepped. No sleep here fixes that. The
+simulator does, for every way of starting it (``arm_sim.node``, module doc):
+it publishes state 0 only once every JointState and ``/clock`` reader and
+every command writer in its graph has matched and a controller is among
+them (at most ``wait_for_controller`` = ``--start-timeout`` s), and in
+realtime starts its clock only at the controller's answer to state 0. So
+the start signal goes out as soon as the recorder has the simulator, and
+``~/start`` answers at once, saying whether the run began or waits for the
+controller. A simulator without that service starts by itself under the
+same rule (``wait_for_controller``); the analysis reports a bag that starts
+late (``loop.recorded_from``).
 
 The launcher waits for the first diagnostics before it reports the run as
-started.
+started, and says so when the controller has not engaged (a state outside
+its bounds: Assumption 1).
 
 During the run it shows the elapsed sim and wall time, the live tracking
 error ``|q - y_d|`` and the violations so far (from the diagnostics, with
@@ -55,11 +68,13 @@ from pathlib import Path
 import numpy as np
 
 from ftc_msgs_py import dds, names, qos
+from ftc_msgs_py.layouts import FLAGS
 
 __all__ = ["main", "Child", "SystemRun", "parse_args"]
 
 _LOG_TAIL = 12
-_START_SETTLE_S = 0.5
+_ENGAGED = FLAGS["engaged"]
+_START_SLACK_S = 10.0     # the launcher waits this much longer than the simulator's own wait
 
 
 @dataclass
@@ -178,6 +193,7 @@ class _Monitor:
         self.violations = {"position": 0, "velocity": 0, "tracking": 0}
         self.last: dict | None = None
         self.first_at: float | None = None
+        self.engaged_steps = 0
 
     def _on_status(self, msg) -> None:
         try:
@@ -263,6 +279,9 @@ class _Monitor:
                 if state in f and lo in f and hi in f:
                     bad = np.any((f[state] - f[lo] <= 0) | (f[hi] - f[state] <= 0), axis=-1)
                     self.violations[name] += int(np.sum(bad))
+        if "flags" in f:
+            flags = np.nan_to_num(f["flags"][:, 0]).astype(np.int64)
+            self.engaged_steps += int(np.count_nonzero(flags & _ENGAGED))
         self.last = {k: v[-1] for k, v in f.items()}
         if self.keep_all:
             self.rows.append(block)
@@ -439,11 +458,9 @@ class SystemRun:
                 and m.has(names.TOPIC_COMMANDS, names.NODE_SIM, "sub")
                 and (not recording or m.recorder_matched(sim_topics))), timeout):
             return False
-        # the start signal (simulator parameter wait_for_start, service ~/start). The graph shows
-        # the endpoints, not the simulator's and the controller's matches of each other: give
-        # those the simulator's own settling time. A simulator without the service has started
-        # by itself once it saw the controller (wait_for_controller).
-        m.spin(_START_SETTLE_S)
+        # the start signal (simulator parameter wait_for_start, service ~/start). The simulator
+        # itself holds state 0 until the controller has matched (module doc); a simulator
+        # without the service has started by itself under the same rule (wait_for_controller).
         answer = None
         t0 = time.monotonic()
         while time.monotonic() - t0 < 10.0 and not self.stop_requested:
@@ -452,9 +469,16 @@ class SystemRun:
                 break
             m.spin(0.2)
         self.start_signal = answer if answer is not None else "none (the simulator starts by itself)"
-        ok = self._wait_for("ftc_controller", lambda: m.count > 0 or self._sim_done(), timeout)
+        self.say(f"[start_system] start signal: {self.start_signal}")
+        ok = self._wait_for("ftc_controller", lambda: m.count > 0 or self._sim_done(),
+                            timeout + _START_SLACK_S)
         if ok:
             self.wall_start = m.first_at or time.monotonic()
+            m.spin(0.05)
+            if m.count and not m.engaged_steps:
+                self.say("[start_system] warning: the controller has not engaged yet (its state is "
+                         "outside the position or velocity bounds, Assumption 1); see "
+                         f"{self.children['ftc_controller'].log_path}")
         return ok
 
     # -- the run ----------------------------------------------------------------------------------
@@ -648,6 +672,10 @@ def main(argv=None) -> int:
     print("=" * 72)
     if report is not None:
         print(analysis.format_summary(report))
+    m = run.monitor
+    if m is not None and m.count and not m.engaged_steps:
+        print(f"WARNING: the controller never engaged ({m.count} diagnostics, none engaged): "
+              f"its states were outside the bounds; see {run.children['ftc_controller'].log_path}")
     if run.failed:
         f = run.failed
         print(f"FAILED: {f['error']}" + (f" (log {f['log']})" if f.get("log") else ""))

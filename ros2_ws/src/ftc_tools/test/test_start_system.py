@@ -96,6 +96,33 @@ def _check_bag_against_run(out: Path):
     return counts
 
 
+def _assert_engaged_on_state_0(out: Path):
+    """The controller's first diagnostics answer state 0, engaged, and every state is in once.
+
+    Fails on the start-up race (arm_sim module doc): states published before the
+    simulator and the controller matched each other, or taken late by a starved
+    controller, leave the arm out of its bounds at t = 43 ms, and the controller
+    does not engage there (test_start_handshake shows the simulator's side alone).
+    """
+    import numpy as np
+    from ftc_msgs_py.layouts import DIAGNOSTICS, FLAGS
+
+    data = bag_reader.open_bag(out / "bag").read()
+    diag = data[names.TOPIC_DIAGNOSTICS].fields["data"]
+    t0 = float(diag[0, DIAGNOSTICS.offsets["t"][0]])
+    flags0 = int(diag[0, DIAGNOSTICS.offsets["flags"][0]])
+    assert t0 == 0.0 and flags0 & FLAGS["engaged"], (
+        f"the controller's first diagnostics: t = {t0}, flags {flags0}\n"
+        + (out / "logs" / "arm_sim.log").read_text()[-3000:]
+        + (out / "logs" / "ftc_controller.log").read_text()[-3000:])
+    # state 0 is published once: stamps strictly increasing on the 1 ms grid, from 0 (gaps, if
+    # a starved recorder lost states, are _check_bag_against_run's missing steps)
+    stamps = data[names.TOPIC_JOINT_STATES].fields["stamp"]
+    steps = np.round(stamps * 1000).astype(np.int64)
+    assert steps[0] == 0 and np.all(np.diff(steps) >= 1), np.unique(np.diff(steps))
+    assert np.allclose(stamps, steps * 1e-3, atol=1e-9)
+
+
 def _assert_same_metrics(summary, analyzed):
     for key in ("IAE", "ISE", "CE", "violations", "max_abs_tau", "steps", "completed", "bag",
                 "rate_hz", "late_steps", "latency_us", "dropped"):
@@ -117,6 +144,8 @@ def test_a_short_run_records_a_bag_whose_analysis_equals_the_runs_summary(tmp_pa
     assert summary["steps"] > 0 and summary["bag"] == str(out / "bag")
     assert "IAE" in text and "latency JointState->command" in text
     _check_bag_against_run(out)
+    _assert_engaged_on_state_0(out)
+    assert summary["run"]["start_signal"].startswith("ok"), summary["run"]["start_signal"]
     res = subprocess.run([sys.executable, str(ROOT / "scripts" / "analyze_bag.py"), str(out / "bag"),
                           "--json", str(tmp_path / "a.json"), "--no-figures"],
                          capture_output=True, text=True, timeout=120)
