@@ -204,7 +204,6 @@ def _cached(signals, t0, t1, step, max_points, keys, extra):
         if fault is not None or stop >= len(t):
             return fault
         start = stop - 1  # chunks share a point: a pole across their border is seen
-    return None
 
 
 def _first(mask: np.ndarray):
