@@ -139,8 +139,19 @@ def test_bounds_change_refused_when_the_current_state_would_be_outside(running):
     assert r.successful, r.reason
 
 
-def test_signals_failing_within_the_check_horizon_are_refused_with_the_reason(running):
+def test_signals_failing_within_the_check_horizon_are_refused_with_the_reason(
+        running, ros_env, monkeypatch, capsys):
+    from ftc_tools.param_client import main as ftc_param
+
     proc, probe, client = running
+    # the command line (scripts/ftc_param.py set) says why, the ros2 param way, and exits 1
+    monkeypatch.setenv("ROS_DOMAIN_ID", ros_env["ROS_DOMAIN_ID"])
+    capsys.readouterr()
+    assert ftc_param(["--timeout", "20", "set", NODE, "constraints.tracking.hi",
+                      "['2 + 0.001/(t - 5.0005)']"]) == 1
+    assert capsys.readouterr().err.startswith(
+        "Setting parameter failed: constraints.tracking.hi: a pole or a change faster than the "
+        "0.001 s check grid between t = 5 s and 5.001 s")
     # ftc_param.py set (set_parameters): d/dt exp(1000 t) overflows at t = 0.703 s
     results = client.set(NODE, [_p("constraints.position.hi", ["0.45 + 0.1*sin(t)", "exp(1000*t)"])])
     assert not results[0].successful
