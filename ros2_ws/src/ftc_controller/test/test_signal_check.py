@@ -163,3 +163,12 @@ def test_check_grid_of_a_huge_span_or_a_tiny_step_is_coarsened_not_overflowed():
     assert sc.check_signals(_signals(), 0.0, 1e300, max_points=11) is None
     with pytest.raises(ValueError):
         sc.check_grid(-1e308, 1e308)
+
+
+def test_fast_sinusoids_pass_below_the_grid_nyquist_rate_and_are_refused_above():
+    # sin(w t) sampled every 1 ms: the value can run against both end derivatives only when
+    # w * 1 ms > pi (w > 3141.6 rad/s)
+    fast = _signals(velocity=(VEL[0], "1 + 0.1*sin(3000*t)"))
+    assert sc.check_signals(fast, 0.0, 60.0) is None
+    f = sc.check_signals(_signals(velocity=(VEL[0], "1 + 0.1*sin(3200*t)")), 0.0, 60.0)
+    assert (f.kind, f.key) == (sc.UNRESOLVED, "constraints.velocity.hi")

@@ -35,8 +35,11 @@ The grid
     finite at both; it is caught because the value then changes against
     the sign of its derivative at both ends (a smooth function can do that
     only by turning twice inside one step, i.e. by changing faster than
-    the grid resolves, which is refused too, with that said). A pole of
-    even order (``1/(t - a)**2``) between grid points is not caught.
+    the grid resolves, which is refused too, with that said: a sinusoid is
+    refused only above the grid's Nyquist rate, ``omega step > pi``, e.g.
+    ``sin(3200*t)`` on the 1 ms grid; ``sin(3000*t)`` passes). A pole of
+    even order (``1/(t - a)**2``) between grid points is not caught (the
+    values the grid sees there are large but finite).
 
 References
 ----------
