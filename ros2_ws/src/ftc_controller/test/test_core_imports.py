@@ -4,7 +4,7 @@ import subprocess
 import sys
 
 CORE = ("model", "expr", "signals", "scenario", "mapping", "rbf", "observer", "law", "presets", "metrics",
-        "offline")
+        "offline", "signal_check")
 
 
 def test_importing_the_core_does_not_import_rclpy_or_pybullet():
