@@ -21,10 +21,14 @@ Topics (``ftc_msgs_py.names``; QoS ``ftc_msgs_py.qos``):
 Event-driven: the subscription callback validates, steps and publishes
 (no timer, no queue: the lowest latency). A wall-clock timer (10 Hz) only
 watches for stale input and sends the stats. Runs on
-``rclpy.experimental.EventsExecutor``, spun with ``spin_once`` in the main
-thread (rclpy 7.1's ``EventsExecutor.spin()`` neither fires timers nor
-returns on a signal here); SIGINT/SIGTERM stop the loop, the final stats are
-published, then the node shuts down.
+``rclpy.experimental.EventsExecutor`` in the main thread, one
+``spin_until_future_complete(future, timeout_sec=1)`` call per second (not
+one ``spin_once`` per message: measured with ``ftc_tools.bench.spin_cost``).
+rclpy 7.1.6's executor without a timeout (``spin()``, ``spin_once()``)
+never fires timers and busy-waits a full core; with one it fires them.
+SIGINT/SIGTERM set a flag that a 20 Hz wall-clock timer turns into the
+slice's future completing, so the loop ends within about 0.1 s; the final
+stats are published, then the node shuts down.
 
 Run: ``ftc_controller [--ros-args --params-file config/ftc_controller.yaml]``.
 """
@@ -53,6 +57,10 @@ __all__ = ["ControllerNode", "main", "classify_drop"]
 
 _STATS_PERIOD = 1.0
 _WATCH_PERIOD = 0.1
+#: main(): seconds per executor call, and the period of the stop poller (the longest a
+#: signal waits before the loop ends; measured with ftc_tools.bench.spin_cost)
+_SPIN_SLICE = 1.0
+_STOP_POLL = 0.05
 
 
 def classify_drop(error: JointStateError) -> str:
@@ -328,6 +336,7 @@ def main(args=None) -> int:
     import rclpy
     from rclpy.experimental import EventsExecutor
     from rclpy.signals import SignalHandlerOptions
+    from rclpy.task import Future
 
     from .params import StartupError
 
@@ -348,6 +357,20 @@ def main(args=None) -> int:
         return 2
     executor = EventsExecutor()
     executor.add_node(controller.node)
+    # One C++ call per _SPIN_SLICE seconds, not one per message: the executor runs every
+    # event (states, /clock, timers) inside it. A signal only sets stop["signal"] (a
+    # Python handler runs between the callbacks' bytecodes); the stop poller, a timer
+    # on the executor's own thread, then completes the slice's future, which ends the
+    # slice after the current callback (set_result from a signal handler could land
+    # inside the future's own lock; from another thread it deadlocks this executor).
+    slice_done = {"future": None}
+
+    def poll_stop():
+        fut = slice_done["future"]
+        if stop["signal"] is not None and fut is not None and not fut.done():
+            fut.set_result(stop["signal"])
+
+    stop_timer = controller.node.create_timer(_STOP_POLL, poll_stop, clock=controller._wall)
     # everything built so far lives as long as the process: keep it out of the cyclic
     # collector's generations, so that its collections during the 1 kHz loop stay short
     gc.collect()
@@ -355,7 +378,8 @@ def main(args=None) -> int:
     code = 0
     try:
         while stop["signal"] is None and rclpy.ok():
-            executor.spin_once(timeout_sec=0.25)
+            slice_done["future"] = Future()
+            executor.spin_until_future_complete(slice_done["future"], timeout_sec=_SPIN_SLICE)
     except Exception as exc:  # pragma: no cover - logged, then a clean shutdown
         controller.log.error(f"executor failed: {exc!r}")
         code = 1
