@@ -46,16 +46,24 @@ Starting a run (state 0, sim time 0) without losing it:
    whether the run started or waits for the matches below).
 2. *Matches.* A message published before its reader has matched the writer is
    lost (``shared/dds/README.md``), and the ROS graph shows endpoints, not
-   matches: a node can be in the graph while its reader still misses states.
-   So state 0 goes out only once **every** ``/joint_states`` and ``/clock``
-   reader and every command writer that this node's graph shows is matched by
-   this node's writers and reader (``get_subscription_count()`` /
-   ``get_publisher_count()`` against the graph's counts), and a *controller* is
-   among them: a node that both publishes commands and reads JointStates. A
-   writer that has matched a reliable reader repairs what that reader missed
-   while its own side was still matching, so state 0 reaches it. After
-   ``wait_for_controller`` s without that (0: do not wait) the run starts
-   anyway, with a warning that lists what was missing.
+   matches; nor does one node's graph show what another's does (runs were seen
+   where, at the launcher's start signal, this node's graph did not show the
+   controller at all, or showed the controller's reader but not yet the
+   recorder's). So state 0 goes out only once
+
+   - every ``/joint_states`` and ``/clock`` reader and every command writer
+     that this node's graph shows has matched this node's endpoints
+     (``get_subscription_count()`` / ``get_publisher_count()`` against the
+     graph's counts),
+   - at least ``wait_for_readers`` JointState readers have matched (the
+     launcher passes 2: the controller's and the recorder's), and
+   - a *controller* is among them: a node, named in the graph, that both
+     publishes commands and reads JointStates.
+
+   A reliable writer that has matched a reader repairs what that reader
+   missed while its own side was still matching, so state 0 reaches it.
+   After ``wait_for_controller`` s without all that (0: do not wait) the run
+   starts anyway, with a warning giving the counts.
 3. *First answer (realtime clock).* The realtime clock starts only once the
    controller has answered state 0 (at most ``_FIRST_ANSWER_MAX_S``; a
    controller rightly does not answer an initial state outside its bounds).
@@ -240,8 +248,10 @@ class ArmSimNode(Node):
                       if i.node_name != _UNKNOWN_NODE}
         reading = {(i.node_namespace, i.node_name) for i in js}
         controllers = sorted(f"{ns.rstrip('/')}/{n}" for ns, n in commanding & reading)
-        ok = bool(controllers) and m_js >= len(js) and m_clock >= n_clock and m_cmd >= len(writers)
-        text = (f"matched {names.TOPIC_JOINT_STATES} readers {m_js}/{len(js)}, "
+        need = max(len(js), self.cfg.wait_for_readers)
+        ok = bool(controllers) and m_js >= need and m_clock >= n_clock and m_cmd >= len(writers)
+        text = (f"matched {names.TOPIC_JOINT_STATES} readers {m_js}/{len(js)} (at least "
+                f"{self.cfg.wait_for_readers}), "
                 f"{names.TOPIC_CLOCK} readers {m_clock}/{n_clock}, {names.TOPIC_COMMANDS} writers "
                 f"{m_cmd}/{len(writers)} (matched/in the graph); controller "
                 f"{', '.join(controllers) if controllers else 'none yet'}")

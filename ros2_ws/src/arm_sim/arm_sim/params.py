@@ -84,6 +84,10 @@ PARAMETERS: tuple[Param, ...] = (
           "do not start by itself: wait (without limit) for a call of ~/start "
           "(std_srvs/Trigger), the launcher's start signal; the run then starts as soon as "
           "the controller has matched (wait_for_controller)"),
+    Param("wait_for_readers", "int", 1, "",
+          "before state 0, wait (as wait_for_controller) for at least this many matched "
+          "/joint_states readers: the launcher passes 2 with its recorder, whose reader this "
+          "node's graph may not show yet when the controller's does (>= 1)"),
     Param("disturbance", "string[]", list(PAPER_DISTURBANCE), "N m",
           "d(t) added to the commanded torque, one expression per joint or one for all "
           "(whitelist grammar); [] for none. Default: Section 4 of the paper"),
@@ -134,6 +138,7 @@ class SimConfig:
     lockstep_timeout: float
     wait_for_controller: float
     wait_for_start: bool
+    wait_for_readers: int
     disturbance: tuple[str, ...]
     q0: tuple[float, ...]
     dq0: tuple[float, ...]
@@ -246,6 +251,7 @@ def load_config(values: dict) -> SimConfig:
     for name in ("joint_damping", "joint_friction"):
         need(name, lambda x: len(x) == 2 and all(t >= 0 for t in x), "needs 2 values, each >= 0")
     need("realtime_priority", lambda x: 0 <= x <= 99, "must be in 0..99")
+    need("wait_for_readers", lambda x: x >= 1, "must be >= 1")
 
     model = None
     mvals = {k.split(".", 1)[1]: v[k] for k in _BY_NAME if k.startswith("model.")}
@@ -263,6 +269,7 @@ def load_config(values: dict) -> SimConfig:
         joints=v["joints"], rate_hz=v["rate_hz"], clock=v["clock"],
         command_timeout=v["command_timeout"], lockstep_timeout=v["lockstep_timeout"],
         wait_for_controller=v["wait_for_controller"], wait_for_start=v["wait_for_start"],
+        wait_for_readers=v["wait_for_readers"],
         disturbance=v["disturbance"],
         q0=v["initial.q"], dq0=v["initial.dq"], torque_limit=v["torque_limit"], model=model,
         joint_damping=v["joint_damping"], joint_friction=v["joint_friction"],

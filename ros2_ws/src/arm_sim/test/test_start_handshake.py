@@ -145,25 +145,36 @@ def peers(ros_env):
         p.close()
 
 
-@pytest.mark.parametrize("how", ["wait_for_start", "wait_for_controller"])
-def test_state_0_waits_for_the_controllers_reader_and_the_clock_for_its_answer(
-        sim_process, peers, how):
+@pytest.mark.parametrize("how, late", [("wait_for_start", "controller"),
+                                       ("wait_for_controller", "controller"),
+                                       ("wait_for_start", "recorder")])
+def test_state_0_waits_for_the_late_reader_and_the_clock_for_the_answer(sim_process, peers,
+                                                                         how, late):
+    """``late``: whose JointState reader appears only after the start was asked for.
+
+    "controller": the recorder's reader is matched, and one matched reader must
+    not be enough. "recorder": the controller is complete, and the simulator,
+    told to wait for two readers (``wait_for_readers``, as the launcher does),
+    must wait for the recorder's too.
+    """
     recorder = peers("fake_recorder", deep=True)
-    recorder.read()                            # one reader matched: not enough
-    ctl = peers("fake_controller", command=True, answer=True)   # no reader yet
-    params = {"clock": "realtime", "duration": DURATION, "wait_for_controller": 60.0}
+    ctl = peers("fake_controller", command=True, answer=True)
+    (ctl if late == "recorder" else recorder).read()
+    params = {"clock": "realtime", "duration": DURATION, "wait_for_controller": 60.0,
+              "wait_for_readers": 2 if late == "recorder" else 1}
     if how == "wait_for_start":
         params["wait_for_start"] = True
     sim = sim_process(**params)
-    _wait(lambda: recorder.sub.get_publisher_count() > 0 and ctl.pub.get_subscription_count() > 0,
+    early = ctl if late == "recorder" else recorder
+    _wait(lambda: early.sub.get_publisher_count() > 0 and ctl.pub.get_subscription_count() > 0,
           60.0, "the simulator to match the peers")
     if how == "wait_for_start":
         res = ctl.call_start()
         assert res.success, res.message
     time.sleep(1.0)                            # time enough for a start that does not wait
-    assert not recorder.snapshot(), "the run started without the controller's reader: " + sim.log()
+    assert not early.snapshot(), f"the run started without the {late}'s reader: " + sim.log()
 
-    ctl.read()
+    (recorder if late == "recorder" else ctl).read()
     assert sim.wait(timeout=60.0) == 0, sim.log()
     _wait(lambda: recorder.snapshot() and recorder.snapshot()[-1][1] >= DURATION - 1e-9, 10.0,
           "the recorder to get the last state")

@@ -23,8 +23,11 @@ nowhere, the arm fell out of its bounds at t = 43 ms and the controller, which
 engages only inside them, never stepped. No sleep here fixes that. The
 simulator does, for every way of starting it (``arm_sim.node``, module doc):
 it publishes state 0 only once every JointState and ``/clock`` reader and
-every command writer in its graph has matched and a controller is among
-them (at most ``wait_for_controller`` = ``--start-timeout`` s), and in
+every command writer in its graph has matched, a controller is among them
+and so are at least ``wait_for_readers`` JointState readers (2 here: the
+controller's and the recorder's, which the simulator's graph was seen to
+show later than the controller's; 1 with ``--no-record``), at most
+``wait_for_controller`` = ``--start-timeout`` s, and in
 realtime starts its clock only at the controller's answer to state 0. So
 the start signal goes out as soon as the recorder has the simulator, and
 ``~/start`` answers at once, saying whether the run began or waits for the
@@ -380,6 +383,8 @@ class SystemRun:
             "-p", f"duration:={float(args.duration)}",
             "-p", f"stats_file:={self.sim_stats_file}",
             "-p", f"wait_for_controller:={float(args.start_timeout)}",
+            # the JointState readers state 0 must reach: the controller's and the recorder's
+            "-p", f"wait_for_readers:={1 if args.no_record else 2}",
             "-p", "wait_for_start:=true"], out / "logs" / "arm_sim.log")
         ctl = [py, "-m", "ftc_controller.node", "--ros-args", *params]
         if args.preset:
