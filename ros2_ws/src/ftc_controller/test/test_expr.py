@@ -307,3 +307,11 @@ def test_float_call_is_fast_enough_for_the_control_loop():
     per_call_us = (time.perf_counter() - start) / n * 1e6
     print(f"trk_hi float evaluation: {per_call_us:.2f} us/call")
     assert per_call_us < 50.0
+
+
+def test_subtracting_a_negative_constant_simplifies_like_adding_it():
+    # hypothesis found it: -t - (-1) became (-t) + 1, while -t + 1 parses to 1 - t, so the
+    # printed form of one did not parse back to the same tree
+    assert parse("(-(t)) - (-(1))") == parse("-t + 1") == parse("1 - t")
+    e = parse("2**((-(t)) - (-(1)))")
+    assert parse(str(e)) == e and str(e) == "2**(1 - t)"

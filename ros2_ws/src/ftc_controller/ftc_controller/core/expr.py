@@ -343,8 +343,8 @@ def _sub(a: _Node, b: _Node) -> _Node:
         return a
     if ca and a.value == 0:
         return _neg(b)
-    if cb and b.value < 0:
-        return _Bin("+", a, _Const(-b.value))
+    if cb and b.value < 0:   # through _add: -x - (-c) must end as c - x, what -x + c parses to
+        return _add(a, _Const(-b.value))
     if type(b) is _Neg:
         return _add(a, b.a)
     if _neg_headed(b):
