@@ -56,7 +56,8 @@ from .mapping import phi_inv
 from .offline import _sample_block, plant_params, rk4_step
 from .rbf import grid_layout
 
-__all__ = ["TimingParams", "Schedule", "LEVELS", "level", "schedule", "run", "run_config", "Z99"]
+__all__ = ["TimingParams", "Schedule", "LEVELS", "level", "schedule", "acting", "timing_stats", "run", "run_config",
+           "Z99"]
 
 _N = 2
 
@@ -201,6 +202,41 @@ def schedule(T: int, dt: float, params: TimingParams, seed: int = 0) -> Schedule
     return Schedule(answered, act, lat)
 
 
+def acting(sched: Schedule, T: int, dt: float, command_timeout: float = COMMAND_TIMEOUT_S):
+    """For every plant step ``k < T``: the state whose answer acts over it (-1: zero torque,
+    before the first answer acts or after ``command_timeout``), as :func:`run` applies them.
+
+    Returns ``(src, timed_out)``, ``(T,)`` int and bool.
+    """
+    js = np.flatnonzero(sched.answered)
+    a = sched.act_step[js]
+    order = np.argsort(a, kind="stable")              # arrival order (the simulator keeps the last received)
+    js, a = js[order], a[order]
+    k = np.arange(T)
+    idx = np.searchsorted(a, k, side="right") - 1
+    has = idx >= 0
+    held_k = np.where(has, a[np.maximum(idx, 0)], 0)
+    src = np.where(has, js[np.maximum(idx, 0)], -1)
+    timed_out = (k - held_k) * dt > command_timeout if command_timeout > 0 else np.zeros(T, dtype=bool)
+    src = np.where(timed_out, -1, src)
+    return src, timed_out
+
+
+def timing_stats(src, answered, timed_out) -> dict:
+    """Answered fraction, delay histogram at the acting step (steps from the state answered to the
+    step its torque acts over: 0 ... 3, more than 10, max) and timed-out steps of one run."""
+    n = src.shape[0]
+    ok = src >= 0
+    delay = np.arange(n)[ok] - src[ok]
+    return {
+        "answered": float(np.mean(answered[:n])),
+        "delay_hist": {str(v): float(np.mean(delay == v)) if delay.size else 0.0 for v in range(4)},
+        "delay_gt10": float(np.mean(delay > 10)) if delay.size else 0.0,
+        "delay_max": int(delay.max()) if delay.size else 0,
+        "timed_out_steps": int(timed_out[:n].sum()),
+    }
+
+
 def run_config(scenario, *, lc=None, preset="robust_1khz", law="npftcsc", gains=None, options=None,
                dt=None):
     """The ``LawConfig`` and plant model of a run of ``scenario`` (as ``offline.simulate`` builds them)."""
@@ -312,18 +348,14 @@ def run(scenario, timing: TimingParams | Schedule, *, seed: int = 0, lc=None, pr
             except (ArithmeticError, ValueError):
                 finite = False
             if not finite:
-                n = k + 1
+                # as offline: the trace ends with the state that is no longer finite, at t_k+1
+                q_tr[k + 1] = x[:2] if all(map(math.isfinite, x[:2])) else np.nan
+                n = k + 2
                 break
             q1, q2, w1, w2 = x
+    n = min(n, T)
     trace = _trace(joint, q_tr, dq_tr, tau_tr, floored, block, answered, n, dt, config)
-    delay = np.arange(n)[src[:n] >= 0] - src[:n][src[:n] >= 0]
-    stats = {
-        "answered": float(np.mean(answered[:n])),
-        "delay_hist": {str(v): float(np.mean(delay == v)) if delay.size else 0.0 for v in range(4)},
-        "delay_gt10": float(np.mean(delay > 10)) if delay.size else 0.0,
-        "delay_max": int(delay.max()) if delay.size else 0,
-        "timed_out_steps": int(timed_out[:n].sum()),
-    }
+    stats = timing_stats(src[:n], answered[:n], timed_out[:n])
     out = {"metrics": _metrics.summarize(trace, duration=duration, dt=dt), "timing": stats}
     if record:
         trace["src"] = src[:n]
