@@ -403,7 +403,7 @@ def _parser():
     p.add_argument("--bags", nargs="*", default=None, help="bag directories for --calibrate (default: realtime ones in runs/)")
     p.add_argument("--seeds", type=int, default=10, help="seeded runs per cell (default 10)")
     p.add_argument("--lc", default="0.5,1.0", help="centroid offsets lc1 = lc2 [m], comma-separated")
-    p.add_argument("--levels", default="quiet,loaded,stressed", help="load levels of core.timing_model.LEVELS")
+    p.add_argument("--levels", default="quiet,loaded,late,stressed", help="load levels of core.timing_model.LEVELS")
     p.add_argument("--config", action="append", default=[], metavar="NAME=k:v,...",
                    help="an extra candidate over robust_1khz (gains and options by name; repeatable)")
     p.add_argument("--only", default=None, help="comma-separated configurations to run (default: all)")

@@ -153,6 +153,6 @@ def test_bad_timing_parameters_name_the_field(kw, field):
 
 
 def test_levels_and_unknown_level():
-    assert set(tm.LEVELS) == {"quiet", "loaded", "stressed"}
+    assert set(tm.LEVELS) == {"quiet", "loaded", "late", "stressed"}
     with pytest.raises(ValueError, match="unknown level 'busy'"):
         tm.level("busy")

@@ -119,14 +119,19 @@ class TimingParams:
         return math.log(self.lat_p99 / self.lat_p50) / Z99
 
 
-#: Load levels (calibration: docs/timing_model.md, ``scripts/timing_study.py --calibrate``).
-#: quiet: the loop on an idle machine (sim-measured answer latency p50 ~0.5 ms, p99 ~1 ms, no stalls);
-#: loaded: fitted to the realtime runs that kept their bounds (runs/robust_ros/realtime-late, realtime-a lc 1);
-#: stressed: fitted to the runs that did not (18:17 bag runs/20261213-181745, realtime-b).
+#: Load levels, fitted to the realtime bags (``scripts/timing_study.py --calibrate``; docs/timing_model.md):
+#: each matches a bag's answered fraction and delay histogram at the acting step.
+#: quiet: the quietest realtime run (runs/20261213-172118: 94 % answered, 89 % in time);
+#: loaded: the 18:17 run that diverged once (runs/20261213-181745: 72 % answered, 38 / 34 / 15 % delay 0 / 1 / 2);
+#: late: the runs that met the bounds through ROS (runs/robust_ros/realtime-late: 75 % answered, half the
+#: commands one step late);
+#: stressed: the runs with many long delays (runs/robust_ros/realtime-b lc 1, runs/20261213-170851:
+#: 63-75 % answered, 9-10 % of the steps on a command more than 10 steps old).
 LEVELS = {
-    "quiet": TimingParams(lat_p50=4.5e-4, lat_p99=9e-4),
-    "loaded": TimingParams(lat_p50=7e-4, lat_p99=2.0e-3, stall_prob=0.01, stall_mean=4e-3, stall_max=0.06),
-    "stressed": TimingParams(lat_p50=8e-4, lat_p99=2.5e-3, stall_prob=0.02, stall_mean=8e-3, stall_max=0.15),
+    "quiet": TimingParams(lat_p50=3e-4, lat_p99=1.3e-3, stall_prob=0.01, stall_mean=0.01),
+    "loaded": TimingParams(lat_p50=7e-4, lat_p99=4.9e-3, stall_prob=0.04, stall_mean=0.004),
+    "late": TimingParams(lat_p50=1.1e-3, lat_p99=3.3e-3, stall_prob=0.003, stall_mean=0.01),
+    "stressed": TimingParams(lat_p50=5e-4, lat_p99=3.5e-3, stall_prob=0.04, stall_mean=0.01),
 }
 
 
