@@ -83,11 +83,11 @@ def _one(job):
     """One seeded run: job = (config name, overrides, lc, level name, TimingParams, seed, duration)."""
     from ftc_controller.core import timing_model as tm
 
-    name, overrides, lc, lvl, params, seed, duration = job
+    name, overrides, lc, lvl, params, seed, duration, timeout = job
     gains, options = _split(overrides)
     t0 = time.perf_counter()
     r = tm.run(_scenario(), params, seed=seed, lc=lc, preset="robust_1khz", gains=gains, options=options,
-               duration=duration, torque_limit=tm.TORQUE_LIMIT)
+               duration=duration, torque_limit=tm.TORQUE_LIMIT, command_timeout=timeout)
     m = r["metrics"]
     v = m["violations"]
     first = [x for x in m["first_violation"].values() if x is not None]
@@ -367,13 +367,14 @@ def study(args) -> int:
                 for lc in lcs:
                     for name, ov in configs.items():
                         for s in range(args.seeds):
-                            jobs.append((name, ov, lc, f"{lvl}+stall{L * 1e3:g}ms", p, s, args.duration))
+                            jobs.append((name, ov, lc, f"{lvl}+stall{L * 1e3:g}ms", p, s, args.duration,
+                                         args.command_timeout))
     else:
         for lc in lcs:
             for lvl in levels:
                 for name, ov in configs.items():
                     for s in range(args.seeds):
-                        jobs.append((name, ov, lc, lvl, tm.level(lvl), s, args.duration))
+                        jobs.append((name, ov, lc, lvl, tm.level(lvl), s, args.duration, args.command_timeout))
     sys.stderr.write(f"timing_study: {len(jobs)} runs of {args.duration:g} s on {args.workers} worker(s)\n")
     rows = _map(jobs, args.workers)
     cells = _summarize(rows)
@@ -411,6 +412,8 @@ def _parser():
     p.add_argument("--stall-sweep", default=None, metavar="S,S,...",
                    help="instead: forced stalls of these lengths [s] on top of each level")
     p.add_argument("--stall-every", type=float, default=2.0, help="mean seconds between forced stalls (default 2)")
+    p.add_argument("--command-timeout", type=float, default=0.05,
+                   help="the simulator's command_timeout [s] (arm_sim default 0.05; 0 holds the last command)")
     p.add_argument("--workers", type=int, default=2, help="processes (at most 2; default 2)")
     p.add_argument("--out", default=str(ROOT / "runs" / "timing_study"), help="output directory")
     p.add_argument("--name", default="study", help="file stem of the outputs (default 'study')")
