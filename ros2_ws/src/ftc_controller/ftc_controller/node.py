@@ -9,7 +9,10 @@ converts messages and publishes.
 Topics (``ftc_msgs_py.names``; QoS ``ftc_msgs_py.qos``):
 
 - subscribes ``/joint_states`` (``sensor_msgs/JointState``), matched by
-  joint name, any order (``ftc_msgs_py.convert.joint_state_arrays``);
+  joint name, any order (``ftc_msgs_py.convert.joint_state_arrays``); taken
+  serialised (``raw=True``): the ordinary state (names in the order of
+  ``joints``, all finite) is read from the CDR bytes
+  (``ftc_msgs_py.wire.JointStateReader``), anything else is deserialised;
 - publishes ``/effort_controller/commands`` (``std_msgs/Float64MultiArray``,
   ``data[i]`` = torque of ``joints[i]``) and ``/ftc_controller/diagnostics``
   (labelled layout ``ftc_msgs_py.layouts.DIAGNOSTICS``, set once on a reused
@@ -49,6 +52,7 @@ from ftc_msgs_py import names, qos
 from ftc_msgs_py.convert import JointStateError, joint_state_arrays, stamp_to_sec
 from ftc_msgs_py.layouts import DIAGNOSTICS
 from ftc_msgs_py.startup import init_or_exit
+from ftc_msgs_py.wire import JointStateReader
 
 from .loop import DROPPED, NOT_ENGAGED, STEPPED, ControlLoop
 from .settings import Settings, build_settings
@@ -84,6 +88,7 @@ class ControllerNode:
     def __init__(self, *, context=None, cli_args=None):
         from rclpy.clock import Clock, ClockType
         from rclpy.node import Node
+        from rclpy.serialization import deserialize_message
         from sensor_msgs.msg import JointState
         from std_msgs.msg import Float64MultiArray, String
 
@@ -126,9 +131,15 @@ class ControllerNode:
             String, names.TOPIC_CONTROLLER_STATS, qos.publisher_profile(names.TOPIC_CONTROLLER_STATS))
         self._stats_msg = String()
         # depth 1: a starved controller answers the newest state, never a backlog
+        # raw: the callback gets the CDR bytes and reads the ordinary state from them
+        # (ftc_msgs_py.wire); anything else is deserialised and takes the message path
+        self._js_type = JointState
+        self._deserialize = deserialize_message
+        self._js_reader = JointStateReader(settings.joints)
         self.sub = self.node.create_subscription(JointState, names.TOPIC_JOINT_STATES,
-                                                 self._on_joint_state,
-                                                 qos.latest_profile(names.TOPIC_JOINT_STATES))
+                                                 self._on_joint_state_raw,
+                                                 qos.latest_profile(names.TOPIC_JOINT_STATES),
+                                                 raw=True)
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._ticks = 0
         self._announced_to = 0
@@ -169,9 +180,31 @@ class ControllerNode:
         self._last_q, self._last_dq = q, dq
         return status
 
-    def _on_joint_state(self, msg) -> None:
+    def _on_joint_state_raw(self, raw: bytes) -> None:
+        """The subscription's callback: the serialised JointState (see ``compute``)."""
         started = time.perf_counter_ns()
-        status = self.compute(msg, started)
+        loop = self.loop
+        reader, joints = self._js_reader, loop.settings.joints
+        if reader.joints is not joints and reader.joints != joints:
+            reader = self._js_reader = JointStateReader(joints)
+        state = reader.read(raw)
+        if state is None:          # not the ordinary message: deserialise, full path
+            self._on_joint_state(self._deserialize(raw, self._js_type), started)
+            return
+        t, pos, vel = state
+        q = np.array(pos, dtype=float)
+        dq = np.array(vel, dtype=float)
+        status = loop.on_state(t, q, dq, time.monotonic(), started)
+        self._last_q, self._last_dq = q, dq
+        self._publish(status)
+
+    def _on_joint_state(self, msg, started: int | None = None) -> None:
+        """A JointState message: step (``compute``) and publish."""
+        if started is None:
+            started = time.perf_counter_ns()
+        self._publish(self.compute(msg, started))
+
+    def _publish(self, status: str) -> None:
         loop = self.loop
         if status == STEPPED:
             self.pub_cmd.publish(self._cmd.wire())

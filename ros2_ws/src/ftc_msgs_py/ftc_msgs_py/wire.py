@@ -1,0 +1,87 @@
+"""Reading a serialised ``sensor_msgs/JointState`` (CDR) without building the Python message.
+
+rclpy's take of a ``JointState`` deserialises it and then builds the Python
+message (header, the list of name strings, three ``array.array``): 35 us in
+a tight loop here (``deserialize_message``), several times that once per
+millisecond with cold caches. A subscription made with ``raw=True`` hands
+the callback the CDR bytes instead; :class:`JointStateReader` reads the
+stamp, positions and velocities straight from them when the message is the
+ordinary one (the names exactly ``joints`` in that order, ``len(joints)``
+positions and velocities, all finite) and returns ``None`` for anything
+else, so that the caller deserialises and takes its full path (matching by
+name, error messages). It decides exactly what the controller's fast path
+on the Python message decides (``ftc_controller.node.ControllerNode.compute``).
+
+Layout read (plain CDR, little endian, as Fast DDS writes it; offsets and
+alignment counted from the end of the 4-byte encapsulation header):
+``header.stamp.sec`` int32, ``nanosec`` uint32, ``frame_id`` (uint32 length
+with the NUL, bytes), ``name`` (uint32 count; per name: 4-aligned uint32
+length, bytes with the NUL), ``position`` and ``velocity`` (4-aligned uint32
+count, 8-aligned doubles), ``effort`` (not read). Padding bytes may hold
+anything and are never compared. Another encapsulation (big endian, XCDR2)
+gives ``None``.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+
+__all__ = ["JointStateReader", "CDR_LE"]
+
+#: encapsulation of plain little-endian CDR (the first two bytes; the options follow)
+CDR_LE = b"\x00\x01"
+_ORIGIN = 4                                       # alignment is relative to the end of the header
+_U32 = struct.Struct("<I").unpack_from
+_STAMP = struct.Struct("<iI").unpack_from
+
+
+class JointStateReader:
+    """``read(raw)`` -> ``(t, position, velocity)`` (tuples of floats) or ``None``; see the module."""
+
+    def __init__(self, joints):
+        self.joints = tuple(joints)
+        if not self.joints:
+            raise ValueError("JointStateReader: joints is empty")
+        self._n = len(self.joints)
+        # each name as CDR writes it: its length (with the NUL) and its bytes (with the NUL)
+        self._names = tuple((len(b), b) for b in (j.encode("utf-8") + b"\0" for j in self.joints))
+        self._doubles = struct.Struct(f"<{self._n}d").unpack_from
+
+    def read(self, raw: bytes):
+        """The stamp [s], positions and velocities of ``raw``, or ``None`` (take the full path)."""
+        try:
+            return self._read(raw)
+        except (struct.error, IndexError):           # truncated: let the full path say why
+            return None
+
+    def _read(self, raw: bytes):
+        if raw[:2] != CDR_LE:
+            return None
+        n = self._n
+        sec, nanosec = _STAMP(raw, 4)
+        p = 16 + _U32(raw, 12)[0]                     # past frame_id
+        p += -p % 4
+        if _U32(raw, p)[0] != n:
+            return None
+        p += 4
+        for size, name in self._names:
+            p += -p % 4
+            if _U32(raw, p)[0] != size or raw[p + 4:p + 4 + size] != name:
+                return None
+            p += 4 + size
+        values = []
+        for _ in range(2):                           # position, velocity
+            p += -p % 4
+            if _U32(raw, p)[0] != n:
+                return None
+            p += 4
+            p += -(p - _ORIGIN) % 8
+            if p + 8 * n > len(raw):
+                return None
+            v = self._doubles(raw, p)
+            if not all(map(math.isfinite, v)):
+                return None
+            values.append(v)
+            p += 8 * n
+        return sec + nanosec * 1e-9, values[0], values[1]
