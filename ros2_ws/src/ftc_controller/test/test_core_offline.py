@@ -121,3 +121,27 @@ def test_per_run_gains_need_a_batch_of_their_size():
         offline.simulate(PAPER, duration=0.01, batch=offline.Batch(size=2, gains={"k2": np.ones(3)}))
     with pytest.raises(ValueError, match=r"batch\.plant_models"):
         offline.simulate(PAPER, duration=0.01, batch=offline.Batch(size=2, plant_models=[PAPER.model]))
+
+
+def test_delay_line_returns_zeros_first_then_the_torques_in_order():
+    zero = np.zeros(2)
+    line = offline.DelayLine(2, zero)
+    out = [line(np.full(2, float(k))) for k in range(1, 5)]
+    assert [o.tolist() for o in out] == [[0, 0], [0, 0], [1, 1], [2, 2]]
+    passthrough = offline.DelayLine(0, zero)
+    x = np.ones(2)
+    assert passthrough(x) is x
+    with pytest.raises(ValueError, match="delay_steps"):
+        offline.DelayLine(-1, zero)
+
+
+def test_computed_torque_pd_baseline_tracks_on_the_nominal_plant_and_suffers_from_delay():
+    # the baseline of scripts/robustness.py (core.baselines): with the controller's own model,
+    # no disturbance and no delay, computed torque cancels the dynamics and the PD error decays
+    from ftc_controller.core.baselines import simulate_pd
+
+    calm = offline.Batch(size=1, disturbance_scale=0.0)
+    ideal = simulate_pd(PAPER, calm, duration=0.5)[0]
+    late = simulate_pd(PAPER, offline.Batch(size=1, disturbance_scale=0.0, delay_steps=5), duration=0.5)[0]
+    disturbed = simulate_pd(PAPER, offline.Batch(size=1), duration=0.5)[0]
+    assert ideal["completed"] and ideal["IAE"] < disturbed["IAE"] and ideal["IAE"] < late["IAE"]

@@ -27,7 +27,7 @@ import numpy as np
 from . import metrics as _metrics
 from .mapping import invert
 from .model import ArmModel, coriolis_matrix, gravity, mass_matrix
-from .offline import plant_params, rk4_step
+from .offline import DelayLine, plant_params, plant_period
 from .signals import VectorSignal
 
 __all__ = ["computed_torque_pd", "simulate_pd"]
@@ -73,9 +73,7 @@ def simulate_pd(scenario, batch, *, lc=None, kp=400.0, kd=40.0, duration=None, s
     nq = per_run(batch.noise_q, (B,))[:, None]
     ndq = per_run(batch.noise_dq, (B,))[:, None]
     rng = np.random.default_rng(batch.seed)
-    delay = int(batch.delay_steps)
-    pending = []
-    zero = np.zeros((B, 2))
+    delayed = DelayLine(batch.delay_steps, np.zeros((B, 2)))
     chunk = min(T, 2000)
     buf = {f: np.full((chunk, B, 2), np.nan) for f in ("q", "dq", "e1", "tau")}
     totals = None
@@ -87,24 +85,13 @@ def simulate_pd(scenario, batch, *, lc=None, kp=400.0, kd=40.0, duration=None, s
             qm = q + nq * rng.standard_normal((B, 2))
             dqm = dq + ndq * rng.standard_normal((B, 2))
             tau = computed_torque_pd(qm, dqm, g.yd, g.yd_dot, acc[k], model, kp, kd)
-            if delay:
-                pending.append(tau)
-                applied = pending.pop(0) if len(pending) > delay else zero
-            else:
-                applied = tau
+            applied = delayed(tau)
             # the mapped tracking error e1 of eq. 9 (the bound the paper's law imposes), measured
             e1 = (invert(qm, g.pos_lo, g.pos_hi, 0.0, 0.0).eps - invert(np.broadcast_to(g.yd, (B, 2)), g.pos_lo,
                                                                         g.pos_hi, 0.0, 0.0).eps)
             c = k % chunk
             buf["q"][c], buf["dq"][c], buf["e1"][c], buf["tau"][c] = q, dq, e1, applied
-            x = (q[:, 0], q[:, 1], dq[:, 0], dq[:, 1])
-            m = 2 * substeps * k
-            for _ in range(substeps):
-                u0, um, u1 = (applied + scale * d[m + j] for j in range(3))
-                x = rk4_step(P, x, (u0[:, 0], u0[:, 1]), (um[:, 0], um[:, 1]), (u1[:, 0], u1[:, 1]), h, np)
-                m += 2
-            q = np.stack(x[:2], axis=-1)
-            dq = np.stack(x[2:], axis=-1)
+            q, dq = plant_period(P, q, dq, applied, d[2 * substeps * k:2 * substeps * (k + 1) + 1, None] * scale, h)
             if c == chunk - 1 or k == T - 1:
                 lo = k - c
                 part = {"t": t[lo:k + 1], **{f: v[lo:k + 1] for f, v in shared.items()},

@@ -35,7 +35,7 @@ from .law import DIAG_JOINT_FIELDS, SAMPLE_FIELDS, LawConfig, SampleRow, init_st
 from .model import ArmModel
 from .rbf import grid_layout
 
-__all__ = ["Batch", "SimResult", "simulate", "plant_params", "accel", "rk4_step"]
+__all__ = ["Batch", "SimResult", "simulate", "plant_params", "accel", "rk4_step", "plant_period", "DelayLine"]
 
 _N = 2
 
@@ -151,6 +151,41 @@ def rk4_step(P, x, u0, um, u1, h, xp=math):
             q2 + h6 * (w2 + 2.0 * v2 + 2.0 * s2 + e2),
             w1 + h6 * (a1 + 2.0 * b1 + 2.0 * c1 + d1),
             w2 + h6 * (a2 + 2.0 * b2 + 2.0 * c2 + d2))
+
+
+def plant_period(P, q, dq, tau, d, h):
+    """The plant over one control period, batched: ``tau`` held, ``d`` sampled at half sub-steps.
+
+    ``q``, ``dq``, ``tau``: ``(B, 2)``; ``d``: ``(2 S + 1, B or 1, 2)`` the disturbance at
+    ``t_k + j h / 2`` for the ``S`` RK4 sub-steps of length ``h`` (already scaled;
+    broadcast against ``tau``). Returns ``(q, dq)`` at the end of the period.
+    """
+    x = (q[:, 0], q[:, 1], dq[:, 0], dq[:, 1])
+    for m in range(0, d.shape[0] - 1, 2):
+        u0, um, u1 = tau + d[m], tau + d[m + 1], tau + d[m + 2]
+        x = rk4_step(P, x, (u0[:, 0], u0[:, 1]), (um[:, 0], um[:, 1]), (u1[:, 0], u1[:, 1]), h, np)
+    return np.stack(x[:2], axis=-1), np.stack(x[2:], axis=-1)
+
+
+class DelayLine:
+    """``delay`` control periods of extra delay: call with the computed torque, get the acting one.
+
+    The first ``delay`` calls return ``zero`` (nothing has arrived yet); ``delay = 0``
+    passes the torque through.
+    """
+
+    def __init__(self, delay: int, zero):
+        if int(delay) < 0:
+            raise ValueError(f"delay_steps: must be >= 0, got {delay!r}")
+        self.delay = int(delay)
+        self.zero = zero
+        self._pending = []
+
+    def __call__(self, tau):
+        if not self.delay:
+            return tau
+        self._pending.append(tau)
+        return self._pending.pop(0) if len(self._pending) > self.delay else self.zero
 
 
 def simulate(scenario, *, substeps: int = 2, lc: float | None = None, law: str | None = None,
@@ -360,33 +395,21 @@ def _run_batch(config, model, scenario, t, substeps, batch, progress):
             return q, dq
         return (q + noise_q * rng.standard_normal((B, _N)), dq + noise_dq * rng.standard_normal((B, _N)))
 
-    zero = np.zeros((B, _N))
-    pending = []
+    delayed = DelayLine(delay, np.zeros((B, _N)))
     every = max(1, T // 100)
     qm, dqm = measure()
     with np.errstate(all="ignore"):
         state = init_state(0.0, qm, dqm, config, sample=grid[0])
         for k in range(T):
             tau, state, diag = step(t[k], qm, dqm, state, config, sample=grid[k])
-            if delay:
-                pending.append(tau)
-                applied = pending.pop(0) if len(pending) > delay else zero
-            else:
-                applied = tau
+            applied = delayed(tau)
             values = {"q": q, "dq": dq, "tau": applied, "e1": diag["e1"], "floored": diag["floored"]}
             c = k % chunk
             for f, buf in mbuf.items():
                 buf[c] = values[f]
             for f, buf in full.items():
                 buf[k] = values[f] if f in values else diag[f]
-            x = (q[:, 0], q[:, 1], dq[:, 0], dq[:, 1])
-            m = 2 * substeps * k
-            for _ in range(substeps):
-                u0, um, u1 = (applied + scale * d[m + j] for j in range(3))
-                x = rk4_step(P, x, (u0[:, 0], u0[:, 1]), (um[:, 0], um[:, 1]), (u1[:, 0], u1[:, 1]), h, np)
-                m += 2
-            q = np.stack(x[:2], axis=-1)
-            dq = np.stack(x[2:], axis=-1)
+            q, dq = plant_period(P, q, dq, applied, d[2 * substeps * k:2 * substeps * (k + 1) + 1, None] * scale, h)
             qm, dqm = measure()
             if c == chunk - 1 or k == T - 1:
                 lo = k - c
