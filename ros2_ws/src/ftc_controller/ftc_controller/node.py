@@ -43,6 +43,7 @@ import gc
 import json
 import math
 import signal
+import struct
 import sys
 import time
 
@@ -52,13 +53,14 @@ from ftc_msgs_py import names, qos
 from ftc_msgs_py.convert import JointStateError, joint_state_arrays, stamp_to_sec
 from ftc_msgs_py.layouts import DIAGNOSTICS
 from ftc_msgs_py.startup import init_or_exit
-from ftc_msgs_py.wire import JointStateReader
+from ftc_msgs_py.wire import CDR_LE, JointStateReader
 
 from .loop import DROPPED, NOT_ENGAGED, STEPPED, ControlLoop
 from .settings import Settings, build_settings
 
 __all__ = ["ControllerNode", "main", "classify_drop"]
 
+_CLOCK_STAMP = struct.Struct("<iI").unpack_from    # rosgraph_msgs/Clock: sec, nanosec
 _STATS_PERIOD = 1.0
 _WATCH_PERIOD = 0.1
 #: main(): seconds per executor call, and the period of the stop poller (the longest a
@@ -140,6 +142,7 @@ class ControllerNode:
                                                  self._on_joint_state_raw,
                                                  qos.latest_profile(names.TOPIC_JOINT_STATES),
                                                  raw=True)
+        self._take_over_clock_topic()
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._ticks = 0
         self._announced_to = 0
@@ -226,6 +229,58 @@ class ControllerNode:
         elif loop.last_drop == "nonfinite_torque":
             self._say("nonfinite", "the law gave a non-finite torque: command dropped, "
                       "re-initialising at the next state", warn=True)
+
+    # -- /clock (use_sim_time) ----------------------------------------------------------------
+
+    def _take_over_clock_topic(self) -> None:
+        """Have rclpy's ``TimeSource`` take ``/clock`` serialised (same topic, QoS and effect).
+
+        With ``use_sim_time`` rclpy subscribes ``/clock`` (1 kHz from the
+        simulator) with a callback that builds the Python ``Clock`` message,
+        then a ``Time``, then sets every attached clock: about 12 % of the
+        node's per-cycle CPU in ``ftc_tools.bench.callback_cost``. Here the
+        time source's subscribe method is replaced on this instance by one
+        that subscribes ``raw=True`` and reads the stamp from the CDR bytes
+        (:meth:`_on_clock_raw`); toggling ``use_sim_time`` keeps working
+        through rclpy's own setter. rclpy internals (7.1.6): if they are not
+        there, rclpy's subscription stays.
+        """
+        ts = getattr(self.node, "_time_source", None)
+        if ts is None or not all(hasattr(ts, a) for a in (
+                "_clock_sub", "_associated_clocks", "_last_time_set", "_subscribe_to_clock_topic")):
+            return
+        from rclpy.clock import ClockType
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from rclpy.time import Time
+        from rclpy.time_source import CLOCK_TOPIC
+        from rosgraph_msgs.msg import Clock as ClockMsg
+
+        self._ros_time = (Time, ClockType.ROS_TIME, ClockMsg, ts)
+
+        def subscribe_raw():
+            if ts._clock_sub is None:
+                ts._clock_sub = self.node.create_subscription(
+                    ClockMsg, CLOCK_TOPIC, self._on_clock_raw,
+                    QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT), raw=True)
+
+        ts._subscribe_to_clock_topic = subscribe_raw
+        if ts._clock_sub is not None:                   # use_sim_time: replace rclpy's
+            self.node.destroy_subscription(ts._clock_sub)
+            ts._clock_sub = None
+            subscribe_raw()
+
+    def _on_clock_raw(self, raw: bytes) -> None:
+        """``TimeSource.clock_callback`` on the serialised ``rosgraph_msgs/Clock``."""
+        Time, ros_time, msg_type, ts = self._ros_time
+        if raw[:2] == CDR_LE and len(raw) >= 12:
+            sec, nanosec = _CLOCK_STAMP(raw, 4)
+        else:                                           # another encoding: let rclpy read it
+            stamp = self._deserialize(raw, msg_type).clock
+            sec, nanosec = stamp.sec, stamp.nanosec
+        t = Time(seconds=sec, nanoseconds=nanosec, clock_type=ros_time)
+        ts._last_time_set = t
+        for clock in ts._associated_clocks:
+            clock.set_ros_time_override(t)
 
     def _latest_state(self):
         return self.loop.last_t, self._last_q, self._last_dq
