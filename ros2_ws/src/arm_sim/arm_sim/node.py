@@ -65,17 +65,21 @@ Starting a run (state 0, sim time 0) without losing it:
    After ``wait_for_controller`` s without all that (0: do not wait) the run
    starts anyway, with a warning giving the counts.
 3. *First answer (realtime clock).* The realtime clock starts only once the
-   controller has answered state 0 (at most ``_FIRST_ANSWER_MAX_S``; a
-   controller rightly does not answer an initial state outside its bounds).
-   State 0 is published once: stamps stay strictly increasing on the
-   ``k dt`` grid. Without this a controller that took its first state late (a
-   depth-1 queue keeps only the newest, and a starved process takes it tens of
-   milliseconds late) found an arm that had fallen out of its bounds: with the
-   paper's initial state, zero torque and the disturbance the arm leaves the
-   velocity bound at t = 43 ms and is outside until t = 7.6 s, and the
-   controller does not engage outside the bounds (Assumption 1), so a run
-   ended with no control step at all. The lockstep clock waits for every
-   answer anyway (``lockstep_timeout``).
+   controller has answered state 0, or after ``first_answer_timeout`` s
+   without an answer (a controller rightly does not answer an initial state
+   outside its bounds; 0 starts the clock at once). State 0 is published once:
+   stamps stay strictly increasing on the ``k dt`` grid. Without this a
+   controller that took its first state late (a depth-1 queue keeps only the
+   newest, and a starved process takes it tens of milliseconds late) found an
+   arm that had fallen out of its bounds: with the paper's initial state, zero
+   torque and the disturbance the arm leaves the velocity bound at t = 43 ms
+   and is outside until t = 7.6 s, and the controller does not engage outside
+   the bounds (Assumption 1), so a run ended with no control step at all. The
+   default 0.25 s is ten times the slowest answer seen on a loaded machine and
+   below the controller's ``stale_timeout`` (0.5 s): a controller that
+   answered but whose answer was slow to arrive is still engaged when the
+   states come (waiting longer, it went stale, and re-engaged on state 1).
+   The lockstep clock waits for every answer anyway (``lockstep_timeout``).
 
 A run of ``duration`` > 0 sim seconds ends by itself; SIGINT and SIGTERM end it too.
 Either way the final statistics are published, logged and written to
@@ -119,7 +123,6 @@ from .wire import ClockWire, JointStateWire
 __all__ = ["ArmSimNode", "main"]
 
 _UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"  # rmw's node name of an endpoint not yet described
-_FIRST_ANSWER_MAX_S = 2.0  # realtime: the clock starts at the answer to state 0, or after this
 _STATS_PERIOD_S = 1.0
 _SWITCH_INTERVAL_S = 2e-4
 _SPIN_SLICE_S = 0.05      # executor slice: how soon a signal or the end of a run is seen
@@ -367,7 +370,7 @@ class ArmSimNode(Node):
                                        "normal scheduling")
         stats = self.stats
         stop = self._stop
-        if self._handshake:
+        if self._handshake and self.cfg.first_answer_timeout > 0:
             self._await_first_answer(stop)
         with self._lock:
             pacer = Pacer(self._dt)
@@ -391,7 +394,8 @@ class ArmSimNode(Node):
         """Realtime: start the clock at the controller's answer to state 0 (module doc, step 3)."""
         t0 = time.monotonic()
         answered = False
-        while not stop.is_set() and time.monotonic() - t0 < _FIRST_ANSWER_MAX_S:
+        limit = self.cfg.first_answer_timeout
+        while not stop.is_set() and time.monotonic() - t0 < limit:
             if self._answered.wait(_SPIN_SLICE_S):
                 answered = True
                 break
@@ -404,7 +408,7 @@ class ArmSimNode(Node):
             self.get_logger().info(f"state 0 answered after {now - t0:.3f} s: the clock starts")
         elif not stop.is_set():
             self.get_logger().warning(
-                f"no answer to state 0 within {_FIRST_ANSWER_MAX_S:g} s: the clock starts anyway "
+                f"no answer to state 0 within {limit:g} s: the clock starts anyway "
                 "(a controller does not answer an initial state outside its bounds)")
 
     # -- callbacks (executor thread) --------------------------------------------------------------

@@ -88,6 +88,10 @@ PARAMETERS: tuple[Param, ...] = (
           "before state 0, wait (as wait_for_controller) for at least this many matched "
           "/joint_states readers: the launcher passes 2 with its recorder, whose reader this "
           "node's graph may not show yet when the controller's does (>= 1)"),
+    Param("first_answer_timeout", "double", 0.25, "s",
+          "realtime: the clock starts at the controller's answer to state 0, or after this "
+          "long without one; keep it below the controller's stale_timeout. 0 starts the "
+          "clock at once"),
     Param("disturbance", "string[]", list(PAPER_DISTURBANCE), "N m",
           "d(t) added to the commanded torque, one expression per joint or one for all "
           "(whitelist grammar); [] for none. Default: Section 4 of the paper"),
@@ -139,6 +143,7 @@ class SimConfig:
     wait_for_controller: float
     wait_for_start: bool
     wait_for_readers: int
+    first_answer_timeout: float
     disturbance: tuple[str, ...]
     q0: tuple[float, ...]
     dq0: tuple[float, ...]
@@ -240,7 +245,8 @@ def load_config(values: dict) -> SimConfig:
          "needs 2 distinct non-empty names (the model is a two-link arm)")
     need("rate_hz", lambda r: 0 < r <= 10000, "must be in (0, 10000]")
     need("clock", lambda c: c in CLOCKS, f"must be one of {list(CLOCKS)}")
-    for name in ("command_timeout", "lockstep_timeout", "wait_for_controller", "duration"):
+    for name in ("command_timeout", "lockstep_timeout", "wait_for_controller", "duration",
+                 "first_answer_timeout"):
         need(name, lambda x: x >= 0, "must be >= 0")
     need("disturbance", lambda d: len(d) in (0, 1, 2),
          "needs one expression per joint, one for all, or none")
@@ -269,7 +275,7 @@ def load_config(values: dict) -> SimConfig:
         joints=v["joints"], rate_hz=v["rate_hz"], clock=v["clock"],
         command_timeout=v["command_timeout"], lockstep_timeout=v["lockstep_timeout"],
         wait_for_controller=v["wait_for_controller"], wait_for_start=v["wait_for_start"],
-        wait_for_readers=v["wait_for_readers"],
+        wait_for_readers=v["wait_for_readers"], first_answer_timeout=v["first_answer_timeout"],
         disturbance=v["disturbance"],
         q0=v["initial.q"], dq0=v["initial.dq"], torque_limit=v["torque_limit"], model=model,
         joint_damping=v["joint_damping"], joint_friction=v["joint_friction"],

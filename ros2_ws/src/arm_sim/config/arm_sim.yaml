@@ -10,6 +10,7 @@ arm_sim:
     wait_for_controller: 10.0    # [s] wait for a matched controller before state 0; 0 = start at once
     wait_for_start: false        # true: start only on a call of /arm_sim/start (the launcher's signal)
     wait_for_readers: 1          # matched /joint_states readers needed before state 0 (2: + a recorder)
+    first_answer_timeout: 0.25   # [s] realtime: clock starts at the answer to state 0 or after this
     # d(t) of Section 4 of the paper [N m], added to the commanded torque (not in `effort`)
     disturbance: ["0.5*sin(t) + 0.7*cos(t)", "0.5*cos(t) + 0.4*sin(t)"]
     initial:

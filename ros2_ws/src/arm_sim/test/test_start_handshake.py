@@ -160,8 +160,11 @@ def test_state_0_waits_for_the_late_reader_and_the_clock_for_the_answer(sim_proc
     recorder = peers("fake_recorder", deep=True)
     ctl = peers("fake_controller", command=True, answer=True)
     (ctl if late == "recorder" else recorder).read()
+    # first_answer_timeout well above the scripted controller's delay: the order asserted
+    # below must not depend on how fast this loaded machine answers
     params = {"clock": "realtime", "duration": DURATION, "wait_for_controller": 60.0,
-              "wait_for_readers": 2 if late == "recorder" else 1}
+              "wait_for_readers": 2 if late == "recorder" else 1,
+              "first_answer_timeout": 30.0}
     if how == "wait_for_start":
         params["wait_for_start"] = True
     sim = sim_process(**params)
