@@ -163,6 +163,7 @@ def measure(cycles: int = 5000, repeats: int = 5, spin: str = "until",
                 if r:
                     results[kind].append(cpu / cycles * 1e6)
         stepped = controller.loop.counters["stepped"]
+        step_us = controller.loop.step_time_stats()
         executor.shutdown()
         controller.destroy()
         sim.destroy_node()
@@ -178,6 +179,7 @@ def measure(cycles: int = 5000, repeats: int = 5, spin: str = "until",
         "every_cycle_us": [round(x, 2) for x in ctl],
         "every_echo_us": [round(x, 2) for x in floor],
         "stepped": stepped,
+        "step_us": step_us,
         "loadavg_1min": round(os.getloadavg()[0], 2),
     })
     return out
