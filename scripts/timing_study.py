@@ -6,6 +6,7 @@
     python scripts/timing_study.py --config 'g50=gamma:50,applied_torque:true'
     python scripts/timing_study.py --stall-sweep 0.02,0.05,0.1 --levels loaded
     python scripts/timing_study.py --calibrate              # fit the timing model to the realtime bags in runs/
+    python scripts/timing_study.py --replay runs/20261213-181745/bag --lc 1.0   # a bag's own timing
 
 The study runs, for each centroid offset ``--lc``, load level (``core.timing_model.LEVELS``) and
 candidate configuration, ``--seeds`` seeded runs of the paper scenario (20 s at 1 kHz, RK4 plant,
@@ -18,7 +19,9 @@ at which a configuration breaks.
 answered (the diagnostics) and which answer acted over each step (the JointState effort matched to
 the answers' clipped torques, ``scripts/replay_timing.py``), and fits the timing model's latency
 distribution (lognormal p50 / p99, stall probability and mean length) to each bag's answered fraction
-and delay histogram by a grid search of the timing alone.
+and delay histogram by a grid search of the timing alone. ``--replay BAG ...`` runs the configurations on
+those bags' own timing instead of a drawn one (as ``scripts/replay_timing.py``, with the model's
+command_timeout and ``applied``).
 """
 
 import sys
@@ -42,9 +45,41 @@ ROOT = Path(__file__).resolve().parent.parent
 CONFIGS = {
     "robust_1khz": {},
     "+applied": {"applied_torque": True},
+    "+applied(dt)": {"applied_torque": True, "_applied_over_dt": True},
 }
 
 _STATE = {}
+
+#: Pseudo-option of a candidate: the proposed change to core.law (docs/timing_model.md, "applied over
+#: the last step"): the observer's applied-torque correction over the one step the effort reports
+#: (dt), not the whole interval since the last answered state. Measured by patching core.law's
+#: reference to core.discrete.applied_correction in this process only.
+_APPLIED_DT = "_applied_over_dt"
+
+
+class _applied_over_last_step:
+    def __init__(self, on):
+        self.on = on
+
+    def __enter__(self):
+        if self.on:
+            from ftc_controller.core import discrete, law
+
+            dt = 1e-3
+
+            def last_step_only(xi, applied, tau_prev, m_prev, h):
+                return discrete.applied_correction(xi, applied, tau_prev, m_prev, min(h, dt))
+
+            self.saved = law.applied_correction
+            law.applied_correction = last_step_only
+        return self
+
+    def __exit__(self, *exc):
+        if self.on:
+            from ftc_controller.core import law
+
+            law.applied_correction = self.saved
+        return False
 
 
 def _parse_config(text):
@@ -84,10 +119,13 @@ def _one(job):
     from ftc_controller.core import timing_model as tm
 
     name, overrides, lc, lvl, params, seed, duration, timeout = job
+    overrides = dict(overrides)
+    patch = bool(overrides.pop(_APPLIED_DT, False))
     gains, options = _split(overrides)
     t0 = time.perf_counter()
-    r = tm.run(_scenario(), params, seed=seed, lc=lc, preset="robust_1khz", gains=gains, options=options,
-               duration=duration, torque_limit=tm.TORQUE_LIMIT, command_timeout=timeout)
+    with _applied_over_last_step(patch):
+        r = tm.run(_scenario(), params, seed=seed, lc=lc, preset="robust_1khz", gains=gains, options=options,
+                   duration=duration, torque_limit=tm.TORQUE_LIMIT, command_timeout=timeout)
     m = r["metrics"]
     v = m["violations"]
     first = [x for x in m["first_violation"].values() if x is not None]
@@ -237,6 +275,55 @@ def _bag_timing(bag):
             "compute_us": {q: float(np.percentile(comp, q)) for q in (50, 90, 99)} if comp.size else None}
 
 
+def _bag_schedule(bag):
+    """The bag's own timing as a ``core.timing_model.Schedule``: the states answered and the step from
+    which each answer acted (``replay_timing.timing``); an answer that never acted (superseded in the
+    same step) gets the step of the next one that did."""
+    import replay_timing
+    from ftc_controller.core import timing_model as tm
+
+    ans, applied = replay_timing.timing(str(bag))
+    N = len(applied)
+    first = np.full(len(ans), -1, dtype=np.int64)
+    for k in range(N - 1, -1, -1):
+        if applied[k] >= 0:
+            first[applied[k]] = k
+    nxt = N
+    for i in range(len(ans) - 1, -1, -1):
+        if first[i] < 0 or first[i] > nxt:
+            first[i] = nxt
+        nxt = first[i]
+    answered = np.zeros(N, dtype=bool)
+    act = np.full(N, -1, dtype=np.int64)
+    keep = ans < N
+    answered[ans[keep]] = True
+    act[ans[keep]] = first[keep]
+    return tm.Schedule(answered, act, np.where(answered, np.nan, np.nan))
+
+
+def replay(args) -> int:
+    """Each configuration on each bag's own timing (deterministic: one run per bag, config and lc)."""
+    configs = _configs(args)
+    lcs = [float(x) for x in args.lc.split(",")]
+    jobs = []
+    for bag in args.replay:
+        sch = _bag_schedule(bag)
+        tag = str(Path(bag).resolve().relative_to(ROOT)).removeprefix("runs/").removesuffix("/bag")
+        for lc in lcs:
+            for name, ov in configs.items():
+                jobs.append((name, ov, lc, tag, sch, 0, min(args.duration, sch.answered.shape[0] * 1e-3),
+                             args.command_timeout))
+    rows = _map(jobs, args.workers)
+    cells = _summarize(rows)
+    md = _markdown(cells, list(configs))
+    print(md)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / f"{args.name}.md").write_text(f"<!-- python scripts/timing_study.py {' '.join(sys.argv[1:])} -->\n{md}\n")
+    print(f"wrote {out / f'{args.name}.md'}")
+    return 0
+
+
 def _vec(st):
     h = st["delay_hist"]
     return np.array([st["answered"], h["0"], h["1"], h["2"], h["3"], st["delay_gt10"]])
@@ -337,9 +424,7 @@ def calibrate(args) -> int:
 
 # ------------------------------------------------------------------ study
 
-def study(args) -> int:
-    from ftc_controller.core import timing_model as tm
-
+def _configs(args):
     configs = dict(CONFIGS)
     for text in args.config:
         name, ov = _parse_config(text)
@@ -350,6 +435,13 @@ def study(args) -> int:
         if unknown:
             raise ValueError(f"--only: unknown configuration {unknown[0]!r} (known: {', '.join(configs)})")
         configs = {k: configs[k] for k in keep}
+    return configs
+
+
+def study(args) -> int:
+    from ftc_controller.core import timing_model as tm
+
+    configs = _configs(args)
     lcs = [float(x) for x in args.lc.split(",")]
     levels = [s.strip() for s in args.levels.split(",")]
     for lvl in levels:
@@ -402,6 +494,8 @@ def _parser():
                                 epilog=__doc__.split("\n\n", 1)[1], formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--calibrate", action="store_true", help="fit the timing model to the realtime bags instead")
     p.add_argument("--bags", nargs="*", default=None, help="bag directories for --calibrate (default: realtime ones in runs/)")
+    p.add_argument("--replay", nargs="*", default=None, metavar="BAG",
+                   help="instead: run the configurations on these bags' own timing (answered states, acting steps)")
     p.add_argument("--seeds", type=int, default=10, help="seeded runs per cell (default 10)")
     p.add_argument("--lc", default="0.5,1.0", help="centroid offsets lc1 = lc2 [m], comma-separated")
     p.add_argument("--levels", default="quiet,loaded,late,stressed", help="load levels of core.timing_model.LEVELS")
@@ -429,7 +523,9 @@ def main(argv) -> int:
         sys.stderr.write(f"timing_study.py: --seeds: must be >= 1, got {args.seeds}\n")
         return 2
     try:
-        return calibrate(args) if args.calibrate else study(args)
+        if args.calibrate:
+            return calibrate(args)
+        return replay(args) if args.replay else study(args)
     except ValueError as exc:
         sys.stderr.write(f"timing_study.py: {exc}\n")
         return 2
