@@ -10,7 +10,7 @@
 
 The study runs, for each centroid offset ``--lc``, load level (``core.timing_model.LEVELS``) and
 candidate configuration, ``--seeds`` seeded runs of the paper scenario (20 s at 1 kHz, RK4 plant,
-actuator limit [60, 30] N m, command_timeout 0.05 s) and tabulates the runs that violated a bound,
+actuator limit [60, 30] N m, command_timeout 0.1 s as arm_sim) and tabulates the runs that violated a bound,
 the violating steps per run, IAE / ISE (median and worst) and CE. ``--stall-sweep`` instead forces a
 stall of each given length [s] every ``--stall-every`` seconds on top of a level, to find the length
 at which a configuration breaks.
@@ -506,8 +506,8 @@ def _parser():
     p.add_argument("--stall-sweep", default=None, metavar="S,S,...",
                    help="instead: forced stalls of these lengths [s] on top of each level")
     p.add_argument("--stall-every", type=float, default=2.0, help="mean seconds between forced stalls (default 2)")
-    p.add_argument("--command-timeout", type=float, default=0.05,
-                   help="the simulator's command_timeout [s] (arm_sim default 0.05; 0 holds the last command)")
+    p.add_argument("--command-timeout", type=float, default=0.1,
+                   help="the simulator's command_timeout [s] (default: arm_sim's, 0.1; 0 holds the last command)")
     p.add_argument("--workers", type=int, default=2, help="processes (at most 2; default 2)")
     p.add_argument("--out", default=str(ROOT / "runs" / "timing_study"), help="output directory")
     p.add_argument("--name", default="study", help="file stem of the outputs (default 'study')")

@@ -29,7 +29,7 @@ pytestmark = pytest.mark.ros
 
 ROOT = Path(__file__).resolve().parents[1]
 DT = 1e-3                     # arm_sim rate_hz default 1000 (arm_sim/params.py)
-COMMAND_TIMEOUT = 0.05        # arm_sim command_timeout default [s]
+COMMAND_TIMEOUT = 0.05        # the simulator's command_timeout in this test [s] (default 0.1)
 START = procs.START_TIMEOUT_S
 
 

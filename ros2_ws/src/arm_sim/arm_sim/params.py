@@ -69,9 +69,10 @@ PARAMETERS: tuple[Param, ...] = (
     Param("clock", "string", "realtime", "",
           "'realtime': steps paced by the wall clock, latest command held; 'lockstep': each "
           "step waits for the command answering the previous state (deterministic)"),
-    Param("command_timeout", "double", 0.05, "s",
-          "zero torque once no valid command came for this long (wall time in realtime, sim "
-          "time in lockstep); 0 disables"),
+    Param("command_timeout", "double", 0.1, "s",
+          "zero torque once no valid command came for this long, counted in sim steps in both "
+          "clocks; 0 disables. 0.1 s: a controller stall of 50-80 ms on this loaded 2-core "
+          "machine turned into zero torque at 0.05 s and lost the arm (docs/timing_model.md)"),
     Param("lockstep_timeout", "double", 0.5, "s",
           "lockstep only: wall time to wait for the answer to a state before stepping with the "
           "held command (counted); 0 waits forever"),

@@ -5,7 +5,7 @@ arm_sim:
     joints: ["joint1", "joint2"]
     rate_hz: 1000.0              # physics and JointState rate [Hz]
     clock: "realtime"            # realtime | lockstep
-    command_timeout: 0.05        # [s] zero torque after this long without a valid command; 0 disables
+    command_timeout: 0.1         # [s] zero torque after this long without a valid command (sim steps); 0 disables
     lockstep_timeout: 0.5        # [s] lockstep: step with the held command after this; 0 = wait forever
     wait_for_controller: 10.0    # [s] wait for a matched controller before state 0; 0 = start at once
     wait_for_start: false        # true: start only on a call of /arm_sim/start (the launcher's signal)

@@ -41,8 +41,8 @@ ftc_controller:
     tau_limit: [60.0, 30.0]
     # true: the observer of eq. 6 is integrated over the time that really elapsed between two answered measurements (their stamps), not over the nominal period, so a skipped or late JointState does not corrupt D_hat (issue 7); false = forward Euler over the period (paper) (eq. 6)
     elapsed_dt: true
-    # true: the observer of eq. 6 integrates M^-1 of the torque the plant reports as applied over the last interval (JointState.effort: after the actuator's saturation, a command timeout, or a command that came after the step began) instead of the torque the law computed; false = the law's own torque (paper) (eq. 6)
-    applied_torque: false
+    # true: the observer of eq. 6 integrates M^-1 of the torque the plant reports as applied over the last step (JointState.effort: after the actuator's saturation, a command timeout, or a command that came after the step began) instead of the torque the law computed; false = the law's own torque (paper) (eq. 6)
+    applied_torque: true
     # floor of the map margins x - lo, hi - x as a fraction of the bound width (numerical guard, counted when hit; not in the paper) (eq. 7); 0.0 < margin_floor < 0.01
     margin_floor: 1.0e-09
     # joint names, in the order of the model (joint 1 at the base); data[i] of a command is the torque of joints[i]; read-only

@@ -131,7 +131,7 @@ def _two_steps(cfg, applied):
     t0, q, dq = 0.5, [0.25, 0.2], [0.3, -0.2]
     st = law.init_state(t0, np.array(q), np.array(dq), cfg)
     tau0, st1, _ = law.step(t0, q, dq, st, cfg, sample=SIGNALS.sample_row(t0))
-    t1 = t0 + 2e-3      # a late state: the interval the torque acted over is 2 ms
+    t1 = t0 + 2e-3      # a late state: 2 ms since the last, the effort reports the last 1 ms step
     q1, dq1 = [0.2503, 0.1998], [0.31, -0.21]
     reported = None if applied is None else applied(tau0.tolist())
     tau1, st2, d = law.step(t1, q1, dq1, st1, cfg, sample=SIGNALS.sample_row(t1), applied=reported)
@@ -156,6 +156,7 @@ def test_applied_torque_moves_the_observer_by_h_minv_of_the_difference():
     assert [m11, m12, m22] == pytest.approx(
         model.mass_matrix(ARM, np.array([0.25, 0.2])).ravel()[[0, 1, 3]].tolist(), rel=1e-12)
     du = np.linalg.solve(np.array([[m11, m12], [m12, m22]]), np.array(delta))
-    # D_hat = gamma (dq - xi): xi is h M^-1 delta higher, h = the 2 ms that elapsed (elapsed_dt)
+    # D_hat = gamma (dq - xi): xi is h M^-1 delta higher, h = dt, the one step the effort reports
+    # (not the 2 ms that elapsed: the earlier step's torque is not reported)
     gamma = cfg.gains["gamma"]
-    assert (d["D_hat"] - d_same["D_hat"]) == pytest.approx(-gamma * 2e-3 * du, rel=1e-9)
+    assert (d["D_hat"] - d_same["D_hat"]) == pytest.approx(-gamma * cfg.dt * du, rel=1e-9)

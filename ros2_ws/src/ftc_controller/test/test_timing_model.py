@@ -47,9 +47,15 @@ def test_applied_torque_changes_nothing_when_every_command_is_in_time(sc):
 
 @pytest.mark.parametrize("delay", [1, 2])
 def test_fixed_delay_equals_batch_delay_steps(sc, delay):
-    ref = offline.simulate(sc, lc=1.0, preset="robust_1khz", duration=0.5,
+    # offline.Batch gives the law no reported torque: compare with applied_torque off (on, the
+    # model's law sees the delayed torque it applied and the runs differ, as they should)
+    off = {"applied_torque": False}
+    ref = offline.simulate(sc, lc=1.0, preset="robust_1khz", duration=0.5, options=off,
                            batch=offline.Batch(size=1, delay_steps=delay, record=("q", "tau")))
-    got = tm.run(sc, tm.TimingParams(fixed_delay_steps=delay), lc=1.0, duration=0.5, record=True)
+    got = tm.run(sc, tm.TimingParams(fixed_delay_steps=delay), lc=1.0, duration=0.5, record=True,
+                 options=off)
+    seen = tm.run(sc, tm.TimingParams(fixed_delay_steps=delay), lc=1.0, duration=0.5, record=True)
+    assert np.max(np.abs(seen["trace"]["tau"] - got["trace"]["tau"])) > 1e-6
     assert got["timing"]["delay_hist"][str(delay)] == 1.0
     np.testing.assert_allclose(got["trace"]["q"], ref.trace["q"][:, 0], rtol=0, atol=1e-10)
     np.testing.assert_allclose(got["trace"]["tau"], ref.trace["tau"][:, 0], rtol=0, atol=1e-9)
@@ -100,7 +106,8 @@ def _stalled_schedule(T, last_in_time, resume):
 
 def test_command_timeout_zero_torque_after_50_steps(sc):
     s = _stalled_schedule(300, 9, 200)
-    r = tm.run(sc, s, lc=1.0, duration=0.3, record=True, torque_limit=tm.TORQUE_LIMIT)
+    r = tm.run(sc, s, lc=1.0, duration=0.3, record=True, torque_limit=tm.TORQUE_LIMIT,
+               command_timeout=0.05)
     tau, src = r["trace"]["tau"], r["trace"]["src"]
     # the command of step 9 (k_received 9) is held while (k - 9) dt <= 0.05 s: up to step 59
     assert np.all(tau[10:60] == tau[9]) and np.all(tau[9] != 0.0)

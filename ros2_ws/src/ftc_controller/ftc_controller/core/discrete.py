@@ -162,7 +162,12 @@ def applied_correction(xi, applied, tau_prev, m_prev, h):
     m_prev : sequence ``(m11, m12, m22)`` (floats or arrays ``(...)``)
         The controller's ``M(q)`` at the step that assumed ``tau_prev``.
     h : float
-        Length of the interval the torque acted over [s].
+        Length of the interval the report covers [s]: one step, ``min(elapsed, dt)``.
+        ``JointState.effort`` reports the torque of the last simulator step only;
+        after a gap of several steps the earlier ones are unknown (most likely the
+        held command the observer assumed), and integrating the last step's
+        difference over the whole gap counted e.g. 1 ms of zero torque 50 times
+        after a 50 ms stall (docs/timing_model.md, stall sweep).
     """
     m11, m12, m22 = m_prev
     if type(xi) is list:

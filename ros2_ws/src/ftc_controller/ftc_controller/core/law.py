@@ -331,7 +331,8 @@ def _step_single(t, q, dq, state, config, sample, out, applied=None):
     if use_applied and applied is not None and state.tau_prev is not None:
         # the observer (eq. 6) re-integrated with the torque the plant reports as applied
         app = applied if type(applied) is list else [float(v) for v in applied]
-        h = elapsed_interval(t - state.t) if opts["elapsed_dt"] else dt
+        # over the one step the effort reports (a longer gap's earlier steps are not reported)
+        h = min(elapsed_interval(t - state.t), dt)
         xi = applied_correction(xi, app, state.tau_prev.tolist(), state.m_prev.tolist(), h)
     z1c, z2c, adc = state.zeta1.tolist(), state.zeta2.tolist(), state.a_d.tolist()
     # per joint: the 14 SAMPLE_FIELDS
@@ -398,7 +399,7 @@ def _step_array(t, q, dq, state, config, sample, out, applied=None):
     use_applied = config.options["applied_torque"] and config.ftc
     if use_applied and applied is not None and state.tau_prev is not None:
         # the observer (eq. 6) re-integrated with the torque the plant reports as applied
-        h = elapsed_interval(t - state.t) if config.options["elapsed_dt"] else dt
+        h = min(elapsed_interval(t - state.t), dt)      # the one step the effort reports
         xi = applied_correction(xi, applied, state.tau_prev, np.moveaxis(state.m_prev, -1, 0), h)
 
     phi = features(config.rbf, np.concatenate(np.broadcast_arrays(q, dq), axis=-1))   # eq. 4

@@ -65,7 +65,7 @@ OPTIONS = {
                    "forward Euler over the period (paper)"),
     "applied_torque": (False,
                        "true: the observer of eq. 6 integrates M^-1 of the torque the plant reports as "
-                       "applied over the last interval (JointState.effort: after the actuator's "
+                       "applied over the last step (JointState.effort: after the actuator's "
                        "saturation, a command timeout, or a command that came after the step began) "
                        "instead of the torque the law computed; false = the law's own torque (paper)"),
     "margin_floor": (1e-9,
@@ -91,11 +91,12 @@ PRESETS = {
         "description": "the paper's law run at 1 kHz: every printed gain but the observer's (gamma "
                        "10 -> 100); rate-aware command filter (omega_rate 0.15), 1/Je capped at 3, torque "
                        "limited inside the law to the actuator's [60, 30] N m with the observer seeing "
-                       "the clipped torque, observer integrated over the elapsed interval",
+                       "the clipped torque, observer integrated over the elapsed interval and "
+                       "corrected by the torque the plant reports as applied (JointState.effort)",
         "gains": {"k1": 0.1, "k2": 5.0, "k3": 5.0, "k4": 2.0, "k5": 2.0, "k6": 2.0,
                   "k7": 1.0, "omega": 0.01, "gamma": 100.0, "p": 3.0 / 5.0, "eta": 10.0},
         "options": {**OPTION_DEFAULTS, "omega_rate": 0.15, "inv_je_max": 3.0, "tau_limit": [60.0, 30.0],
-                    "elapsed_dt": True},
+                    "elapsed_dt": True, "applied_torque": True},
     },
 }
 

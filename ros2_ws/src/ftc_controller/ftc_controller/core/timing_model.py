@@ -64,8 +64,9 @@ _N = 2
 #: Standard normal quantile of 0.99: a lognormal with median m and 99th percentile p has sigma = ln(p/m)/Z99.
 Z99 = 2.3263478740408408
 
-#: ``arm_sim``'s default ``command_timeout`` [s] and actuator limit [N m].
-COMMAND_TIMEOUT_S = 0.05
+#: ``arm_sim``'s default ``command_timeout`` [s] (0.05 until this study showed 50-80 ms
+#: controller stalls turning into zero torque; 0.1 since) and actuator limit [N m].
+COMMAND_TIMEOUT_S = 0.1
 TORQUE_LIMIT = (60.0, 30.0)
 
 
