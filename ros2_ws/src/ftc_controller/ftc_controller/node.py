@@ -200,8 +200,7 @@ class ControllerNode:
             self._on_joint_state(self._deserialize(raw, self._js_type), started)
             return
         t, pos, vel = state
-        q = np.array(pos, dtype=float)
-        dq = np.array(vel, dtype=float)
+        q, dq = list(pos), list(vel)    # the loop steps on plain floats (ControlLoop.on_state)
         status = loop.on_state(t, q, dq, time.monotonic(), started)
         self._last_q, self._last_dq = q, dq
         self._publish(status)
@@ -288,7 +287,9 @@ class ControllerNode:
             clock.set_ros_time_override(t)
 
     def _latest_state(self):
-        return self.loop.last_t, self._last_q, self._last_dq
+        q, dq = self._last_q, self._last_dq
+        return (self.loop.last_t, None if q is None else np.asarray(q, dtype=float),
+                None if dq is None else np.asarray(dq, dtype=float))
 
     # -- parameters --------------------------------------------------------------------------
 
