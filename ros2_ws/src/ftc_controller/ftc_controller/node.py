@@ -176,6 +176,8 @@ class ControllerNode:
             t = stamp_to_sec(msg.header.stamp)
             q = np.array(pos, dtype=float)
             dq = np.array(vel, dtype=float)
+            effort = msg.effort          # the applied torque (option applied_torque; the loop checks it)
+            effort = effort.tolist() if len(effort) == len(joints) else None
         else:
             try:
                 t, q, dq = joint_state_arrays(msg, joints)
@@ -184,7 +186,10 @@ class ControllerNode:
                 loop.drop(reason)
                 self._say(reason, f"dropping a JointState: {exc}", warn=True)
                 return DROPPED
-        status = loop.on_state(t, q, dq, time.monotonic(), started_ns)
+            # the names are now known complete and unique: the effort follows them
+            effort = ([msg.effort[list(name).index(j)] for j in joints]
+                      if len(msg.effort) == len(name) else None)
+        status = loop.on_state(t, q, dq, time.monotonic(), started_ns, effort)
         self._last_q, self._last_dq = q, dq
         return status
 
@@ -201,7 +206,9 @@ class ControllerNode:
             return
         t, pos, vel = state
         q, dq = list(pos), list(vel)    # the loop steps on plain floats (ControlLoop.on_state)
-        status = loop.on_state(t, q, dq, time.monotonic(), started)
+        effort = reader.effort          # the applied torque, or None (option applied_torque)
+        status = loop.on_state(t, q, dq, time.monotonic(), started,
+                               None if effort is None else list(effort))
         self._last_q, self._last_dq = q, dq
         self._publish(status)
 

@@ -45,7 +45,8 @@ def _reference_steps(states, **overrides):
         q, dq = np.asarray(q, float), np.asarray(dq, float)
         if st is None:
             st = init_state(t, q, dq, cfg.law)
-        tau, st, diag = step(t, q, dq, st, cfg.law)
+        # the probe reports zero applied torque (Probe.state_msg); robust_1khz reads it
+        tau, st, diag = step(t, q, dq, st, cfg.law, applied=[0.0, 0.0])
         out.append((np.clip(tau, -cfg.torque_limit, cfg.torque_limit), diag))
     return out
 

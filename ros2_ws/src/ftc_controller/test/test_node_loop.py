@@ -127,3 +127,19 @@ def test_period_mismatch_and_step_time_statistics():
     assert s["period_mismatch"] == 1 and s["step_us"]["n"] == 3
     assert 0 < s["step_us"]["p50"] <= s["step_us"]["p99"] <= s["step_us"]["max"]
     assert s["engaged"] is True and s["dropped_total"] == 0
+
+
+def test_reported_effort_reaches_the_observer_and_a_bad_one_is_ignored():
+    # robust_1khz (the default) has applied_torque: the effort of a state is the torque the plant
+    # applied over the last step; equal to the loop's own torque it changes nothing
+    runs = {}
+    for name, effort in (("own", "own"), ("none", None), ("other", [0.0, 0.0]), ("bad", [float("nan"), 1.0])):
+        loop = _loop()
+        assert loop.on_state(0.0, np.array([0.2, 0.1]), np.array([0.0, 0.0]), 0.0) == STEPPED
+        reported = loop.tau.tolist() if effort == "own" else effort
+        assert loop.on_state(0.001, np.array([0.2, 0.1]), np.array([0.0, 0.0]), 0.001,
+                             effort=reported) == STEPPED
+        runs[name] = (_diag(loop)["D_hat"].tolist(), loop.counters["effort_ignored"])
+    assert runs["own"] == runs["none"] == runs["bad"][:1] + (0,)
+    assert runs["bad"][1] == 1
+    assert runs["other"][0] != runs["own"][0]

@@ -17,7 +17,9 @@ alignment counted from the end of the 4-byte encapsulation header):
 ``header.stamp.sec`` int32, ``nanosec`` uint32, ``frame_id`` (uint32 length
 with the NUL, bytes), ``name`` (uint32 count; per name: 4-aligned uint32
 length, bytes with the NUL), ``position`` and ``velocity`` (4-aligned uint32
-count, 8-aligned doubles), ``effort`` (not read). Padding bytes may hold
+count, 8-aligned doubles), ``effort`` (the same; optional: kept in
+``JointStateReader.effort`` when it holds ``len(joints)`` finite values,
+``None`` otherwise, never a reason to refuse). Padding bytes may hold
 anything and are never compared. Another encapsulation (big endian, XCDR2)
 gives ``None``.
 """
@@ -47,6 +49,8 @@ class JointStateReader:
         # each name as CDR writes it: its length (with the NUL) and its bytes (with the NUL)
         self._names = tuple((len(b), b) for b in (j.encode("utf-8") + b"\0" for j in self.joints))
         self._doubles = struct.Struct(f"<{self._n}d").unpack_from
+        #: the ``effort`` of the last message :meth:`read` accepted (``n`` finite floats) or None
+        self.effort = None
 
     def read(self, raw: bytes):
         """The stamp [s], positions and velocities of ``raw``, or ``None`` (take the full path)."""
@@ -84,4 +88,22 @@ class JointStateReader:
                 return None
             values.append(v)
             p += 8 * n
+        self.effort = self._effort(raw, p)
         return sec + nanosec * 1e-9, values[0], values[1]
+
+    def _effort(self, raw: bytes, p: int):
+        """The ``effort`` array after offset ``p``: ``n`` finite doubles, else ``None``.
+
+        Optional (a robot may send none, a bad one must not drop the state): it
+        never makes :meth:`read` refuse a message.
+        """
+        n = self._n
+        p += -p % 4
+        if p + 4 > len(raw) or _U32(raw, p)[0] != n:
+            return None
+        p += 4
+        p += -(p - _ORIGIN) % 8
+        if p + 8 * n > len(raw):
+            return None
+        e = self._doubles(raw, p)
+        return e if all(map(math.isfinite, e)) else None

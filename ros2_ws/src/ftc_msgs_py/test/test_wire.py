@@ -51,6 +51,20 @@ def test_ordinary_state_is_read_bit_for_bit(frame_id, effort):
     assert got == _fast_path_on_message(raw, JOINTS)
 
 
+@pytest.mark.parametrize("frame_id", ["", "abc", "base_link_12"])
+@pytest.mark.parametrize("effort,expected", [
+    ((1.5, -2.5), (1.5, -2.5)),                # the applied torque, as the simulator reports it
+    ((), None), ((1.0,), None), ((1.0, 2.0, 3.0), None),         # absent or the wrong count
+    ((float("nan"), 1.0), None), ((1.0, float("inf")), None),  # non-finite
+])
+def test_effort_is_kept_when_it_has_one_finite_value_per_joint(frame_id, effort, expected):
+    reader = JointStateReader(JOINTS)
+    raw = _raw(JOINTS, [0.1, -0.2], [0.5, -3.25], effort, frame_id=frame_id)
+    assert reader.read(raw) is not None          # effort never refuses the state
+    assert reader.effort == expected
+    assert reader.read(_raw(("joint2", "joint1"), [1.0, 2.0], [3.0, 4.0], (1.0, 2.0))) is None
+
+
 @pytest.mark.parametrize("names,pos,vel", [
     (("joint2", "joint1"), [1.0, 2.0], [3.0, 4.0]),          # another order
     (("joint1",), [1.0], [3.0]),                                # missing
