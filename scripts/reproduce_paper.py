@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""The paper's Table 2 and Figures 3-8, offline, for NPCSC and NPFTCSC (preset ``paper``).
+"""The paper's Table 2 and Figures 3-8, offline, for NPCSC and NPFTCSC (preset ``paper``),
+and NPFTCSC with the 1 kHz preset ``robust_1khz`` beside them.
 
     python scripts/reproduce_paper.py --out runs/paper
     python scripts/reproduce_paper.py --out runs/paper-10k-lc1 --rate-hz 10000 --lc 1.0
@@ -28,6 +29,10 @@ from pathlib import Path  # noqa: E402
 PAPER_TABLE2 = {"npcsc": {"IAE": 1.571, "ISE": 0.107, "CE": 6.107},
                 "npftcsc": {"IAE": 0.368, "ISE": 0.056, "CE": 6.348}}
 LABELS = {"npcsc": "NPCSC", "npftcsc": "NPFTCSC"}
+#: The runs of the table: key -> (label, law, preset). The paper's two laws as printed, and beside
+#: them the project's 1 kHz preset of the same law (issue 7, docs/robust_preset.md).
+RUNS = {"npcsc": ("NPCSC", "npcsc", "paper"), "npftcsc": ("NPFTCSC", "npftcsc", "paper"),
+        "npftcsc_robust_1khz": ("NPFTCSC, preset robust_1khz", "npftcsc", "robust_1khz")}
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -44,7 +49,9 @@ def _parser() -> argparse.ArgumentParser:
 def _num(x) -> str:
     if x is None or (isinstance(x, float) and not math.isfinite(x)):
         return "n/a"
-    return f"{x:.3f}" if abs(x) < 1e4 else f"{x:.3e}"
+    if abs(x) >= 1e4:
+        return f"{x:.3e}"
+    return f"{x:.3f}" if abs(x) >= 0.1 else f"{x:.3g}"    # 0.0747, 0.00715: 3 significant digits
 
 
 def _crossing(m: dict) -> str:
@@ -72,8 +79,8 @@ def _table(results: dict, settings: dict) -> str:
         "| controller | IAE | ISE | CE | completed | ran to t [s] | violations, steps (position / velocity / tracking) | first crossing of a bound |",
         "|---|---|---|---|---|---|---|---|",
     ]
-    for law, label in LABELS.items():
-        m = results[law]
+    for key, (label, _, _) in RUNS.items():
+        m = results[key]
         v = m["violations"]
         ran = m["steps"] * s["dt"]
         lines.append(f"| {label} (this run) | {_num(m['IAE'])} | {_num(m['ISE'])} | {_num(m['CE'])} | "
@@ -93,6 +100,8 @@ def _table(results: dict, settings: dict) -> str:
         "- A violation step is a control step with a state on or outside its bound; the law's maps "
         "floor their margins there (counted as floored steps in table2.json) and the run continues "
         "until its numbers leave the floats.",
+        "- The preset line above is the paper's (NPCSC, NPFTCSC); the row 'preset robust_1khz' is the "
+        "same NPFTCSC law with the project's 1 kHz changes (docs/robust_preset.md).",
         "- NPCSC is the reconstruction of control_law.md section 6 (k1 = k3 = k5 = k7 = 0, no observer, "
         "identity tracking map): it does not impose the tracking bound; its tracking count measures e1 "
         "against the NPFTCSC bounds.",
@@ -118,7 +127,7 @@ def main(argv: list[str]) -> int:
         return 2
     out = Path(args.out)
     results, traces, settings = {}, {}, None
-    for law, label in LABELS.items():
+    for key, (label, law, preset) in RUNS.items():
         started = time.monotonic()
         last = [-1]
 
@@ -131,7 +140,7 @@ def main(argv: list[str]) -> int:
                 sys.stderr.flush()
 
         try:
-            run = simulate(scenario, substeps=args.substeps, lc=args.lc, law=law, preset="paper",
+            run = simulate(scenario, substeps=args.substeps, lc=args.lc, law=law, preset=preset,
                            duration=args.duration, rate_hz=args.rate_hz, progress=progress)
         except ValueError as exc:
             sys.stderr.write(f"\nreproduce_paper.py: {exc}\n")
@@ -141,7 +150,7 @@ def main(argv: list[str]) -> int:
         sys.stderr.write(f"\r[reproduce_paper] {label}: {state}, IAE={_num(m['IAE'])} ISE={_num(m['ISE'])} "
                          f"CE={_num(m['CE'])}, first crossing: {_crossing(m)} "
                          f"({time.monotonic() - started:.1f} s)\n")
-        results[law] = m
+        results[key] = m
         traces[label] = run.trace
         s = run.settings
         if settings is None:
@@ -151,14 +160,14 @@ def main(argv: list[str]) -> int:
                             plant=s["plant"], gains={}, options=s["options"],
                             npcsc="reconstructed per control_law.md section 6: k1 = k3 = k5 = k7 = 0, "
                                   "D_hat = 0, eps_e = e1 (Je = 1, Phie_t = 0)")
-        settings["gains"][law] = s["gains"]
+        settings["gains"][key] = s["gains"]
+        settings.setdefault("options_by_run", {})[key] = s["options"]
 
     out.mkdir(parents=True, exist_ok=True)
     (out / "table2.md").write_text(_table(results, settings))
-    doc = {"npcsc": results["npcsc"], "npftcsc": results["npftcsc"], "paper": PAPER_TABLE2,
-           "settings": settings}
+    doc = {**results, "paper": PAPER_TABLE2, "settings": settings}
     (out / "table2.json").write_text(json.dumps(_strict(doc), indent=2, allow_nan=False) + "\n")
-    title = f"{settings['rate_hz']:g} Hz, lc = {settings['lc'][0]:g} m, preset paper"
+    title = f"{settings['rate_hz']:g} Hz, lc = {settings['lc'][0]:g} m"
     figs = paper_figures(traces, out, title=title)
     sys.stderr.write(f"[reproduce_paper] wrote {out / 'table2.md'}, {out / 'table2.json'}, "
                      f"{', '.join(p.name for p in figs)}\n")

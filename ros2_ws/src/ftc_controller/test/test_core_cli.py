@@ -66,6 +66,10 @@ def test_reproduce_paper_writes_table_json_and_figures(tmp_path):
     assert doc["paper"]["npcsc"] == {"IAE": 1.571, "ISE": 0.107, "CE": 6.107}
     assert doc["settings"]["rate_hz"] == 1000.0 and doc["settings"]["neurons"] == 81
     assert doc["npftcsc"]["first_violation_at"]["velocity"]["joint"] == 1
+    # beside the printed law, the same law with the 1 kHz preset: no crossing in the same 0.2 s
+    robust = doc["npftcsc_robust_1khz"]
+    assert robust["completed"] and robust["violations"] == {"position": 0, "velocity": 0, "tracking": 0}
+    assert doc["settings"]["options_by_run"]["npftcsc_robust_1khz"]["applied_torque"] is True
     md = (tmp_path / "table2.md").read_text()
     assert "1000 Hz" in md and "81 neurons" in md and "velocity (joint 1, lo bound)" in md
     for k in range(3, 9):
