@@ -64,7 +64,7 @@ _F_SATURATED = FLAGS["saturated"]
 _F_FLOORED = FLAGS["margin_floored"]
 _F_OUTSIDE = FLAGS["outside_bounds"]
 
-_TIMES = 1 << 20  # step times kept for the percentiles (about 17 min at 1 kHz)
+_TIME_BINS = 20_000  # 1 us bins of the step-time histogram; the last holds everything >= 20 ms
 
 
 class ControlLoop:
@@ -101,8 +101,10 @@ class ControlLoop:
             "stale_events": 0, "engagements": 0, "rbf_resets": 0, "period_mismatch": 0,
             "effort_ignored": 0,
         }
-        self._times = np.zeros(_TIMES, dtype=np.float32)
+        self._hist = np.zeros(_TIME_BINS, dtype=np.int64)
         self._n_times = 0
+        self._last_bin = None
+        self._max_time = 0.0
         self._law_slices = [(DIAGNOSTICS.slice(k), k) for k in DIAG_JOINT_FIELDS]
         starts = [DIAGNOSTICS.slice(k).start for k in DIAG_JOINT_FIELDS]
         contiguous = all(b - a == n for a, b in zip(starts, starts[1:]))
@@ -279,24 +281,40 @@ class ControlLoop:
     # -- timing ------------------------------------------------------------------------------
 
     def record_time(self, us: float) -> None:
-        """Keep one step time [us] for the percentiles (a ring of the last 2**20)."""
-        self._times[self._n_times % _TIMES] = us
+        """Count one step time [us] in the histogram of the whole run (1 us bins)."""
+        b = int(us) if us < _TIME_BINS - 1 else _TIME_BINS - 1
+        if b < 0:
+            b = 0
+        self._hist[b] += 1
+        self._last_bin = b
         self._n_times += 1
+        if us > self._max_time:
+            self._max_time = us
 
     def set_last_time(self, us: float) -> None:
         """Replace the last recorded step time (the node adds its message filling)."""
-        if self._n_times:
-            self._times[(self._n_times - 1) % _TIMES] = us
+        if self._last_bin is not None:
+            self._hist[self._last_bin] -= 1
+            self._n_times -= 1
+            self.record_time(us)
 
     def step_time_stats(self) -> dict:
-        """``{"p50", "p99", "max", "n"}`` of the recorded step times [us] (None when empty)."""
-        n = min(self._n_times, _TIMES)
+        """``{"p50", "p99", "max", "n"}`` of the step times [us] (None when empty).
+
+        Percentiles from the 1 us histogram (the middle of the bin holding the
+        rank; ~1 us resolution; a percentile past 20 ms reads as the largest
+        time), in a fixed time (one cumulative sum of 2 10^4 bins, tens of
+        us) however long the run: the stats timer runs on the
+        executor's thread, and percentiles of a ring of 2^20 samples blocked
+        the 1 kHz loop for 27 ms every second after 17 minutes.
+        """
+        n = self._n_times
         if n == 0:
             return {"p50": None, "p99": None, "max": None, "n": 0}
-        t = self._times[:n]
-        p50, p99 = np.percentile(t, [50, 99])
-        return {"p50": round(float(p50), 2), "p99": round(float(p99), 2),
-                "max": round(float(t.max()), 2), "n": int(self._n_times)}
+        cum = np.cumsum(self._hist)
+        p50, p99 = (float(np.searchsorted(cum, q * n, side="left")) + 0.5 for q in (0.5, 0.99))
+        return {"p50": round(min(p50, self._max_time), 2), "p99": round(min(p99, self._max_time), 2),
+                "max": round(float(self._max_time), 2), "n": int(n)}
 
     def stats(self) -> dict:
         """The counters, the step-time percentiles and the engagement state (JSON-ready)."""

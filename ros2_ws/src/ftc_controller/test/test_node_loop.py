@@ -143,3 +143,20 @@ def test_reported_effort_reaches_the_observer_and_a_bad_one_is_ignored():
     assert runs["own"] == runs["none"] == runs["bad"][:1] + (0,)
     assert runs["bad"][1] == 1
     assert runs["other"][0] != runs["own"][0]
+
+
+def test_step_time_percentiles_from_the_histogram_agree_with_numpy_to_a_microsecond():
+    loop = _loop()
+    assert loop.step_time_stats() == {"p50": None, "p99": None, "max": None, "n": 0}
+    times = np.random.default_rng(2).lognormal(np.log(45.0), 0.6, 50_000)
+    for us in times:
+        loop.record_time(float(us))
+    loop.record_time(1.0)
+    loop.set_last_time(float(times[0]))        # replaces the last one: the count stays
+    ref = np.append(times, times[0])
+    s = loop.step_time_stats()
+    assert s["n"] == ref.size and s["max"] == pytest.approx(ref.max(), abs=0.01)
+    p50, p99 = np.percentile(ref, [50, 99])
+    assert abs(s["p50"] - p50) <= 1.0 and abs(s["p99"] - p99) <= 1.0
+    loop.record_time(3e6)                       # past the last bin: the max, not a wrong percentile
+    assert loop.step_time_stats()["max"] == 3e6
