@@ -1,12 +1,13 @@
 """Benchmark of the controller step: the node's whole callback minus DDS, in process.
 
-``python -m ftc_controller.bench [--steps N] [--json FILE] [--profile]``
+``python -m ftc_controller.bench [--steps N] [--json FILE] [--profile] [--paced]``
 
-Times :meth:`ftc_controller.node.ControllerNode.compute` plus the bytes of
-the two messages (validate and match the JointState by name, sample the
-time signals, engagement checks, the law step, saturation, filling the
-pre-serialised command and diagnostics messages; not ``publish``) on
-a real node in its own context with nothing subscribed, driven by states
+Times the node's ``/joint_states`` callback on the serialised message, as
+the running node takes it (``ControllerNode._on_joint_state_raw``: read the
+state from the CDR bytes, sample the time signals, engagement checks, the
+law step, saturation, filling the pre-serialised command and diagnostics
+messages and handing them to ``publish``, with nothing subscribed) on
+a real node in its own context, driven by states
 along the paper's reference (inside every bound, so every step runs the
 whole law), with the paper's 81-neuron layout. It also times the parts on
 the same inputs, so the core law's share is visible:
@@ -19,6 +20,12 @@ the same inputs, so the core law's share is visible:
 
 Prints JSON: ``controller_step_us`` (``{"p50", "p99"}``), the parts, and
 the machine's load average (the numbers are only as quiet as the machine).
+
+``--paced``: one step per 1 ms deadline, as in the running system, instead of
+back to back. The same code then costs about three times as much on this
+machine (caches and the CPU go cold in the idle time between messages: the
+measurement of ``ftc_tools.bench.callback_cost``); the goal of issue 5 is on
+the back-to-back figure.
 :func:`controller_step_us` is the function ``scripts/bench.py`` can call.
 """
 
@@ -51,13 +58,15 @@ def _pct(samples_ns) -> dict:
 
 
 def controller_step_us(steps: int = 20000, warmup: int = 1000, *, profile: bool = False,
-                       overrides: dict | None = None) -> dict:
+                       overrides: dict | None = None, paced: bool = False) -> dict:
     """Time ``steps`` controller steps (after ``warmup``); see the module doc for the keys."""
     from ftc_msgs_py.dds import ensure_local_dds
 
     ensure_local_dds()
     import rclpy
     from rclpy.context import Context
+
+    from rclpy.serialization import serialize_message
 
     from ftc_msgs_py.convert import joint_state_arrays, make_joint_state, sec_to_stamp
 
@@ -72,7 +81,8 @@ def controller_step_us(steps: int = 20000, warmup: int = 1000, *, profile: bool 
     rclpy.init(context=ctx, args=args)
     try:
         controller = ControllerNode(context=ctx)
-        law = controller.loop.settings.law
+        loop = controller.loop
+        law = loop.settings.law
         joints = controller.loop.settings.joints
         msg = make_joint_state(joints)
         total = []
@@ -83,20 +93,28 @@ def controller_step_us(steps: int = 20000, warmup: int = 1000, *, profile: bool 
 
             profiler = cProfile.Profile()
         gc.collect()
+        callback = controller._on_joint_state_raw
+        deadline = time.monotonic()
         for k, (t, q, dq) in enumerate(_states(warmup + steps, law.dt)):
             sec_to_stamp(t, msg.header.stamp)
             msg.position = q
             msg.velocity = dq
+            msg.effort = controller._cmd.values.tolist()      # the last torque, as applied
+            raw = serialize_message(msg)
             if profiler is not None and k == warmup:
                 profiler.enable()
+            if paced:
+                deadline += 1e-3
+                pause = deadline - time.monotonic()
+                if pause > 0:
+                    time.sleep(pause)
+            stepped = loop.counters["stepped"]
             t0 = time.perf_counter_ns()
-            status = controller.compute(msg, t0)
-            if status == STEPPED:          # the bytes handed to publish
-                controller._cmd.wire()
-                controller._diag.wire()
+            callback(raw)
             t1 = time.perf_counter_ns()
             if k >= warmup:
                 total.append(t1 - t0)
+                status = STEPPED if loop.counters["stepped"] > stepped else "other"
                 statuses[status] = statuses.get(status, 0) + 1
         if profiler is not None:
             profiler.disable()
@@ -130,6 +148,7 @@ def controller_step_us(steps: int = 20000, warmup: int = 1000, *, profile: bool 
             "neurons": law.rbf.size,
             "preset": controller.gate.values["preset"],
             "law": law.law,
+            "paced_1khz": paced,
             "loadavg_1min": round(os.getloadavg()[0], 2),
             "cpus": os.cpu_count(),
         }
@@ -152,11 +171,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--warmup", type=int, default=1000)
     ap.add_argument("--json", default=None, help="also write the result to this file")
     ap.add_argument("--profile", action="store_true", help="print a cProfile of the timed steps")
+    ap.add_argument("--paced", action="store_true",
+                    help="one step per 1 ms deadline (as in the running system) instead of back to back")
     ap.add_argument("-p", action="append", default=[], metavar="NAME:=VALUE",
                     help="parameter override, e.g. -p preset:=paper")
     a = ap.parse_args(argv)
     overrides = dict(item.split(":=", 1) for item in a.p)
-    result = controller_step_us(a.steps, a.warmup, profile=a.profile, overrides=overrides)
+    result = controller_step_us(a.steps, a.warmup, profile=a.profile, overrides=overrides, paced=a.paced)
     profile = result.pop("profile", None)
     text = json.dumps(result, indent=2)
     print(text)
