@@ -101,10 +101,13 @@ def make_run_bag(path: Path, *, steps: int = 600, retune_step: int | None = 300,
             loop.set_settings(build_settings(new_values, previous=loop.settings))
             ev = _event((k - 1 + stamp_lag) * DT, changed=retune)
             w.write(names.TOPIC_PARAMETER_EVENTS, serialize_message(ev), log - 500_000)
-        fill_joint_state(js, t_k, q, dq, np.zeros(2))
+        # effort: the torque applied over the last step, as the simulator reports it
+        applied = taus[-1] if taus else np.zeros(2)
+        fill_joint_state(js, t_k, q, dq, applied)
         w.write(names.TOPIC_JOINT_STATES, serialize_message(js), log)
         t = stamp_to_sec(js.header.stamp)
-        status = loop.on_state(t, np.array(js.position), np.array(js.velocity), now=t)
+        status = loop.on_state(t, np.array(js.position), np.array(js.velocity), now=t,
+                               effort=list(js.effort))
         assert status == "stepped", loop.outside
         tau = loop.tau.copy()
         taus.append(tau)
