@@ -74,36 +74,30 @@ class JointStateReader:
             if _U32(raw, p)[0] != size or raw[p + 4:p + 4 + size] != name:
                 return None
             p += 4 + size
-        values = []
-        for _ in range(2):                           # position, velocity
-            p += -p % 4
-            if _U32(raw, p)[0] != n:
-                return None
-            p += 4
-            p += -(p - _ORIGIN) % 8
-            if p + 8 * n > len(raw):
-                return None
-            v = self._doubles(raw, p)
-            if not all(map(math.isfinite, v)):
-                return None
-            values.append(v)
-            p += 8 * n
-        self.effort = self._effort(raw, p)
-        return sec + nanosec * 1e-9, values[0], values[1]
+        pos, p = self._array(raw, p)
+        if pos is None:
+            return None
+        vel, p = self._array(raw, p)
+        if vel is None:
+            return None
+        # effort is optional (a robot may send none; a bad one must not drop the state)
+        self.effort, _ = self._array(raw, p)
+        return sec + nanosec * 1e-9, pos, vel
 
-    def _effort(self, raw: bytes, p: int):
-        """The ``effort`` array after offset ``p``: ``n`` finite doubles, else ``None``.
+    def _array(self, raw: bytes, p: int):
+        """The sequence of doubles after offset ``p``: ``(values, end)``.
 
-        Optional (a robot may send none, a bad one must not drop the state): it
-        never makes :meth:`read` refuse a message.
+        ``values`` is ``None`` when its count is not ``n``, the bytes end early
+        or a value is not finite (never raises: the optional ``effort`` must not
+        make :meth:`read` refuse a message).
         """
         n = self._n
         p += -p % 4
         if p + 4 > len(raw) or _U32(raw, p)[0] != n:
-            return None
+            return None, p
         p += 4
         p += -(p - _ORIGIN) % 8
         if p + 8 * n > len(raw):
-            return None
-        e = self._doubles(raw, p)
-        return e if all(map(math.isfinite, e)) else None
+            return None, p
+        v = self._doubles(raw, p)
+        return (v if all(map(math.isfinite, v)) else None), p + 8 * n
