@@ -3,7 +3,7 @@
 
     python scripts/timing_study.py                          # the study: table + JSON + figure in runs/timing_study
     python scripts/timing_study.py --seeds 4 --lc 1.0 --levels loaded
-    python scripts/timing_study.py --config 'g50=gamma:50,applied_torque:true'
+    python scripts/timing_study.py --config 'g50=gamma:50'
     python scripts/timing_study.py --stall-sweep 0.02,0.05,0.1 --levels loaded
     python scripts/timing_study.py --calibrate              # fit the timing model to the realtime bags in runs/
     python scripts/timing_study.py --replay runs/20261213-181745/bag --lc 1.0   # a bag's own timing
@@ -41,45 +41,16 @@ import numpy as np  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 
-#: Candidate configurations: name -> {gain or option: value} over robust_1khz.
+#: Candidate configurations: name -> {gain or option: value} over robust_1khz. The preset has had
+#: applied_torque (corrected over the one step the effort reports) since 38c3c11; the tables of
+#: docs/timing_model.md measured before that call it "+applied(dt)" ("+applied" integrated the
+#: correction over the whole interval since the last answered state, a variant no longer in the law).
 CONFIGS = {
     "robust_1khz": {},
-    "+applied": {"applied_torque": True},
-    "+applied(dt)": {"applied_torque": True, "_applied_over_dt": True},
+    "-applied": {"applied_torque": False},
 }
 
 _STATE = {}
-
-#: Pseudo-option of a candidate: the proposed change to core.law (docs/timing_model.md, "applied over
-#: the last step"): the observer's applied-torque correction over the one step the effort reports
-#: (dt), not the whole interval since the last answered state. Measured by patching core.law's
-#: reference to core.discrete.applied_correction in this process only.
-_APPLIED_DT = "_applied_over_dt"
-
-
-class _applied_over_last_step:
-    def __init__(self, on):
-        self.on = on
-
-    def __enter__(self):
-        if self.on:
-            from ftc_controller.core import discrete, law
-
-            dt = 1e-3
-
-            def last_step_only(xi, applied, tau_prev, m_prev, h):
-                return discrete.applied_correction(xi, applied, tau_prev, m_prev, min(h, dt))
-
-            self.saved = law.applied_correction
-            law.applied_correction = last_step_only
-        return self
-
-    def __exit__(self, *exc):
-        if self.on:
-            from ftc_controller.core import law
-
-            law.applied_correction = self.saved
-        return False
 
 
 def _parse_config(text):
@@ -119,13 +90,10 @@ def _one(job):
     from ftc_controller.core import timing_model as tm
 
     name, overrides, lc, lvl, params, seed, duration, timeout = job
-    overrides = dict(overrides)
-    patch = bool(overrides.pop(_APPLIED_DT, False))
-    gains, options = _split(overrides)
+    gains, options = _split(dict(overrides))
     t0 = time.perf_counter()
-    with _applied_over_last_step(patch):
-        r = tm.run(_scenario(), params, seed=seed, lc=lc, preset="robust_1khz", gains=gains, options=options,
-                   duration=duration, torque_limit=tm.TORQUE_LIMIT, command_timeout=timeout)
+    r = tm.run(_scenario(), params, seed=seed, lc=lc, preset="robust_1khz", gains=gains, options=options,
+               duration=duration, torque_limit=tm.TORQUE_LIMIT, command_timeout=timeout)
     m = r["metrics"]
     v = m["violations"]
     first = [x for x in m["first_violation"].values() if x is not None]
@@ -506,8 +474,9 @@ def _parser():
     p.add_argument("--stall-sweep", default=None, metavar="S,S,...",
                    help="instead: forced stalls of these lengths [s] on top of each level")
     p.add_argument("--stall-every", type=float, default=2.0, help="mean seconds between forced stalls (default 2)")
-    p.add_argument("--command-timeout", type=float, default=0.1,
-                   help="the simulator's command_timeout [s] (default: arm_sim's, 0.1; 0 holds the last command)")
+    p.add_argument("--command-timeout", type=float, default=None,
+                   help="the simulator's command_timeout [s] (default: arm_sim's, "
+                        "core.timing_model.COMMAND_TIMEOUT_S; 0 holds the last command)")
     p.add_argument("--workers", type=int, default=2, help="processes (at most 2; default 2)")
     p.add_argument("--out", default=str(ROOT / "runs" / "timing_study"), help="output directory")
     p.add_argument("--name", default="study", help="file stem of the outputs (default 'study')")
@@ -516,6 +485,10 @@ def _parser():
 
 def main(argv) -> int:
     args = _parser().parse_args(argv)
+    if args.command_timeout is None:
+        from ftc_controller.core.timing_model import COMMAND_TIMEOUT_S
+
+        args.command_timeout = COMMAND_TIMEOUT_S
     if not 1 <= args.workers <= 2:
         sys.stderr.write(f"timing_study.py: --workers: 1 or 2 (the machine is shared), got {args.workers}\n")
         return 2

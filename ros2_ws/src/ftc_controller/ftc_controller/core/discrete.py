@@ -56,7 +56,7 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["filter_time_constant", "boundary_layer_rate", "saturate", "minv2", "applied_correction",
-           "elapsed_correction", "elapsed_interval", "MAX_GAP_S"]
+           "elapsed_correction", "MAX_GAP_S"]
 
 #: Longest interval the observer is integrated over at once [s]; a longer gap is a stall.
 MAX_GAP_S = 0.1
@@ -142,14 +142,15 @@ def minv2(m11, m12, m22, t1, t2):
     return [(m22 * t1 - m12 * t2) / det, (m11 * t2 - m12 * t1) / det]
 
 
-def applied_correction(xi, applied, tau_prev, m_prev, h):
+def applied_correction(xi, applied, tau_prev, m_prev, elapsed, dt):
     """Eq. 6's state re-integrated with the torque the plant reports as applied.
 
     The observer advanced ``xi`` over the last interval with ``M^-1 tau_prev``
     (the law's own, clipped torque). When the plant reports that ``applied``
     acted instead (``JointState.effort``: after the actuator's saturation, a
     command timeout, or a command that arrived after the step began), the
-    difference is added back: ``xi + h M(q_prev)^-1 (applied - tau_prev)``.
+    difference is added back: ``xi + h M(q_prev)^-1 (applied - tau_prev)``,
+    ``h = min(elapsed, dt)``, the one step the report covers.
     With a command that arrived in time ``applied == tau_prev`` and nothing
     changes (exactly: the torque travels as the same doubles).
 
@@ -161,14 +162,15 @@ def applied_correction(xi, applied, tau_prev, m_prev, h):
         Reported and assumed torque over the interval [N m].
     m_prev : sequence ``(m11, m12, m22)`` (floats or arrays ``(...)``)
         The controller's ``M(q)`` at the step that assumed ``tau_prev``.
-    h : float
-        Length of the interval the report covers [s]: one step, ``min(elapsed, dt)``.
+    elapsed, dt : float
+        Time since the measurement that assumed ``tau_prev`` and the control period [s].
         ``JointState.effort`` reports the torque of the last simulator step only;
         after a gap of several steps the earlier ones are unknown (most likely the
         held command the observer assumed), and integrating the last step's
         difference over the whole gap counted e.g. 1 ms of zero torque 50 times
         after a 50 ms stall (docs/timing_model.md, stall sweep).
     """
+    h = min(max(float(elapsed), 0.0), dt)
     m11, m12, m22 = m_prev
     if type(xi) is list:
         d1, d2 = minv2(m11, m12, m22, applied[0] - tau_prev[0], applied[1] - tau_prev[1])
@@ -177,11 +179,6 @@ def applied_correction(xi, applied, tau_prev, m_prev, h):
     tau_prev = np.asarray(tau_prev, dtype=float)
     d1, d2 = minv2(m11, m12, m22, applied[..., 0] - tau_prev[..., 0], applied[..., 1] - tau_prev[..., 1])
     return np.asarray(xi, dtype=float) + h * np.stack(np.broadcast_arrays(d1, d2), axis=-1)
-
-
-def elapsed_interval(h, max_gap=MAX_GAP_S) -> float:
-    """The interval ``h`` [s] since the last answered measurement, clipped to ``[0, max_gap]``."""
-    return min(max(float(h), 0.0), float(max_gap))
 
 
 def elapsed_correction(xi, xi_rate, h, dt, max_gap=MAX_GAP_S):
@@ -201,7 +198,7 @@ def elapsed_correction(xi, xi_rate, h, dt, max_gap=MAX_GAP_S):
     dt : float
         The nominal control period [s].
     """
-    h = elapsed_interval(h, max_gap)
+    h = min(max(float(h), 0.0), float(max_gap))
     if h == dt:
         return xi
     if type(xi) is list and type(xi_rate) is list:    # the single-run fast path: floats

@@ -48,7 +48,7 @@ from operator import itemgetter
 
 import numpy as np
 
-from .discrete import applied_correction, elapsed_correction, elapsed_interval, filter_time_constant, saturate
+from .discrete import applied_correction, elapsed_correction, filter_time_constant, saturate
 from .mapping import _invert
 from .model import ArmModel
 from .observer import estimate, initial_xi, sig, xi_rate
@@ -331,9 +331,7 @@ def _step_single(t, q, dq, state, config, sample, out, applied=None):
     if use_applied and applied is not None and state.tau_prev is not None:
         # the observer (eq. 6) re-integrated with the torque the plant reports as applied
         app = applied if type(applied) is list else [float(v) for v in applied]
-        # over the one step the effort reports (a longer gap's earlier steps are not reported)
-        h = min(elapsed_interval(t - state.t), dt)
-        xi = applied_correction(xi, app, state.tau_prev.tolist(), state.m_prev.tolist(), h)
+        xi = applied_correction(xi, app, state.tau_prev.tolist(), state.m_prev.tolist(), t - state.t, dt)
     z1c, z2c, adc = state.zeta1.tolist(), state.zeta2.tolist(), state.a_d.tolist()
     # per joint: the 14 SAMPLE_FIELDS
     rows = sample.joints if type(sample) is SampleRow else list(zip(*_sample_columns(sample, True)))
@@ -399,8 +397,7 @@ def _step_array(t, q, dq, state, config, sample, out, applied=None):
     use_applied = config.options["applied_torque"] and config.ftc
     if use_applied and applied is not None and state.tau_prev is not None:
         # the observer (eq. 6) re-integrated with the torque the plant reports as applied
-        h = min(elapsed_interval(t - state.t), dt)      # the one step the effort reports
-        xi = applied_correction(xi, applied, state.tau_prev, np.moveaxis(state.m_prev, -1, 0), h)
+        xi = applied_correction(xi, applied, state.tau_prev, np.moveaxis(state.m_prev, -1, 0), t - state.t, dt)
 
     phi = features(config.rbf, np.concatenate(np.broadcast_arrays(q, dq), axis=-1))   # eq. 4
     Wphi = np.matmul(phi[..., None, :], W)[..., 0, :]
