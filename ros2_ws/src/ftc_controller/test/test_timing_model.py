@@ -163,3 +163,12 @@ def test_levels_and_unknown_level():
     assert set(tm.LEVELS) == {"quiet", "loaded", "late", "stressed"}
     with pytest.raises(ValueError, match="unknown level 'busy'"):
         tm.level("busy")
+
+
+def test_the_models_simulator_constants_are_arm_sims_defaults():
+    # the core may not import arm_sim, so the model keeps its own copies: they must not drift
+    from arm_sim.params import PARAMETERS
+
+    defaults = {p.name: p.default for p in PARAMETERS}
+    assert tm.COMMAND_TIMEOUT_S == defaults["command_timeout"]
+    assert list(tm.TORQUE_LIMIT) == list(defaults["torque_limit"])
