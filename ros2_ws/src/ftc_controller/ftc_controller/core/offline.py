@@ -35,7 +35,7 @@ from .law import DIAG_JOINT_FIELDS, SAMPLE_FIELDS, LawConfig, SampleRow, init_st
 from .model import ArmModel
 from .rbf import grid_layout
 
-__all__ = ["Batch", "SimResult", "simulate", "plant_params", "accel", "rk4_step", "plant_period", "DelayLine"]
+__all__ = ["Batch", "SimResult", "simulate", "plant_params", "accel", "rk4_step", "plant_period", "plant_period_floats", "DelayLine"]
 
 _N = 2
 
@@ -165,6 +165,23 @@ def plant_period(P, q, dq, tau, d, h):
         u0, um, u1 = tau + d[m], tau + d[m + 1], tau + d[m + 2]
         x = rk4_step(P, x, (u0[:, 0], u0[:, 1]), (um[:, 0], um[:, 1]), (u1[:, 0], u1[:, 1]), h, np)
     return np.stack(x[:2], axis=-1), np.stack(x[2:], axis=-1)
+
+
+def plant_period_floats(P, x, u1, u2, d, h):
+    """:func:`plant_period` for one run in plain floats: ``(x, finite)``.
+
+    ``x = (q1, q2, w1, w2)``; ``(u1, u2)`` held; ``d``: rows ``[d1, d2]`` of the
+    disturbance at the half sub-steps (``2 S + 1`` of them). ``finite`` is False
+    when the state left the floats (``math.cos(inf)``, overflow); ``x`` is then
+    the last state computed.
+    """
+    try:
+        for j in range(0, len(d) - 1, 2):
+            d0, dm, de = d[j], d[j + 1], d[j + 2]
+            x = rk4_step(P, x, (u1 + d0[0], u2 + d0[1]), (u1 + dm[0], u2 + dm[1]), (u1 + de[0], u2 + de[1]), h)
+        return x, math.isfinite(x[0] + x[1] + x[2] + x[3])
+    except (ArithmeticError, ValueError):
+        return x, False
 
 
 class DelayLine:
@@ -297,16 +314,8 @@ def _run_single(config, model, scenario, t, substeps, progress):
                 w_norm[k] = diag["w_norm"]
                 floored[k] = diag["floored"]
                 t1, t2 = tau.tolist()
-                x = (q1, q2, w1, w2)
-                dk = d[(k - c0) * S2:(k - c0 + 1) * S2 + 1].tolist()
-                try:
-                    for j in range(0, S2, 2):
-                        d0, dm, de = dk[j], dk[j + 1], dk[j + 2]
-                        x = rk4_step(P, x, (t1 + d0[0], t2 + d0[1]), (t1 + dm[0], t2 + dm[1]),
-                                     (t1 + de[0], t2 + de[1]), h)
-                    finite = math.isfinite(x[0] + x[1] + x[2] + x[3])
-                except (ArithmeticError, ValueError):   # math.cos(inf), overflow: off the floats
-                    finite = False
+                x, finite = plant_period_floats(P, (q1, q2, w1, w2), t1, t2,
+                                                d[(k - c0) * S2:(k - c0 + 1) * S2 + 1].tolist(), h)
                 if not finite:
                     # the trace ends with the state that is no longer finite, at t_k+1
                     joint[k + 1, 0] = x[:2] if all(map(math.isfinite, x[:2])) else np.nan

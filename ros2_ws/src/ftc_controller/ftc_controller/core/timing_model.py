@@ -29,7 +29,7 @@ time whatever it computes), so a run is a :func:`schedule` (which states are
 answered and from which step each answer acts) followed by the closed loop
 (:func:`run`) on the plant of :mod:`.offline`: the RK4 model of eq. 2 with
 ``substeps`` sub-steps, the torque held over each step, ``d(t)`` at every
-RK4 stage time (:func:`.offline.rk4_step`, :func:`.offline.plant_params`).
+RK4 stage time (:func:`.offline.plant_period_floats`, :func:`.offline.plant_params`).
 With no latency (``fixed_delay_steps=0``) it computes what
 ``offline.simulate`` computes; with ``fixed_delay_steps=d`` what
 ``offline.Batch(delay_steps=d)`` does (tests check both).
@@ -53,7 +53,7 @@ import numpy as np
 from . import metrics as _metrics
 from .law import DIAG_JOINT_FIELDS, SampleRow, init_state, make_config, step
 from .mapping import phi_inv
-from .offline import _sample_block, plant_params, rk4_step
+from .offline import _sample_block, plant_params, plant_period_floats
 from .rbf import grid_layout
 
 __all__ = ["TimingParams", "Schedule", "LEVELS", "level", "schedule", "acting", "timing_stats", "run", "run_config",
@@ -343,16 +343,7 @@ def run(scenario, timing: TimingParams | Schedule, *, seed: int = 0, lc=None, pr
                 src[k] = held_src
             tau_tr[k] = (u1, u2)
             applied_last = [u1, u2]
-            x = (q1, q2, w1, w2)
-            dk = d[k * S2:(k + 1) * S2 + 1].tolist()
-            try:
-                for jj in range(0, S2, 2):
-                    d0, dm, de = dk[jj], dk[jj + 1], dk[jj + 2]
-                    x = rk4_step(P, x, (u1 + d0[0], u2 + d0[1]), (u1 + dm[0], u2 + dm[1]),
-                                 (u1 + de[0], u2 + de[1]), h)
-                finite = math.isfinite(x[0] + x[1] + x[2] + x[3])
-            except (ArithmeticError, ValueError):
-                finite = False
+            x, finite = plant_period_floats(P, (q1, q2, w1, w2), u1, u2, d[k * S2:(k + 1) * S2 + 1].tolist(), h)
             if not finite:
                 # as offline: the trace ends with the state that is no longer finite, at t_k+1
                 q_tr[k + 1] = x[:2] if all(map(math.isfinite, x[:2])) else np.nan
