@@ -21,7 +21,6 @@ import _bootstrap
 _bootstrap.ensure()
 
 import argparse  # noqa: E402
-import json  # noqa: E402
 import os  # noqa: E402
 import statistics  # noqa: E402
 import time  # noqa: E402
@@ -45,6 +44,7 @@ def main(argv: list[str]) -> int:
 
     from ftc_controller.core.offline import Batch, simulate
     from ftc_controller.core.scenario import default_scenario_path, load_scenario
+    from ftc_tools.bench import report
 
     sc = load_scenario(default_scenario_path())
     opts = {"tracking_map": False}
@@ -74,11 +74,7 @@ def main(argv: list[str]) -> int:
     out["load_avg_after"] = os.getloadavg()
     out["offline_run_s"] = out["single_20s_1khz"]["median_wall_s"]
     out[f"batched_{B}_s"] = out[f"batched_{B}"]["median_wall_s"]
-    text = json.dumps(out, indent=2)
-    print(text)
-    if args.json:
-        with open(args.json, "w") as f:
-            f.write(text + "\n")
+    report.emit_json(out, args.json)
     return 0
 
 

@@ -30,7 +30,6 @@ Prints JSON (medians over ``--repeats``, and every repeat).
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import statistics
 import sys
@@ -197,12 +196,10 @@ def main(argv=None) -> int:
     from ftc_msgs_py.dds import ensure_local_dds
 
     ensure_local_dds()
+    from . import report
+
     res = measure(a.cycles, a.repeats, a.spin, a.diag_reader)
-    text = json.dumps(res, indent=2)
-    print(text)
-    if a.json:
-        with open(a.json, "w") as f:
-            f.write(text + "\n")
+    report.emit_json(res, a.json)
     return 0
 
 

@@ -1,8 +1,20 @@
-"""The tables printed at the end of ``scripts/bench.py`` and ``scripts/soak.py``."""
+"""The tables printed at the end of ``scripts/bench.py`` and ``scripts/soak.py``, and the JSON of the benchmarks."""
 
 from __future__ import annotations
 
-__all__ = ["table", "bench_rows", "format_bench"]
+import json
+
+__all__ = ["table", "bench_rows", "format_bench", "emit_json"]
+
+
+def emit_json(result, path=None) -> str:
+    """Print ``result`` as indented JSON and, when ``path`` is given, write it there too."""
+    text = json.dumps(result, indent=2)
+    print(text)
+    if path:
+        with open(path, "w") as f:
+            f.write(text + "\n")
+    return text
 
 
 def _fmt(x, spec: str = ".1f") -> str:

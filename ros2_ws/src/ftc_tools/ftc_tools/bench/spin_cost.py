@@ -206,11 +206,7 @@ def main(argv=None) -> int:
              f"{r['loadavg_1min']}") for r in results]
     print(report.table(rows, header=("mode", "CPU per message", "CPU", "timer ticks",
                                      "stop after SIGTERM", "round trip", "answered", "load")))
-    text = json.dumps(results, indent=2)
-    print(text)
-    if a.json:
-        with open(a.json, "w") as f:
-            f.write(text + "\n")
+    report.emit_json(results, a.json)
     return 0
 
 
