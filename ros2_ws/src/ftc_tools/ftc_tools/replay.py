@@ -448,6 +448,9 @@ def replay_pass(inp: ReplayInput, overrides: dict | None = None, switches: list 
     nonfinite = 0
     for k in range(S):
         t, q, dq = float(inp.t[k]), inp.q[k], inp.dq[k]
+        applied = None
+        if inp.effort is not None and np.all(np.isfinite(inp.effort[k])):
+            applied = inp.effort[k].tolist()    # what the node passes (option applied_torque)
         while pending < len(hist.retunes):
             at = found[pending] if switches is not None else None
             if at is None:
@@ -458,7 +461,7 @@ def replay_pass(inp: ReplayInput, overrides: dict | None = None, switches: list 
                         and not inp.fresh[k] and np.all(np.isfinite(rec_cmd[k]))):
                     cand_values = _retuned(recorded_values, hist.retunes[pending].changes, pinned)
                     cand = _build(cand_values, t, settings, what="the recorded parameters")
-                    if not _better(cand, settings, t, q, dq, state, state_key, rec_cmd[k],
+                    if not _better(cand, settings, t, q, dq, state, state_key, rec_cmd[k], applied,
                                    strict=k < target):
                         break
                 elif k < target:
@@ -482,9 +485,6 @@ def replay_pass(inp: ReplayInput, overrides: dict | None = None, switches: list 
         elif settings.rbf_key != state_key:
             state = dataclasses.replace(state, W_hat=np.zeros((law.rbf.size, n)))
             state_key = settings.rbf_key
-        applied = None
-        if inp.effort is not None and np.all(np.isfinite(inp.effort[k])):
-            applied = inp.effort[k].tolist()    # what the node passes (option applied_torque)
         tau_cmd, nxt, d = step(t, q.tolist(), dq.tolist(), state, law, sample, applied=applied)
         tau = np.clip(tau_cmd, -settings.torque_limit, settings.torque_limit)
         if not np.all(np.isfinite(tau)):
@@ -511,7 +511,7 @@ def _retuned(values: dict, changes: dict, pinned: dict) -> dict:
     return out
 
 
-def _better(cand, current, t, q, dq, state, state_key, target, *, strict: bool) -> bool:
+def _better(cand, current, t, q, dq, state, state_key, target, applied, *, strict: bool) -> bool:
     """True when the retuned settings explain the recorded torque at least as well."""
     from ftc_controller.core.law import step
 
@@ -520,7 +520,8 @@ def _better(cand, current, t, q, dq, state, state_key, target, *, strict: bool) 
         st = state
         if s.rbf_key != state_key:
             st = dataclasses.replace(state, W_hat=np.zeros_like(state.W_hat))
-        tau, _, _ = step(t, q, dq, st, s.law, s.law.signals.sample(t))
+        # the same inputs as the replay's own step (float path, the reported effort)
+        tau, _, _ = step(t, q.tolist(), dq.tolist(), st, s.law, s.law.signals.sample_row(t), applied=applied)
         errs.append(float(np.max(np.abs(np.asarray(tau) - target))))
     return errs[0] < errs[1] if strict else errs[0] <= errs[1]
 
