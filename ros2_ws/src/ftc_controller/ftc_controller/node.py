@@ -174,10 +174,9 @@ class ControllerNode:
                 and tuple(name) == joints and all(map(math.isfinite, pos))
                 and all(map(math.isfinite, vel))):
             t = stamp_to_sec(msg.header.stamp)
-            q = np.array(pos, dtype=float)
-            dq = np.array(vel, dtype=float)
+            q, dq = list(pos), list(vel)          # the loop steps on plain floats
             effort = msg.effort          # the applied torque (option applied_torque; the loop checks it)
-            effort = effort.tolist() if len(effort) == len(joints) else None
+            effort = list(effort) if len(effort) == len(joints) else None
         else:
             try:
                 t, q, dq = joint_state_arrays(msg, joints)
