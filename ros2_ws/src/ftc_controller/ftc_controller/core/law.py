@@ -74,6 +74,7 @@ _DIAG_INDEX = {name: k for k, name in enumerate(DIAG_JOINT_FIELDS)}
 
 #: Indices in SAMPLE_FIELDS of the sample values that go into the diagnostics.
 _SAMPLE_DIAG = (0, 1, 2, 3, 6, 7, 10, 11)
+_sample_diag = itemgetter(*_SAMPLE_DIAG)
 
 _N = 2  # joints of the two-link model of Section 4 (ArmModel)
 
@@ -356,13 +357,23 @@ def _step_single(t, q, dq, state, config, sample, out, applied=None):
         if config.ftc:
             xi_n = [xi_n[0] + dt * (u_sat[0] - u0), xi_n[1] + dt * (u_sat[1] - u1)]
 
-    # eq. 18: w_hat_i' = eta (v2_i / J2_i phi - k6 w_hat_i - k7 sig(w_hat_i)^p), forward Euler
+    # eq. 18: w_hat_i' = eta (v2_i / J2_i phi - k6 w_hat_i - k7 sig(w_hat_i)^p), forward Euler,
+    # on the (n, l) memory layout (W_hat is handed out as its (l, n) view, as by _step_array):
+    # a row per joint runs along l, where the (l, n) layout makes numpy loop over pairs
+    Wm = W.T
+    if not Wm.flags.c_contiguous:
+        Wm = np.ascontiguousarray(Wm)
     c_eta = dt * g["eta"]
-    W_n = W * (1.0 - c_eta * g["k6"])
-    W_n += phi[:, None] * np.array((c_eta * j0[_RW], c_eta * j1[_RW]))
+    Wm_n = Wm * (1.0 - c_eta * g["k6"])
+    Wm_n += np.multiply.outer((c_eta * j0[_RW], c_eta * j1[_RW]), phi)
     k7 = g["k7"]
     if k7 != 0.0:
-        W_n -= (c_eta * k7) * sig(W, g["p"])
+        s = np.abs(Wm)                         # sig(W)^p (observer.sig), in place
+        np.power(s, g["p"], out=s)
+        np.copysign(s, Wm, out=s)
+        s *= c_eta * k7
+        Wm_n -= s
+    W_n = Wm_n.T
 
     next_state = ControllerState(W_n, np.array(xi_n), np.array((j0[_NEXT[1]], j1[_NEXT[1]])),
                                  np.array((j0[_NEXT[2]], j1[_NEXT[2]])),
@@ -378,9 +389,9 @@ def _step_single(t, q, dq, state, config, sample, out, applied=None):
     if out is None:
         out = np.empty((len(DIAG_JOINT_FIELDS), _N))
     r0, r1 = rows
-    out[:, 0] = (q0, w0) + tuple(r0[k] for k in _SAMPLE_DIAG) + j0[:_NDIAG] + (tau_c[0],)
-    out[:, 1] = (q1, w1) + tuple(r1[k] for k in _SAMPLE_DIAG) + j1[:_NDIAG] + (tau_c[1],)
-    diag = StepDiag(out, math.sqrt(float(np.vdot(W, W))), t, j0[_FL] or j1[_FL])
+    out.T[...] = ((q0, w0) + _sample_diag(r0) + j0[:_NDIAG] + (tau_c[0],),
+                  (q1, w1) + _sample_diag(r1) + j1[:_NDIAG] + (tau_c[1],))
+    diag = StepDiag(out, math.sqrt(float(np.vdot(Wm, Wm))), t, j0[_FL] or j1[_FL])
     return np.array(tau_c), next_state, diag
 
 
