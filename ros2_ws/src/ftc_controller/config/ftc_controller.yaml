@@ -86,8 +86,10 @@ ftc_controller:
     torque_limit: [60.0, 30.0]
     # wall-clock gap of /joint_states after which the controller disengages; the next state re-initialises the estimates [s]; 0.0 < stale_timeout <= 3600.0
     stale_timeout: 0.5
-    # run on /clock (declared by rclpy; the node makes true its default)
+    # the node's ROS clock reads sim time, taken where sim_time_source says (declared by rclpy; the node makes true its default)
     use_sim_time: true
+    # where the ROS clock takes sim time from when use_sim_time is true. joint_states: the header stamp of the latest /joint_states state, set on the 10 Hz watch and just before each parameter request (so a ParameterEvent is stamped with the sim time of the last state); no /clock subscription, so no second wake-up per step at 1 kHz. clock: subscribe /clock (rclpy's TimeSource, read from the serialised message). The law steps on the state stamps either way
+    sim_time_source: "joint_states"
     model:
       # mass of link 1: the model of M(q) the law uses (Assumption 3) [kg] (eqs. 1-2, section 4); 0.0 < model.m1 <= 1000.0; read-only
       m1: 2.3

@@ -19,7 +19,12 @@ Topics (``ftc_msgs_py.names``; QoS ``ftc_msgs_py.qos``):
   message) for each state it steps; diagnostics alone (flag
   ``outside_bounds``) while it waits for a state inside the bounds;
 - publishes ``/ftc_controller/stats`` (``std_msgs/String``, JSON of the
-  counters) once a second and at exit.
+  counters) once a second and at exit;
+- with ``use_sim_time`` its ROS clock reads sim time: by default
+  (``sim_time_source: joint_states``) the stamp of the latest state, set on
+  the watch timer and before each parameter request, with no ``/clock``
+  subscription; ``sim_time_source: clock`` subscribes ``/clock``
+  (serialised, :meth:`ControllerNode._take_over_clock_topic`).
 
 Event-driven: the subscription callback validates, steps and publishes
 (no timer, no queue: the lowest latency). A wall-clock timer (10 Hz) only
@@ -99,6 +104,11 @@ class ControllerNode:
         self.node = Node(names.NODE_CONTROLLER, context=context, cli_args=cli_args,
                          start_parameter_services=False)
         self.log = self.node.get_logger()
+        # before the declarations turn use_sim_time on: no /clock subscription until the
+        # gate knows sim_time_source (_apply_sim_time_source below)
+        self.gate = None
+        self._ros_time = None
+        self._take_over_clock_topic()
         values = params.declare_all(self.node)
         signals = values.pop("__signals__")
         settings = build_settings(values, signals=signals)
@@ -120,7 +130,8 @@ class ControllerNode:
         self._throttle: dict = {}
 
         self.gate = params.ParameterGate(self.node, values, settings, on_accept=self._on_params,
-                                         state=self._latest_state)
+                                         state=self._latest_state, before_set=self._sync_sim_time)
+        self._apply_sim_time_source()
         self._param_service = params.AtomicParameterService(self.node, self.gate)
 
         # publishers keep a deep history so a reliable reader that stalled (a starved
@@ -147,7 +158,6 @@ class ControllerNode:
                                                  self._on_joint_state_raw,
                                                  qos.latest_profile(names.TOPIC_JOINT_STATES),
                                                  raw=True)
-        self._take_over_clock_topic()
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._ticks = 0
         self._announced_to = 0
@@ -156,7 +166,8 @@ class ControllerNode:
             f"ready: law {values['law']}, preset {values['preset']}, joints {list(settings.joints)}, "
             f"{settings.law.rbf.size} RBF neurons, dt {settings.law.dt:g} s, torque_limit "
             f"{settings.torque_limit.tolist()} N m, use_sim_time "
-            f"{self.node.get_parameter('use_sim_time').value}; waiting for {names.TOPIC_JOINT_STATES}")
+            f"{self.node.get_parameter('use_sim_time').value} (sim time from "
+            f"{values['sim_time_source']}); waiting for {names.TOPIC_JOINT_STATES}")
 
     # -- the control path --------------------------------------------------------------------
 
@@ -240,24 +251,27 @@ class ControllerNode:
             self._say("nonfinite", "the law gave a non-finite torque: command dropped, "
                       "re-initialising at the next state", warn=True)
 
-    # -- /clock (use_sim_time) ----------------------------------------------------------------
+    # -- sim time (use_sim_time) -------------------------------------------------------------
 
     def _take_over_clock_topic(self) -> None:
-        """Have rclpy's ``TimeSource`` take ``/clock`` serialised (same topic, QoS and effect).
+        """Own rclpy's ``TimeSource`` subscription of ``/clock`` (see :meth:`_apply_sim_time_source`).
 
         With ``use_sim_time`` rclpy subscribes ``/clock`` (1 kHz from the
         simulator) with a callback that builds the Python ``Clock`` message,
         then a ``Time``, then sets every attached clock: about 12 % of the
-        node's per-cycle CPU in ``ftc_tools.bench.callback_cost``. Here the
-        time source's subscribe method is replaced on this instance by one
-        that subscribes ``raw=True`` and reads the stamp from the CDR bytes
-        (:meth:`_on_clock_raw`); toggling ``use_sim_time`` keeps working
-        through rclpy's own setter. rclpy internals (7.1.6): if they are not
-        there, rclpy's subscription stays.
+        node's per-cycle CPU in ``ftc_tools.bench.callback_cost``, and a second
+        wake-up of the node per step. Here the time source's subscribe method
+        is replaced on this instance by one that subscribes only when
+        ``sim_time_source`` is ``clock``, and then ``raw=True``, reading the
+        stamp from the CDR bytes (:meth:`_on_clock_raw`; same topic, QoS and
+        effect as rclpy's). Toggling ``use_sim_time`` keeps working through
+        rclpy's own setter, which calls it. rclpy internals (7.1.6): if they
+        are not there, rclpy's subscription stays (the ``clock`` behaviour).
         """
         ts = getattr(self.node, "_time_source", None)
         if ts is None or not all(hasattr(ts, a) for a in (
-                "_clock_sub", "_associated_clocks", "_last_time_set", "_subscribe_to_clock_topic")):
+                "_clock_sub", "_associated_clocks", "_last_time_set", "_subscribe_to_clock_topic",
+                "ros_time_is_active")):
             return
         from rclpy.clock import ClockType
         from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -268,16 +282,58 @@ class ControllerNode:
         self._ros_time = (Time, ClockType.ROS_TIME, ClockMsg, ts)
 
         def subscribe_raw():
-            if ts._clock_sub is None:
+            if ts._clock_sub is None and self._sim_time_source() == "clock":
                 ts._clock_sub = self.node.create_subscription(
                     ClockMsg, CLOCK_TOPIC, self._on_clock_raw,
                     QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT), raw=True)
 
         ts._subscribe_to_clock_topic = subscribe_raw
-        if ts._clock_sub is not None:                   # use_sim_time: replace rclpy's
+        if ts._clock_sub is not None:                   # use_sim_time already: drop rclpy's
             self.node.destroy_subscription(ts._clock_sub)
             ts._clock_sub = None
             subscribe_raw()
+
+    def _sim_time_source(self) -> str | None:
+        """``sim_time_source`` as accepted (``None`` while the parameters are being declared)."""
+        return None if self.gate is None else self.gate.values["sim_time_source"]
+
+    def _apply_sim_time_source(self) -> None:
+        """Subscribe ``/clock`` or not, as ``use_sim_time`` and ``sim_time_source`` say."""
+        if self._ros_time is None:
+            return
+        ts = self._ros_time[3]
+        if self._sim_time_source() == "clock":
+            if ts.ros_time_is_active:
+                ts._subscribe_to_clock_topic()
+            return
+        if ts._clock_sub is not None:
+            self.node.destroy_subscription(ts._clock_sub)
+            ts._clock_sub = None
+        self._sync_sim_time()
+
+    def _sync_sim_time(self) -> None:
+        """``sim_time_source: joint_states``: set the ROS clock to the latest state's stamp.
+
+        Called by the 10 Hz watch timer and by the parameter gate before every
+        request (not per step: a ``Time`` and the override cost microseconds
+        of the 50 us step budget), so the clock lags the states by at most
+        0.1 s between those and a ``ParameterEvent`` (stamped by rclpy from
+        this clock) carries the sim time of the last state the node stepped
+        on. Set whether or not ``use_sim_time`` is on (without it the clock
+        reads the system time and ignores the override), so turning it on
+        reads the last state's time at once. Before the first state the
+        clock reads 0, rclpy's "not set yet".
+        """
+        if self._ros_time is None or self._sim_time_source() != "joint_states":
+            return
+        t = self.loop.last_t
+        if t is None:
+            return
+        Time, ros_time, _msg_type, ts = self._ros_time
+        now = Time(nanoseconds=round(t * 1e9), clock_type=ros_time)
+        ts._last_time_set = now
+        for clock in ts._associated_clocks:
+            clock.set_ros_time_override(now)
 
     def _on_clock_raw(self, raw: bytes) -> None:
         """``TimeSource.clock_callback`` on the serialised ``rosgraph_msgs/Clock``."""
@@ -301,6 +357,8 @@ class ControllerNode:
 
     def _on_params(self, settings: Settings, changes: dict, rbf_changed: bool) -> None:
         resets = self.loop.set_settings(settings)       # one reference assignment
+        if "sim_time_source" in changes:
+            self._apply_sim_time_source()
         self._param_changes += 1
         text = ", ".join(f"{k}: {_short(a)} -> {_short(b)}" for k, (a, b) in sorted(changes.items()))
         self._last_change = {"wall_time": time.time(), "changed": sorted(changes),
@@ -339,6 +397,7 @@ class ControllerNode:
         self._announced_to = readers
 
     def _on_watch(self) -> None:
+        self._sync_sim_time()
         self._announce_parameters()
         if self.loop.check_stale(time.monotonic()):
             self.log.warning(

@@ -151,15 +151,21 @@ class ParameterGate:
 
     ``on_accept(settings, changes, rbf_changed)`` is called after rclpy has
     committed a request; ``state()`` returns ``(t, q, dq)`` of the latest
-    state (``None``s before the first) for the rules that look at it.
+    state (``None``s before the first) for the rules that look at it;
+    ``before_set()`` (optional) is called first thing for every request,
+    before anything is validated or published (the node brings its ROS clock
+    up to date there, so the request's ``ParameterEvent`` carries the time of
+    the latest state).
     """
 
-    def __init__(self, node, values: dict, settings: Settings, *, on_accept, state):
+    def __init__(self, node, values: dict, settings: Settings, *, on_accept, state,
+                 before_set=None):
         self._node = node
         self.values = {k: v for k, v in values.items() if k in schema.SPECS}
         self.settings = settings
         self._on_accept = on_accept
         self._state = state
+        self._before_set = before_set
         self._pending = None
         self.note = ""          # what an accepted request did besides setting (for its reason)
         node.add_pre_set_parameters_callback(self.pre_set)
@@ -169,7 +175,13 @@ class ParameterGate:
     # rclpy callbacks ------------------------------------------------------------------------
 
     def pre_set(self, parameters: list[Parameter]) -> list[Parameter]:
-        """The preset rule: a ``preset`` in the request brings its gains and options along."""
+        """The preset rule: a ``preset`` in the request brings its gains and options along.
+
+        rclpy calls this first for every request (before the on-set callbacks,
+        its own ``use_sim_time`` one included): ``before_set`` runs here.
+        """
+        if self._before_set is not None:
+            self._before_set()
         names = {p.name for p in parameters}
         if "preset" not in names:
             return parameters

@@ -361,8 +361,17 @@ def _scenario_specs() -> list[ParamSpec]:
                   "next state re-initialises the estimates", unit="s", range=(0.0, 3600.0),
                   lo_open=True, group="robot"),
         ParamSpec("use_sim_time", "bool", True,
-                  "run on /clock (declared by rclpy; the node makes true its default)",
+                  "the node's ROS clock reads sim time, taken where sim_time_source says "
+                  "(declared by rclpy; the node makes true its default)",
                   group="robot", rclpy=True),
+        ParamSpec("sim_time_source", "string", "joint_states",
+                  "where the ROS clock takes sim time from when use_sim_time is true. "
+                  "joint_states: the header stamp of the latest /joint_states state, set on the "
+                  "10 Hz watch and just before each parameter request (so a ParameterEvent is "
+                  "stamped with the sim time of the last state); no /clock subscription, so no "
+                  "second wake-up per step at 1 kHz. clock: subscribe /clock (rclpy's "
+                  "TimeSource, read from the serialised message). The law steps on the state "
+                  "stamps either way", choices=("joint_states", "clock"), group="robot"),
     ]
     model = {"m1": (2.3, "kg", "mass of link 1"), "m2": (0.8, "kg", "mass of link 2"),
              "l1": (1.0, "m", "length of link 1"), "l2": (1.0, "m", "length of link 2"),

@@ -1,4 +1,5 @@
-"""With use_sim_time the controller's ROS clock follows /clock, read from the serialised message.
+"""With use_sim_time and sim_time_source: clock the controller's ROS clock follows /clock, read
+from the serialised message (the default, joint_states: test_node_sim_time_source.py).
 
 The node replaces rclpy's typed /clock subscription by a raw one
 (``ControllerNode._take_over_clock_topic``); the reference is what rclpy's
@@ -27,7 +28,8 @@ def controller(ros_env, monkeypatch):
 
     ctx = Context()
     rclpy.init(context=ctx, args=[])
-    node = ControllerNode(context=ctx, cli_args=["--ros-args", "-p", "use_sim_time:=true"])
+    node = ControllerNode(context=ctx, cli_args=["--ros-args", "-p", "use_sim_time:=true",
+                                                 "-p", "sim_time_source:=clock"])
     sim = Node("test_clock_sim", context=ctx, start_parameter_services=False)
     pub = sim.create_publisher(Clock, "/clock", 10)
     executor = EventsExecutor(context=ctx)
