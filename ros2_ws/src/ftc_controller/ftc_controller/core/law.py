@@ -375,15 +375,21 @@ def _step_single(t, q, dq, state, config, sample, out, applied=None):
         Wm_n -= s
     W_n = Wm_n.T
 
-    next_state = ControllerState(W_n, np.array(xi_n), np.array((j0[_NEXT[1]], j1[_NEXT[1]])),
-                                 np.array((j0[_NEXT[2]], j1[_NEXT[2]])),
-                                 np.array((j0[_NEXT[3]], j1[_NEXT[3]])))
+    # the next state's (n,) vectors as the rows of one array (views, never written: one
+    # conversion instead of one per vector)
+    vectors = [xi_n, (j0[_NEXT[1]], j1[_NEXT[1]]), (j0[_NEXT[2]], j1[_NEXT[2]]), (j0[_NEXT[3]], j1[_NEXT[3]])]
+    if opts["elapsed_dt"]:
+        vectors.append(((xi_n[0] - xi[0]) / dt, (xi_n[1] - xi[1]) / dt))
+    if use_applied:
+        vectors.append(tau_c)
+    block = np.array(vectors)
+    next_state = ControllerState(W_n, block[0], block[1], block[2], block[3])
     if opts["elapsed_dt"]:
         next_state.t = t
-        next_state.xi_rate = np.array(((xi_n[0] - xi[0]) / dt, (xi_n[1] - xi[1]) / dt))
+        next_state.xi_rate = block[4]
     if use_applied:
         next_state.t = t
-        next_state.tau_prev = np.array(tau_c)
+        next_state.tau_prev = block[-1]
         next_state.m_prev = np.array((m11, m12, p2))
     # the (25, n) diagnostics: column i = joint i's DIAG_JOINT_FIELDS
     if out is None:
