@@ -27,7 +27,11 @@ Behaviour (shared/spec/system.md, Assumption 1 of the paper):
   (a restarted simulator starts again at t = 0).
 - Engaged, a stamp older than the last one is dropped (``time_backwards``),
   an equal one too (``repeated_stamp``): the law would integrate over a
-  non-positive period.
+  non-positive period. A stamp more than :data:`RESTART_JUMP_S` older is a
+  restart of the source (the simulator's ``~/reset`` starts again at
+  t = 0): counted (``restarts``, :attr:`ControlLoop.restart`) and
+  answered like the first state of a run (re-initialised, engaged if
+  inside the bounds), not dropped until the input goes stale.
 - The torque is saturated at ``torque_limit`` (``saturations``, flag
   ``saturated``). A non-finite torque is never returned: the step is
   refused (``nonfinite_torque``) and the law re-initialises at the next
@@ -49,7 +53,7 @@ from ftc_msgs_py.layouts import DIAGNOSTICS, FLAGS
 from .core.law import DIAG_JOINT_FIELDS, SAMPLE_FIELDS, init_state, step
 from .settings import Settings
 
-__all__ = ["ControlLoop", "STEPPED", "NOT_ENGAGED", "DROPPED", "DROP_REASONS"]
+__all__ = ["ControlLoop", "STEPPED", "NOT_ENGAGED", "DROPPED", "DROP_REASONS", "RESTART_JUMP_S"]
 
 STEPPED = "stepped"
 NOT_ENGAGED = "not_engaged"
@@ -63,6 +67,10 @@ _F_ENGAGED = float(FLAGS["engaged"])
 _F_SATURATED = FLAGS["saturated"]
 _F_FLOORED = FLAGS["margin_floored"]
 _F_OUTSIDE = FLAGS["outside_bounds"]
+
+#: A stamp more than this [s] before the last one, while engaged, is a restart of the
+#: source (a simulator reset goes back to t = 0), not a late or reordered message.
+RESTART_JUMP_S = 0.1
 
 _TIME_BINS = 20_000  # 1 us bins of the step-time histogram; the last holds everything >= 20 ms
 
@@ -99,8 +107,9 @@ class ControlLoop:
             "received": 0, "stepped": 0, "dropped": {r: 0 for r in DROP_REASONS},
             "saturations": 0, "floors": 0, "violations": 0, "not_engaged": 0,
             "stale_events": 0, "engagements": 0, "rbf_resets": 0, "period_mismatch": 0,
-            "effort_ignored": 0,
+            "effort_ignored": 0, "restarts": 0,
         }
+        self.restart: tuple | None = None  # (last t, new t) of the latest restart, until read
         self._hist = np.zeros(_TIME_BINS, dtype=np.int64)
         self._n_times = 0
         self._last_bin = None
@@ -187,7 +196,14 @@ class ControlLoop:
         last_t = self.last_t
         if not self.stale and last_t is not None and self.state is not None:
             if t < last_t:
-                return self._drop("time_backwards")
+                if last_t - t <= RESTART_JUMP_S:
+                    return self._drop("time_backwards")
+                # the source started again (a simulator's ~/reset, a new run on the same
+                # topic): a new run of the law from this state, as after a stale gap
+                c["restarts"] += 1
+                self.restart = (last_t, t)
+                self.state = None
+                fresh = True
             if t == last_t:
                 return self._drop("repeated_stamp")
             if abs((t - last_t) - cfg.law.dt) > 0.5 * cfg.law.dt:

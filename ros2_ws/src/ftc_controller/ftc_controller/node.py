@@ -230,6 +230,11 @@ class ControllerNode:
 
     def _publish(self, status: str) -> None:
         loop = self.loop
+        if loop.restart is not None:
+            (before, now), loop.restart = loop.restart, None
+            self._say("restart", f"{names.TOPIC_JOINT_STATES} went back in time from t = {before:.4f} s "
+                      f"to t = {now:.4f} s: the source restarted (e.g. the simulator's ~/reset); "
+                      "the estimates (W_hat, xi, zeta, a_d) start again from this state", warn=True)
         if status == STEPPED:
             self._send_cmd(self._cmd.wire())
             self._send_diag(self._diag.wire())

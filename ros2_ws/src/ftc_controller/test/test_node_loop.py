@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from ftc_controller.core.law import init_state, step
-from ftc_controller.loop import DROPPED, NOT_ENGAGED, STEPPED, ControlLoop
+from ftc_controller.loop import DROPPED, NOT_ENGAGED, RESTART_JUMP_S, STEPPED, ControlLoop
 from ftc_controller.settings import build_settings, settings_from_defaults
 from ftc_msgs_py.layouts import DIAGNOSTICS, FLAGS
 
@@ -160,3 +160,24 @@ def test_step_time_percentiles_from_the_histogram_agree_with_numpy_to_a_microsec
     assert abs(s["p50"] - p50) <= 1.0 and abs(s["p99"] - p99) <= 1.0
     loop.record_time(3e6)                       # past the last bin: the max, not a wrong percentile
     assert loop.step_time_stats()["max"] == 3e6
+
+
+def test_a_stamp_far_back_while_engaged_is_a_restart_answered_with_fresh_estimates():
+    # the simulator's ~/reset starts again at t = 0 (arm_sim.node._on_reset); the loop must
+    # answer it at once (the arm falls out of its bounds in tens of ms without torque), not
+    # drop it as time_backwards until the input goes stale
+    loop = _loop(stale_timeout=0.5)
+    for k in range(200):
+        assert loop.on_state(k * 0.001, Q0, DQ0, now=k * 0.001) == STEPPED
+    assert np.abs(loop.state.W_hat).sum() > 0
+    # a little back (a late or reordered message) is still dropped
+    assert loop.on_state(0.199 - RESTART_JUMP_S / 2, Q0, DQ0, now=0.2) == DROPPED
+    assert loop.last_drop == "time_backwards" and loop.restart is None
+    assert loop.on_state(0.0, Q0, DQ0, now=0.201) == STEPPED
+    assert loop.restart == (0.199, 0.0)
+    d = _diag(loop)
+    assert d["t"][0] == 0.0 and d["w_norm"][0] == 0.0 and np.all(d["zeta1"] == 0.0)
+    assert loop.counters["restarts"] == 1 and loop.counters["engagements"] == 2
+    assert loop.counters["dropped"]["time_backwards"] == 1 and loop.counters["stale_events"] == 0
+    # and the new run goes on from there
+    assert loop.on_state(0.001, Q0, DQ0, now=0.202) == STEPPED
