@@ -200,8 +200,10 @@ class ParameterGate:
         values = {**self.values, **changes}
         changed = {k for k, v in changes.items() if self.values.get(k) != v}
         t, q, dq = self._state()
+        # the running signals serve a request that changes nothing they are built from
+        signals = None if changed & schema.SIGNAL_INPUTS else self.settings.law.signals
         checked = schema.check(values, t=0.0 if t is None else t, q=q, dq=dq,
-                               changed=changed, names=list(changes))
+                               changed=changed, names=list(changes), signals=signals)
         if not checked.ok:
             return checked.reason, None, None
         try:

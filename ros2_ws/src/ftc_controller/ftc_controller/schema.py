@@ -658,14 +658,22 @@ class Checked:
         return "; ".join(self.errors)
 
 
+#: The parameters whose change needs the time signals built again.
+SIGNAL_INPUTS = frozenset(("joints",) + _SIGNAL_KEYS)
+
+
 def check(values: dict, *, t: float = 0.0, q=None, dq=None, changed=None,
-          names=None) -> Checked:
+          names=None, signals=None) -> Checked:
     """Validate a complete set of values (types, ranges, expressions, then :data:`RULES`).
 
     ``names``: check only these parameters' own constraints (the ones a
     request touches; default all); the rules always see the whole set.
     ``changed`` (default: all names) tells the rules what the request
-    changes. Every error names the parameter and the value.
+    changes. ``signals``: the ``TimeSignals`` already built from these
+    values' :data:`SIGNAL_INPUTS` (a request that changes none of them
+    reuses the running ones: parsing the expressions again is most of a
+    gain change's cost, milliseconds in which the executor answers no
+    state). Every error names the parameter and the value.
     """
     out = Checked()
     unknown = [k for k in values if k not in SPECS]
@@ -683,7 +691,7 @@ def check(values: dict, *, t: float = 0.0, q=None, dq=None, changed=None,
     if out.errors:
         return out
     ctx = RuleContext(t=float(t), q=q, dq=dq,
-                      changed=frozenset(values if changed is None else changed))
+                      changed=frozenset(values if changed is None else changed), signals=signals)
     for rule in RULES:
         try:
             err = rule.fn(values, ctx)
