@@ -27,7 +27,14 @@ _held: dict[int, int] = {}  # domain id -> fd of the lock this process holds
 
 
 def ensure_local_dds(environ=os.environ) -> None:
-    """Set ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` unless the user set it."""
+    """Set ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` unless the user set it.
+
+    Under LOCALHOST, rmw_fastrtps (Jazzy) installs its own transports (shared
+    memory for data, UDPv4 to 127.0.0.1 for discovery): ``FASTDDS_BUILTIN_TRANSPORTS``
+    and XML transport profiles are silently ignored, and
+    ``RMW_FASTRTPS_PUBLICATION_MODE=ASYNCHRONOUS`` (default synchronous) made the
+    round trip and the controller's CPU worse (docs/benchmarks.md, third session).
+    """
     environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
 
