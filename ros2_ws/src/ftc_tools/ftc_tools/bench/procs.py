@@ -190,12 +190,24 @@ def controller(env: dict, log_dir, *, log_name: str = "ftc_controller.log", para
     if joint_state_depth is None:
         head = [sys.executable, "-m", "ftc_controller.node"]
     else:
-        code = ("import sys; import ftc_msgs_py.qos as q; "
-                f"q._DEPTHS[{names_joint_states()!r}] = {int(joint_state_depth)}; "
-                "from ftc_controller.node import main; sys.exit(main())")
+        code = depth_patch(joint_state_depth) + "from ftc_controller.node import main; sys.exit(main())\n"
         head = [sys.executable, "-c", code]
     return NodeProcess("ftc_controller", [*head, *ros_args(params, params_file)],
                        Path(log_dir) / log_name, env)
+
+
+def depth_patch(depth: int) -> str:
+    """Python source that makes ``ftc_msgs_py.qos.latest_profile`` keep ``depth`` messages
+    for ``/joint_states`` (the controller's subscription), run before the node is built."""
+    return ("import sys\n"
+            "import ftc_msgs_py.qos as q\n"
+            "_latest = q.latest_profile\n"
+            "def _deep(topic):\n"
+            "    p = _latest(topic)\n"
+            f"    if topic == {names_joint_states()!r}:\n"
+            f"        p.depth = {int(depth)}\n"
+            "    return p\n"
+            "q.latest_profile = _deep\n")
 
 
 def names_joint_states() -> str:

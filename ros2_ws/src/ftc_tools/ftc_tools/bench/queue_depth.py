@@ -6,7 +6,7 @@
 Runs the recorded closed loop (:func:`.measure.closed_loop_recorded`) per
 depth, ``--repeats`` times, the depths interleaved (the machine's load
 drifts), the controller's JointState subscription keeping that many messages
-(the project's QoS, ``ftc_msgs_py.qos``, keeps 10), and prints, per run, the
+(the project's QoS, ``ftc_msgs_py.qos.latest_profile``, keeps 1), and prints, per run, the
 latency paired state by state in the bag, the age of the applied torque in
 steps, the states the controller never answered and its bound violations. A
 controller slower than the states for a moment keeps a standing queue with a
