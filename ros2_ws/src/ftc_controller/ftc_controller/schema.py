@@ -579,7 +579,9 @@ def signals_hold_over_horizon(v: dict, ctx: RuleContext) -> str | None:
     reference stays strictly inside the position bounds (control_law.md section 2: the mapping
     needs ``lo, hi, lo', hi'`` and ``J > 0``; section 4: ``eps_r = Phi1^-1(y_d)``, ``eps_r'``).
     Nothing is asked of 0 and the tracking bounds (their target ``eps_e = 0`` is the funnel's
-    midpoint). ``check_horizon = 0`` disables the check."""
+    midpoint). A live change checks the signals it changes, their pair's order and, for the
+    reference or a position bound, the reference inside the position bounds (the others passed
+    when they were set). ``check_horizon = 0`` disables the check."""
     if ctx.changed and not ({"check_horizon", "joints", *_SIGNAL_KEYS} & ctx.changed):
         return None
     horizon = float(v["check_horizon"])
@@ -587,7 +589,12 @@ def signals_hold_over_horizon(v: dict, ctx: RuleContext) -> str | None:
         return None
     from .core.signal_check import check_signals
 
-    fault = check_signals(ctx.signals, ctx.t, ctx.t + horizon)
+    # a live change checks what it changes (the rest passed its own check when it was set):
+    # the executor answers no state meanwhile, about 14 ms for everything over 60 s
+    only = None
+    if ctx.changed and not ({"check_horizon", "joints"} & ctx.changed):
+        only = frozenset(ctx.changed) & frozenset(_SIGNAL_KEYS)
+    fault = check_signals(ctx.signals, ctx.t, ctx.t + horizon, only=only)
     if fault is None:
         return None
     per_joint = {k for k in _SIGNAL_KEYS if len(v[k]) > 1}

@@ -172,3 +172,24 @@ def test_fast_sinusoids_pass_below_the_grid_nyquist_rate_and_are_refused_above()
     assert sc.check_signals(fast, 0.0, 60.0) is None
     f = sc.check_signals(_signals(velocity=(VEL[0], "1 + 0.1*sin(3200*t)")), 0.0, 60.0)
     assert (f.kind, f.key) == (sc.UNRESOLVED, "constraints.velocity.hi")
+
+
+def test_only_checks_the_named_signals_their_pair_and_the_reference_inside_position():
+    # a live change checks what it changes (schema.signals_hold_over_horizon): a fault in a
+    # signal left out is not looked for, one in a signal named is, with its pair's order
+    # and (for the reference or a position bound) the reference inside the position bounds
+    bad_hi = _signals(velocity=(VEL[0], "1 + sqrt(t)"))        # d/dt not finite at t = 0
+    assert sc.check_signals(bad_hi, 0.0, 60.0, only={"constraints.position.hi"}) is None
+    f = sc.check_signals(bad_hi, 0.0, 60.0, only={"constraints.velocity.hi"})
+    assert (f.kind, f.key) == (sc.NOT_FINITE, "constraints.velocity.hi")
+    crossing = _signals(velocity=(["-1", "t - 2"], "1"))      # lo reaches hi at t = 3
+    for side in ("lo", "hi"):
+        f = sc.check_signals(crossing, 0.0, 60.0, only={f"constraints.velocity.{side}"})
+        assert (f.kind, f.key, f.t) == (sc.ORDER, "constraints.velocity", 3.0)
+    assert sc.check_signals(crossing, 0.0, 60.0, only={"reference"}) is None
+    leaving = _signals(reference=["0", "0.5*t"], position=("-1", "1"))   # y_d reaches 1 at t = 2
+    for key in ("reference", "constraints.position.lo", "constraints.position.hi"):
+        f = sc.check_signals(leaving, 0.0, 60.0, only={key})
+        assert (f.kind, f.key, f.t) == (sc.OUTSIDE, "reference", 2.0), key
+    assert sc.check_signals(leaving, 0.0, 60.0, only={"constraints.tracking.lo"}) is None
+    assert sc.check_signals(leaving, 0.0, 60.0, only=None) is not None      # None: everything

@@ -178,7 +178,7 @@ def check_grid(t0: float, t1: float, step: float = DEFAULT_STEP, max_points: int
 
 def check_signals(signals, t0: float, t1: float, *, step: float = DEFAULT_STEP,
                   max_points: int = MAX_POINTS, keys: dict | None = None,
-                  extra: tuple = ()) -> SignalFault | None:
+                  extra: tuple = (), only=None) -> SignalFault | None:
     """The earliest fault of ``signals`` (a ``TimeSignals``) on ``[t0, t1]``, or ``None``.
 
     Checks (module doc): values and analytic derivatives finite, no pole
@@ -187,23 +187,28 @@ def check_signals(signals, t0: float, t1: float, *, step: float = DEFAULT_STEP,
     before a pole, before ``lo >= hi``, before the reference leaving.
     ``keys`` may rename the four key prefixes (as ``TimeSignals.from_spec``).
     ``extra``: ``(key, VectorSignal)`` pairs whose values need only be finite
-    (a scenario's disturbance). Results are cached per argument set.
+    (a scenario's disturbance). ``only``: the keys (``reference``,
+    ``constraints.position.lo``, ...) of the signals to check, the others
+    taken as checked already (a live change of one bound: its values, its
+    pair's order and, for the reference or a position bound, the reference
+    inside the position bounds; the rest is not evaluated); ``None``: all.
+    Results are cached per argument set.
     """
     k = dict(_DEFAULT_KEYS)
     k.update(keys or {})
     return _cached(signals, float(t0), float(t1), float(step), int(max_points),
-                   tuple(sorted(k.items())), tuple(extra))
+                   tuple(sorted(k.items())), tuple(extra), None if only is None else frozenset(only))
 
 
 @functools.lru_cache(maxsize=64)
-def _cached(signals, t0, t1, step, max_points, keys, extra):
+def _cached(signals, t0, t1, step, max_points, keys, extra, only=None):
     t, used = check_grid(t0, t1, step, max_points)
     poles = used <= step  # on a coarsened grid a smooth signal may turn inside a step: no pole test
     k = dict(keys)
     start = 0
     while True:
         stop = min(len(t), start + _CHUNK)
-        fault = _check_chunk(signals, t[start:stop], used, k, extra, poles)
+        fault = _check_chunk(signals, t[start:stop], used, k, extra, poles, only)
         if fault is not None or stop >= len(t):
             return fault
         start = stop - 1  # chunks share a point: a pole across their border is seen
@@ -242,7 +247,7 @@ def _series(signals, keys: dict) -> list:
 
 
 def _check_chunk(signals, t: np.ndarray, step: float, keys: dict, extra=(),
-                 poles: bool = True) -> SignalFault | None:
+                 poles: bool = True, only=None) -> SignalFault | None:
     # every distinct expression once (Expr compares structurally); 1-d arrays over t
     memo: dict = {}
 
@@ -253,6 +258,8 @@ def _check_chunk(signals, t: np.ndarray, step: float, keys: dict, extra=(),
         return a
 
     series = _series(signals, keys)
+    if only is not None:
+        series = [item for item in series if item[0] in only]
     found = []  # (index, priority, fault)
     bad_seen: dict = {}
     for key, j, e, d in series:
@@ -286,6 +293,8 @@ def _check_chunk(signals, t: np.ndarray, step: float, keys: dict, extra=(),
                                               (float(v[i]), float(v[i + 1]), float(dd[i]),
                                                float(dd[i + 1])), t_end=float(t[i + 1]), step=step)))
     for _, name in _PAIRS:
+        if only is not None and not {f"{keys[name]}.lo", f"{keys[name]}.hi"} & only:
+            continue
         pair = getattr(signals, name)
         seen: dict = {}
         for j, (lo_e, hi_e) in enumerate(zip(pair.lo.exprs, pair.hi.exprs)):
@@ -297,7 +306,10 @@ def _check_chunk(signals, t: np.ndarray, step: float, keys: dict, extra=(),
                               SignalFault(ORDER, keys[name], j, float(t[i]),
                                           (float(ev(lo_e)[i]), float(ev(hi_e)[i])), step=step)))
     pos = signals.position
-    for j, (y_e, lo_e, hi_e) in enumerate(zip(signals.reference.exprs, pos.lo.exprs, pos.hi.exprs)):
+    inside = only is None or bool({keys["reference"], f"{keys['position']}.lo",
+                                   f"{keys['position']}.hi"} & only)
+    for j, (y_e, lo_e, hi_e) in enumerate(zip(signals.reference.exprs, pos.lo.exprs, pos.hi.exprs)
+                                          if inside else ()):
         y, lo, hi = ev(y_e), ev(lo_e), ev(hi_e)
         i = _first((y <= lo) | (y >= hi))
         if i is not None:
