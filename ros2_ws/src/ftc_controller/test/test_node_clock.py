@@ -15,21 +15,13 @@ pytestmark = pytest.mark.ros
 
 
 @pytest.fixture
-def controller(ros_env, monkeypatch):
-    for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE"):
-        monkeypatch.setenv(k, ros_env[k])
-    import rclpy
-    from rclpy.context import Context
+def controller(inproc_controller):
     from rclpy.experimental import EventsExecutor
     from rclpy.node import Node
     from rosgraph_msgs.msg import Clock
 
-    from ftc_controller.node import ControllerNode
-
-    ctx = Context()
-    rclpy.init(context=ctx, args=[])
-    node = ControllerNode(context=ctx, cli_args=["--ros-args", "-p", "use_sim_time:=true",
-                                                 "-p", "sim_time_source:=clock"])
+    node = inproc_controller("-p", "use_sim_time:=true", "-p", "sim_time_source:=clock")
+    ctx = node.node.context
     sim = Node("test_clock_sim", context=ctx, start_parameter_services=False)
     pub = sim.create_publisher(Clock, "/clock", 10)
     executor = EventsExecutor(context=ctx)
@@ -37,9 +29,7 @@ def controller(ros_env, monkeypatch):
     executor.add_node(sim)
     yield node, pub, executor
     executor.shutdown()
-    node.destroy()
     sim.destroy_node()
-    rclpy.shutdown(context=ctx)
 
 
 def _publish_and_wait(node, pub, executor, sec, nanosec, timeout=10.0):

@@ -230,37 +230,25 @@ def test_a_late_parameter_events_reader_is_sent_every_parameter(running):
 
 
 def test_a_gain_change_reuses_the_running_signals_and_a_bound_change_builds_new_ones(
-        ros_env, monkeypatch):
+        inproc_controller):
     # in process (the identity of the TimeSignals is the point): parsing the reference and
     # the bounds again is most of a gain change's cost, milliseconds in which the executor
     # answers no state; a change of anything the signals are built from must build them anew
-    for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE"):
-        monkeypatch.setenv(k, ros_env[k])
-    import rclpy
-    from rclpy.context import Context
     from rclpy.parameter import Parameter
 
-    from ftc_controller.node import ControllerNode
-
-    ctx = Context()
-    rclpy.init(context=ctx, args=[])
-    try:
-        node = ControllerNode(context=ctx)
-        before = node.loop.settings.law.signals
-        r = node.node.set_parameters([Parameter("k2", value=7.0)])[0]
-        assert r.successful, r.reason
-        assert node.loop.settings.law.gains["k2"] == 7.0
-        assert node.loop.settings.law.signals is before
-        hi = list(node.gate.values["constraints.position.hi"])
-        new_hi = ["0.46 + 0.1*sin(t)"] + hi[1:]
-        r = node.node.set_parameters([Parameter("constraints.position.hi", value=new_hi)])[0]
-        assert r.successful, r.reason
-        after = node.loop.settings.law.signals
-        assert after is not before and after.position.hi != before.position.hi
-        # a refused bound is still refused by the rules that need the signals
-        r = node.node.set_parameters([Parameter("constraints.position.hi", value=["-2.0"] + hi[1:])])[0]
-        assert not r.successful and "constraints.position" in r.reason
-        assert node.loop.settings.law.signals is after
-        node.destroy()
-    finally:
-        rclpy.shutdown(context=ctx)
+    node = inproc_controller()
+    before = node.loop.settings.law.signals
+    r = node.node.set_parameters([Parameter("k2", value=7.0)])[0]
+    assert r.successful, r.reason
+    assert node.loop.settings.law.gains["k2"] == 7.0
+    assert node.loop.settings.law.signals is before
+    hi = list(node.gate.values["constraints.position.hi"])
+    new_hi = ["0.46 + 0.1*sin(t)"] + hi[1:]
+    r = node.node.set_parameters([Parameter("constraints.position.hi", value=new_hi)])[0]
+    assert r.successful, r.reason
+    after = node.loop.settings.law.signals
+    assert after is not before and after.position.hi != before.position.hi
+    # a refused bound is still refused by the rules that need the signals
+    r = node.node.set_parameters([Parameter("constraints.position.hi", value=["-2.0"] + hi[1:])])[0]
+    assert not r.successful and "constraints.position" in r.reason
+    assert node.loop.settings.law.signals is after

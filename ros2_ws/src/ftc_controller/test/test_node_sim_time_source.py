@@ -114,21 +114,8 @@ def test_clock_source_subscribes_clock_and_switches_live(start):
 # -- in-process: rclpy's use_sim_time setter ----------------------------------------------------
 
 @pytest.fixture
-def inproc(ros_env, monkeypatch):
-    for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE"):
-        monkeypatch.setenv(k, ros_env[k])
-    import rclpy
-    from rclpy.context import Context
-
-    from ftc_controller.node import ControllerNode
-
-    ctx = Context()
-    rclpy.init(context=ctx, args=[])
-    node = ControllerNode(context=ctx, cli_args=["--ros-args", "-p", "use_sim_time:=true",
-                                                 "-p", "stale_timeout:=30.0"])
-    yield node
-    node.destroy()
-    rclpy.shutdown(context=ctx)
+def inproc(inproc_controller):
+    return inproc_controller("-p", "use_sim_time:=true", "-p", "stale_timeout:=30.0")
 
 
 def _state(node, t):
