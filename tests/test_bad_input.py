@@ -158,8 +158,11 @@ def hostile_run(tmp_path_factory):
         started.append(rec)
         assert rec.wait_for_log("recording", START), rec.log()
         ctl = procs.controller(env, tmp / "logs", tracking_map=False, rate_hz=rate)
+        # two JointState readers before state 0 (the controller and the recorder, as
+        # start_system does): with the default 1 the run could start before the recorder's
+        # reader had matched, and the bag then began 30-64 states late (3 of 12 runs)
         sim = procs.simulator(env, tmp / "logs", clock="realtime", rate_hz=rate,
-                              wait_for_start=True, stats_file=str(stats_file))
+                              wait_for_start=True, wait_for_readers=2, stats_file=str(stats_file))
         started += [ctl, sim]
         with SystemProbe(env, joint_states=False) as probe:
             # start the run once every endpoint is in the graph, and a settling time more for

@@ -224,9 +224,10 @@ def _run_pair(env, tmp: Path, *, clock: str, seconds: float, params: dict, say,
             raise RuntimeError(f"{label}: the recorder did not start:\n{rec.log()[-2000:]}")
     ctl = procs.controller(env, tmp / "logs", log_name=f"{clock}_controller.log",
                            joint_state_depth=joint_state_depth, **params)
+    # with a recorder, state 0 waits for its JointState reader too (as start_system does)
     sim = procs.simulator(env, tmp / "logs", log_name=f"{clock}_sim.log", clock=clock,
                           duration=float(seconds), wait_for_controller=procs.START_TIMEOUT_S,
-                          stats_file=str(stats_file))
+                          wait_for_readers=1 if rec is None else 2, stats_file=str(stats_file))
     meters = {"arm_sim": procs.ProcessMeter(sim.pid), "ftc_controller": procs.ProcessMeter(ctl.pid)}
     if rec is not None:
         meters["recorder"] = procs.ProcessMeter(rec.pid)

@@ -74,7 +74,7 @@ def run_soak(minutes: float, out: Path, *, params: dict, warmup_s: float = 30.0,
             raise RuntimeError(f"the recorder did not start:\n{rec.log()[-2000:]}")
         ctl = procs.controller(env, out / "logs", **params)
         sim = procs.simulator(env, out / "logs", clock="realtime", duration=0.0,
-                              wait_for_controller=procs.START_TIMEOUT_S,
+                              wait_for_controller=procs.START_TIMEOUT_S, wait_for_readers=2,
                               stats_file=str(out / "arm_sim_stats.json"))
         started += [ctl, sim]
         meters = {"arm_sim": procs.ProcessMeter(sim.pid), "ftc_controller": procs.ProcessMeter(ctl.pid),
