@@ -334,20 +334,21 @@ class ControllerNode:
         t = self.loop.last_t
         if t is None:
             return
-        Time, ros_time, _msg_type, ts = self._ros_time
-        now = Time(nanoseconds=round(t * 1e9), clock_type=ros_time)
-        ts._last_time_set = now
-        for clock in ts._associated_clocks:
-            clock.set_ros_time_override(now)
+        self._set_ros_time(0, round(t * 1e9))
 
     def _on_clock_raw(self, raw: bytes) -> None:
         """``TimeSource.clock_callback`` on the serialised ``rosgraph_msgs/Clock``."""
-        Time, ros_time, msg_type, ts = self._ros_time
+        msg_type = self._ros_time[2]
         if raw[:2] == CDR_LE and len(raw) >= 12:
             sec, nanosec = _CLOCK_STAMP(raw, 4)
         else:                                           # another encoding: let rclpy read it
             stamp = self._deserialize(raw, msg_type).clock
             sec, nanosec = stamp.sec, stamp.nanosec
+        self._set_ros_time(sec, nanosec)
+
+    def _set_ros_time(self, sec: int, nanosec: int) -> None:
+        """What rclpy's ``TimeSource.clock_callback`` does with a time: every attached clock reads it."""
+        Time, ros_time, _msg_type, ts = self._ros_time
         t = Time(seconds=sec, nanoseconds=nanosec, clock_type=ros_time)
         ts._last_time_set = t
         for clock in ts._associated_clocks:

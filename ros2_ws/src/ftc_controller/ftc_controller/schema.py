@@ -570,6 +570,8 @@ def state_inside_changed_bounds(v: dict, ctx: RuleContext) -> str | None:
 #: The parameters the time signals are built from.
 _SIGNAL_KEYS = ("reference",) + tuple(f"constraints.{kind}.{side}" for kind in _BOUND_KINDS
                                       for side in ("lo", "hi"))
+#: The parameters whose change needs the time signals built again.
+SIGNAL_INPUTS = frozenset(("joints",) + _SIGNAL_KEYS)
 
 
 def signals_hold_over_horizon(v: dict, ctx: RuleContext) -> str | None:
@@ -582,7 +584,7 @@ def signals_hold_over_horizon(v: dict, ctx: RuleContext) -> str | None:
     midpoint). A live change checks the signals it changes, their pair's order and, for the
     reference or a position bound, the reference inside the position bounds (the others passed
     when they were set). ``check_horizon = 0`` disables the check."""
-    if ctx.changed and not ({"check_horizon", "joints", *_SIGNAL_KEYS} & ctx.changed):
+    if ctx.changed and not ({"check_horizon"} | SIGNAL_INPUTS) & ctx.changed:
         return None
     horizon = float(v["check_horizon"])
     if horizon == 0.0:
@@ -592,8 +594,8 @@ def signals_hold_over_horizon(v: dict, ctx: RuleContext) -> str | None:
     # a live change checks what it changes (the rest passed its own check when it was set):
     # the executor answers no state meanwhile, about 14 ms for everything over 60 s
     only = None
-    if ctx.changed and not ({"check_horizon", "joints"} & ctx.changed):
-        only = frozenset(ctx.changed) & frozenset(_SIGNAL_KEYS)
+    if ctx.changed and not {"check_horizon", "joints"} & ctx.changed:
+        only = frozenset(ctx.changed) & SIGNAL_INPUTS
     fault = check_signals(ctx.signals, ctx.t, ctx.t + horizon, only=only)
     if fault is None:
         return None
@@ -663,10 +665,6 @@ class Checked:
     @property
     def reason(self) -> str:
         return "; ".join(self.errors)
-
-
-#: The parameters whose change needs the time signals built again.
-SIGNAL_INPUTS = frozenset(("joints",) + _SIGNAL_KEYS)
 
 
 def check(values: dict, *, t: float = 0.0, q=None, dq=None, changed=None,

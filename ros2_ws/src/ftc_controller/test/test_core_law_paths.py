@@ -14,15 +14,14 @@ import numpy as np
 import pytest
 
 from ftc_controller.core import law, model, rbf
-from ftc_controller.core.signals import SampleRow, TimeSignals
+from ftc_controller.core.scenario import default_scenario_path, load_scenario
+from ftc_controller.core.signals import SampleRow
 
-SIGNALS = TimeSignals.from_spec(
-    reference="0.5*sin(t)",
-    position=("-0.55 + 0.1*sin(5*t)", "0.45 + 0.1*sin(t)"),
-    velocity=("-1 + 0.5*cos(0.5*t)", "1 - 0.5*sin(0.5*t)"),
-    tracking=("-(2.4*exp(-5*t) + 0.1)", "2.4*exp(-5*t) + 0.1"), n=2)
-LAYOUT = rbf.grid_layout([3, 3, 3, 3], [-1, -1, -1.5, -1.5], [1, 1, 1.5, 1.5], 1.0)
-ARM = model.ArmModel()
+# the paper's signals, 81-neuron layout and arm (Section 4), from the project's one copy of them
+PAPER_SCENARIO = load_scenario(default_scenario_path())      # scenarios/paper.yaml
+SIGNALS = PAPER_SCENARIO.signals
+LAYOUT = rbf.grid_layout(**PAPER_SCENARIO.rbf)
+ARM = PAPER_SCENARIO.model
 
 CASES = {
     "paper": dict(preset="paper"),

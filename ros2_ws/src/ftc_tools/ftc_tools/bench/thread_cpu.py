@@ -100,15 +100,6 @@ def measure_once(params: dict, seconds: float = 10.0, *, env=None) -> dict:
             procs.release_env(env)
 
 
-def _param(item: str) -> tuple[str, object]:
-    import yaml
-
-    if ":=" not in item:
-        raise SystemExit(f"thread_cpu: a parameter is NAME:=VALUE, got {item!r}")
-    name, value = item.split(":=", 1)
-    return name, yaml.safe_load(value)
-
-
 def _line(label: str, r: dict) -> str:
     c = r["ftc_controller"]
     parts = ", ".join(f"{k} {v:.1f}" for k, v in c["threads"].items() if v >= 0.2)
@@ -121,6 +112,7 @@ def main(argv: list[str] | None = None) -> int:
     from ftc_msgs_py.dds import ensure_local_dds
 
     ensure_local_dds()
+    from . import measure
     from .report import emit_json
 
     ap = argparse.ArgumentParser(prog="python -m ftc_tools.bench.thread_cpu",
@@ -133,10 +125,12 @@ def main(argv: list[str] | None = None) -> int:
                     help="also run B = the parameters plus this one, alternating with A")
     ap.add_argument("--json", default=None, help="also write the result to this file")
     a = ap.parse_args(argv)
-    base = {"preset": "robust_1khz", **dict(_param(x) for x in a.p)}
-    arms = {"A": base}
-    if a.alternate:
-        arms["B"] = {**base, **dict([_param(a.alternate)])}
+    try:
+        arms = {"A": measure.workload_params(None, a.p)}
+        if a.alternate:
+            arms["B"] = measure.workload_params(None, [*a.p, a.alternate])
+    except ValueError as exc:
+        ap.error(str(exc))
     runs: dict[str, list] = {k: [] for k in arms}
     for i in range(a.runs):
         for label, params in arms.items():
