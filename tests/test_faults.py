@@ -203,28 +203,25 @@ def test_simulator_reset_mid_run_restarts_the_engaged_controller_at_once(system)
     # once (ftc_controller.loop.RESTART_JUMP_S), not drop the new run's states as
     # time_backwards until its input goes stale (by then the unpowered arm has fallen out of
     # its bounds: tens of ms on zero torque)
-    probe = system.probe(diagnostics=True)
+    probe = system.probe()
     ctl = system.controller()
     sim = system.sim(clock="realtime", wait_for_controller=START)
     probe.wait_for(lambda p: p.states and p.states[-1][1] >= 1.0, START + 10, "1 s of sim time")
-    probe.reset_sim()
+    # taken before the call: the reply may come well after the reset's first state and its
+    # answer on a loaded machine (the old run's stamps are >= 1 s, so nothing older passes)
     reset_at = time.monotonic()
+    probe.reset_sim()
     probe.wait_for(lambda p: any(recv > reset_at and 0.5 <= t < 0.9 for recv, t, *_ in p.states[-20:]),
                    20.0, "0.5 s of sim time after the reset")
     st = probe.wait_for(lambda p: [s for s in p.controller_stats if s["_recv"] > reset_at + 0.3
                                    and s.get("restarts")], 10.0, "stats counting the restart")[-1]
+    # a second engagement (init_state: W_hat, xi, zeta, a_d afresh; ftc_controller.loop) without
+    # a stale gap and without a state refused for being outside the bounds. (The counters,
+    # not the diagnostics: a probe starved on a loaded machine loses samples of a KEEP_LAST
+    # writer; the fresh estimates of the restart step are test_node_loop's.)
     assert st["restarts"] == 1 and st["engagements"] == 2 and st["engaged"], st
     assert st["stale_events"] == 0 and st["not_engaged"] == 0, st
     assert st["dropped"]["time_backwards"] <= 2, st      # at most the states in flight
-    from ftc_msgs_py.layouts import DIAGNOSTICS
-    i_flags, i_t = DIAGNOSTICS.offsets["flags"][0], DIAGNOSTICS.offsets["t"][0]
-    probe.wait_for(lambda p: any(recv >= reset_at - 0.1 and msg.data[i_t] == 0.0
-                                 and int(msg.data[i_flags]) & 1 for recv, msg in p.diags), 20.0,
-                   "an engaged diagnostics message at t = 0 after the reset")
-    d0 = [d for _, d in probe.diagnostics(since=reset_at - 0.1) if d["t"][0] == 0.0
-          and int(d["flags"][0]) & 1][0]
-    # fresh estimates: W_hat = 0, zeta = 0, D_hat = gamma (q' - xi) = 0 (xi = q'(0)), Section 4
-    assert d0["w_norm"][0] == 0.0 and not d0["zeta1"].any() and not d0["zeta2"].any()
     assert "the source restarted" in ctl.log()
     assert sim.stop() == 0
     assert ctl.stop() == 0
