@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import signal
 import subprocess
 import sys
@@ -162,37 +163,72 @@ def test_killed_controller_gets_zero_torque_and_a_new_one_reengages_within_limit
     assert sim.stop() == 0
 
 
+_GAP = re.compile(r"nothing for (?P<gap>[0-9.]+) s")
+
+
 def test_killed_simulator_stops_the_controller_which_says_so_and_serves_a_new_one(system):
     stale = 0.3
     probe = system.probe(joint_states=False)
     ctl = system.controller(stale_timeout=stale, **SMOOTH)
-    sim = system.sim(clock="realtime", wait_for_controller=START)
+    # both simulators in lockstep: a controller starved beyond the command timeout on the
+    # shared machine would otherwise let a realtime arm fall out of its bounds, where it
+    # rightly does not engage again (that is test_killed_controller_...'s subject, not this
+    # one's); what the controller sees of a killed simulator does not depend on its clock
+    sim = system.sim(clock="lockstep", wait_for_controller=START)
     probe.wait_for(lambda p: len(p.commands) >= 300, START, "300 commands")
 
     assert sim.kill() == -signal.SIGKILL
     killed, killed_wall = time.monotonic(), time.time()
     st = probe.wait_for(lambda p: [s for s in p.controller_stats if s["_recv"] > killed
                                    and s["stale"]], 10.0, "stats saying stale")[0]
-    assert st["stale_events"] == 1 and st["engaged"] is False, st
-    late = [c for c in probe.snapshot("commands") if c[0] > killed + 0.1]   # 0.1 s in flight
-    assert not late, f"{len(late)} commands after the simulator died"
-    said = procs.log_records(ctl.log(), "stale")
-    assert said and said[0][1] == "WARN", ctl.log()[-2000:]
-    delay = said[0][0] - killed_wall
-    print(f"controller said stale {delay:.3f} s after the kill (stale_timeout {stale} s)")
-    # the last state came at most ~one period before the kill; the 10 Hz watch may add 0.1 s;
-    # the upper slack is for the shared machine
-    assert stale - 0.05 <= delay <= stale + 1.0
+    assert st["engaged"] is False, st
+    # every stale episode the controller counts, it says (ftc_controller.node._say_gap). On
+    # the shared machine a starved simulator or controller can leave a gap over
+    # stale_timeout before the kill too (CI at a7ff37e: stale_events 2, one of them found
+    # at the next state): those are said with the state that ended them, the kill's is the
+    # one after it
+    said = procs.log_records(ctl.log(), f"{names.TOPIC_JOINT_STATES} stale")
+    assert st["stale_events"] == len(said), (st, said)
+    for stamp, _, text in said:
+        if stamp <= killed_wall:
+            print(f"a gap before the kill: {text}")
+    after = [r for r in said if r[0] > killed_wall]
+    assert len(after) == 1 and after[0][1] == "WARN", (said, ctl.log()[-2000:])
+    stamp, _, text = after[0]
+    assert "stopped publishing commands" in text, text
+    # the gap it measured, from its last state: over stale_timeout, by at most the 10 Hz
+    # watch's period plus slack for the shared machine; said after the kill, within the same
+    gap = float(_GAP.search(text)["gap"])
+    delay = stamp - killed_wall
+    print(f"controller said stale {delay:.3f} s after the kill, {gap:.3f} s after its last state "
+          f"(stale_timeout {stale} s)")
+    assert stale < gap <= stale + 1.0
+    assert 0.0 < delay <= stale + 1.0
+    # nothing answered after it went stale: the stats a second later count no new state and
+    # no new step (one command per step). (The controller's counters, not the probe's receive
+    # times: a starved probe takes commands sent before the kill >0.1 s late.)
+    later = probe.wait_for(lambda p: [s for s in p.controller_stats
+                                      if s["_recv"] > st["_recv"] + 1.0], 10.0, "later stats")[0]
+    assert (later["received"], later["stepped"]) == (st["received"], st["stepped"]), (st, later)
     assert ctl.alive()
 
     # a new simulator starts again at t = 0: after a stale gap any stamp is accepted, the
     # estimates are re-initialised and the controller engages again
     n = len(probe.snapshot("commands"))
-    sim2 = system.sim(clock="realtime", wait_for_controller=START)
+    started = time.monotonic()
+    sim2 = system.sim(clock="lockstep", wait_for_controller=START)
     probe.wait_for(lambda p: len(p.commands) >= n + 200, START, "200 commands for the new simulator")
-    st = probe.wait_for(lambda p: [s for s in p.controller_stats if s["engagements"] == 2
-                                   and s["engaged"]], 5.0, "a second engagement")[-1]
-    assert st["dropped"]["time_backwards"] == 0 and st["stale_events"] == 1, st
+    st2 = probe.wait_for(lambda p: [s for s in p.controller_stats if s["_recv"] > started
+                                    and s["engaged"] and s["stepped"] > st["stepped"]],
+                         5.0, "engaged again")[-1]
+    # said before these stats were sent (the stats' wall_time, ms; the same thread logs)
+    said = [r for r in procs.log_records(ctl.log(), f"{names.TOPIC_JOINT_STATES} stale")
+            if r[0] <= st2["wall_time"] + 5e-4]
+    # re-engaged, with fresh estimates, once per stale episode: the first engagement, the
+    # one after the kill, one after each gap the shared machine made (each said)
+    assert st2["engagements"] == 1 + st2["stale_events"] and st2["stale_events"] == len(said), \
+        (st2, said)
+    assert st2["dropped"]["time_backwards"] == 0, st2
     assert sim2.stop() == 0
     assert ctl.stop() == 0
 

@@ -24,7 +24,9 @@ Behaviour (shared/spec/system.md, Assumption 1 of the paper):
   state disengages (:meth:`ControlLoop.check_stale`, or found at the next
   state); the next fresh state re-initialises the estimates and engages
   again (if inside the bounds). After a stale gap any stamp is accepted
-  (a restarted simulator starts again at t = 0).
+  (a restarted simulator starts again at t = 0). Either way the gap is
+  kept in :attr:`ControlLoop.gap` until read, so that the node says every
+  stale episode it counts (``stale_events``).
 - Engaged, a stamp older than the last one is dropped (``time_backwards``),
   an equal one too (``repeated_stamp``): the law would integrate over a
   non-positive period. A stamp more than :data:`RESTART_JUMP_S` older is a
@@ -110,6 +112,8 @@ class ControlLoop:
             "effort_ignored": 0, "restarts": 0,
         }
         self.restart: tuple | None = None  # (last t, new t) of the latest restart, until read
+        # (gap [s], t of the state that found it or None) of the latest stale episode, until read
+        self.gap: tuple | None = None
         self._hist = np.zeros(_TIME_BINS, dtype=np.int64)
         self._n_times = 0
         self._last_bin = None
@@ -150,11 +154,12 @@ class ControlLoop:
         if self.stale or self.last_wall is None:
             return False
         if now - self.last_wall > self._settings.stale_timeout:
-            self._go_stale()
+            self._go_stale(now - self.last_wall, None)
             return True
         return False
 
-    def _go_stale(self) -> None:
+    def _go_stale(self, gap: float, t: float | None) -> None:
+        self.gap = (gap, t)
         self.stale = True
         self.state = None
         self.counters["stale_events"] += 1
@@ -191,7 +196,7 @@ class ControlLoop:
         c = self.counters
         c["received"] += 1
         if not self.stale and self.last_wall is not None and now - self.last_wall > cfg.stale_timeout:
-            self._go_stale()
+            self._go_stale(now - self.last_wall, t)
         fresh = self.stale or self.state is None
         last_t = self.last_t
         if not self.stale and last_t is not None and self.state is not None:

@@ -228,8 +228,27 @@ class ControllerNode:
             started = time.perf_counter_ns()
         self._publish(self.compute(msg, started))
 
+    def _say_gap(self) -> None:
+        """Say the stale episode the loop just counted (:attr:`ControlLoop.gap`), every one.
+
+        Found by the watch, the input has stopped; found at a state, it came
+        after a gap (a starved peer or process) and engages afresh. Episodes
+        are at least ``stale_timeout`` apart, so this is not throttled.
+        """
+        (gap, t), self.loop.gap = self.loop.gap, None
+        head = (f"{names.TOPIC_JOINT_STATES} stale: nothing for {gap:.3f} s (stale_timeout "
+                f"{self.loop.settings.stale_timeout:g} s)")
+        if t is None:
+            self.log.warning(f"{head}; stopped publishing commands. The next state "
+                             "re-initialises the estimates (W_hat, xi, zeta, a_d) before engaging")
+        else:
+            self.log.warning(f"{head} before the state at t = {t:.4f} s: the estimates (W_hat, "
+                             "xi, zeta, a_d) start again from it")
+
     def _publish(self, status: str) -> None:
         loop = self.loop
+        if loop.gap is not None:
+            self._say_gap()
         if loop.restart is not None:
             (before, now), loop.restart = loop.restart, None
             self._say("restart", f"{names.TOPIC_JOINT_STATES} went back in time from t = {before:.4f} s "
@@ -406,10 +425,7 @@ class ControllerNode:
         self._sync_sim_time()
         self._announce_parameters()
         if self.loop.check_stale(time.monotonic()):
-            self.log.warning(
-                f"{names.TOPIC_JOINT_STATES} stale: nothing for more than "
-                f"{self.loop.settings.stale_timeout:g} s; stopped publishing commands. The next "
-                "state re-initialises the estimates (W_hat, xi, zeta, a_d) before engaging")
+            self._say_gap()
         self._ticks += 1
         if self._ticks % round(_STATS_PERIOD / _WATCH_PERIOD) == 0:
             self.publish_stats()

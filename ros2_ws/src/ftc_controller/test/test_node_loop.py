@@ -61,7 +61,9 @@ def test_stale_gap_disengages_and_the_next_state_reinitialises():
     assert np.abs(loop.state.W_hat).sum() > 0
     assert not loop.check_stale(0.3)                     # within the timeout
     assert loop.check_stale(0.7) and loop.state is None  # went stale: once
-    assert not loop.check_stale(0.9)
+    assert loop.gap == (pytest.approx(0.7 - 0.009), None)  # for the node to say (then None)
+    loop.gap = None
+    assert not loop.check_stale(0.9) and loop.gap is None
     # after a stale gap an earlier stamp is accepted (a restarted simulator starts at t = 0)
     assert loop.on_state(0.0, Q0, DQ0, now=5.0) == STEPPED
     d = _diag(loop)
@@ -75,6 +77,8 @@ def test_stale_gap_found_at_the_next_state_without_the_watch_timer():
     loop.on_state(0.001, Q0, DQ0, now=0.001)
     assert loop.on_state(0.002, Q0, DQ0, now=2.0) == STEPPED
     assert loop.counters["stale_events"] == 1 and loop.counters["engagements"] == 2
+    # kept for the node to say, with the state that found it: every counted episode is said
+    assert loop.gap == (pytest.approx(1.999), 0.002)
 
 
 def test_torque_saturated_at_the_limit_counted_and_flagged():
