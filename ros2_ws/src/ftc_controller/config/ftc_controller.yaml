@@ -71,7 +71,7 @@ ftc_controller:
         lo: ["-(2.4*exp(-5*t) + 0.1)"]
         # upper bound of the tracking error e1 (mapped coordinates, Remark 10), one expression per joint or one for all (eq. 3)
         hi: ["2.4*exp(-5*t) + 0.1"]
-    # horizon of the up-front check of the reference and the bounds: on [t, t + check_horizon] (t the latest state's stamp, 0 at start-up; a 1 ms grid) every value and time derivative must be finite, without a pole between grid points, lo < hi for every pair and the reference strictly inside the position bounds, or the set is refused; 0 disables [s] (control_law.md sections 2, 4); 0.0 <= check_horizon <= 600.0
+    # horizon of the up-front check of the reference and the bounds: on [t, t + check_horizon] (t the latest state's stamp, 0 at start-up; a 1 ms grid) every value and time derivative must be finite, without a pole (of odd or even order) between grid points, lo < hi for every pair and the reference strictly inside the position bounds, or the set is refused; 0 disables [s] (control_law.md sections 2, 4); 0.0 <= check_horizon <= 600.0
     check_horizon: 60.0
     rbf:
       # RBF centres per input dimension of Z = [q, q'] (a full grid: 81 neurons) (eq. 4); 1 <= rbf.grid[i] <= 15

@@ -334,11 +334,14 @@ def _scenario_specs() -> list[ParamSpec]:
         "check_horizon", "double", 60.0,
         "horizon of the up-front check of the reference and the bounds: on [t, t + check_horizon] "
         "(t the latest state's stamp, 0 at start-up; a 1 ms grid) every value and time derivative "
-        "must be finite, without a pole between grid points, lo < hi for every pair and the "
+        "must be finite, without a pole (of odd or even order) between grid points, lo < hi for "
+        "every pair and the "
         "reference strictly inside the position bounds, or the set is refused; 0 disables",
         unit="s", eq="control_law.md sections 2, 4", range=(0.0, 600.0), group="constraints",
-        notes="a 60 s horizon takes about 13 ms per request or start-up (measured; it grows "
-              "linearly with the horizon)"))
+        notes="a 60 s horizon takes about 15 ms per request or start-up for the paper's "
+              "signals (measured; it grows linearly with the horizon, and with the number of "
+              "steps in which a signal's derivative changes sign: several times that for "
+              "sin(3000*t))"))
     specs += [
         ParamSpec("rbf.grid", "integer array", [3, 3, 3, 3],
                   "RBF centres per input dimension of Z = [q, q'] (a full grid: 81 neurons)",
@@ -577,9 +580,10 @@ SIGNAL_INPUTS = frozenset(("joints",) + _SIGNAL_KEYS)
 def signals_hold_over_horizon(v: dict, ctx: RuleContext) -> str | None:
     """Over ``[t, t + check_horizon]`` (a 1 ms grid; ``t`` the latest state's stamp, 0 at
     start-up) the reference and every bound, and their analytic time derivatives, are finite,
-    have no pole between grid points, ``lo < hi`` for position, velocity and tracking, and the
-    reference stays strictly inside the position bounds (control_law.md section 2: the mapping
-    needs ``lo, hi, lo', hi'`` and ``J > 0``; section 4: ``eps_r = Phi1^-1(y_d)``, ``eps_r'``).
+    have no pole (odd or even order) between grid points, ``lo < hi`` for position, velocity
+    and tracking, and the reference stays strictly inside the position bounds (control_law.md
+    section 2: the mapping needs ``lo, hi, lo', hi'`` and ``J > 0``; section 4: ``eps_r =
+    Phi1^-1(y_d)``, ``eps_r'``).
     Nothing is asked of 0 and the tracking bounds (their target ``eps_e = 0`` is the funnel's
     midpoint). A live change checks the signals it changes, their pair's order and, for the
     reference or a position bound, the reference inside the position bounds (the others passed

@@ -193,3 +193,54 @@ def test_only_checks_the_named_signals_their_pair_and_the_reference_inside_posit
         assert (f.kind, f.key, f.t) == (sc.OUTSIDE, "reference", 2.0), key
     assert sc.check_signals(leaving, 0.0, 60.0, only={"constraints.tracking.lo"}) is None
     assert sc.check_signals(leaving, 0.0, 60.0, only=None) is not None      # None: everything
+
+
+def test_even_order_pole_between_grid_points_is_found_at_its_turn():
+    # 0.1 + 1/(t - 5.0005)**2 is 4e6 at both t = 5.000 and 5.001: no sign rule can see it,
+    # but its derivative turns from +1.6e10 to -1.6e10 inside the step; bisection on that
+    # sign ends at the pole, where the value is inf (or ~1e30), not within 4 x 1 ms x 1.6e10
+    f = sc.check_signals(_signals(tracking=(TRK[0], "0.1 + 1/(t - 5.0005)**2")), 0.0, 60.0)
+    assert (f.kind, f.key, f.joint) == (sc.UNRESOLVED, "constraints.tracking.hi", 0)
+    assert (f.t, f.t_end) == pytest.approx((5.0, 5.001), abs=1e-12)
+    v0, v1, d0, d1, t_turn, v_turn = f.values
+    assert (v0, v1, d0, d1) == pytest.approx((4e6, 4e6, 1.6e10, -1.6e10), rel=1e-6)
+    assert t_turn == pytest.approx(5.0005, abs=1e-12) and not v_turn < 1e20
+    assert "turns at t = 5.0005 s" in f.message()
+    # off the step's middle, and of order 4: the same
+    for expr, a in (("0.1 + 1e-6/(t - 5.0002)**2", 5.0002), ("0.1 + 1e-12/(t - 5.0007)**4", 5.0007)):
+        f = sc.check_signals(_signals(tracking=(TRK[0], expr)), 0.0, 60.0)
+        assert (f.kind, f.t) == (sc.UNRESOLVED, pytest.approx(5.0, abs=1e-12)), expr
+        assert f.values[4] == pytest.approx(a, abs=1e-12) and not f.values[5] < 1e20, expr
+
+
+def test_a_turn_that_is_no_pole_passes():
+    # a kink |t - 5.0005| turns inside a step and goes 0.5 ms x slope 1 past its ends' values:
+    # within the 4 x; so do the paper's sinusoids at every turn (test_paper_... above)
+    assert sc.check_signals(_signals(tracking=(TRK[0], "0.2 + sqrt((t - 5.0005)**2)")),
+                            0.0, 60.0) is None
+
+
+def test_an_even_pole_among_many_turns_is_found_by_the_array_bisection(monkeypatch):
+    # sin(3000 t) turns in about every step (more than _SCALAR_TURNS per chunk): the brackets
+    # go through numpy at once, and the pole at 5.0005 is found there too (its derivative,
+    # 1.6e7 at the step's ends, outweighs the sinusoid's 300 there: see the module doc)
+    expr = "2 + 0.1*sin(3000*t) + 1e-3/(t - 5.0005)**2"
+    f = sc.check_signals(_signals(velocity=(VEL[0], expr)), 0.0, 60.0)
+    assert (f.kind, f.t) == (sc.UNRESOLVED, pytest.approx(5.0, abs=1e-12))
+    assert f.values[4] == pytest.approx(5.0005, abs=1e-12)
+    # both paths end on the same brackets
+    s = _signals(velocity=(VEL[0], "2 + 0.1*sin(3000*t)"))
+    d = s.velocity.hi.derivs[0]
+    t = np.arange(0.0, 0.05, 1e-3)
+    dd = d(t)
+    k = np.flatnonzero(dd[:-1] * dd[1:] < 0)
+    assert k.size > 40
+    monkeypatch.setattr(sc, "_SCALAR_TURNS", k.size)
+    scalar = sc._turn_brackets(d, t[k], t[k + 1], dd[k] > 0)
+    monkeypatch.setattr(sc, "_SCALAR_TURNS", 0)
+    arrays = sc._turn_brackets(d, t[k], t[k + 1], dd[k] > 0)
+    np.testing.assert_array_equal(scalar[0], arrays[0])
+    np.testing.assert_array_equal(scalar[1], arrays[1])
+    # each bracket holds the turn of sin(3000 t): 3000 t = pi/2 + j pi
+    turns = (np.pi / 2 + np.pi * np.round((3000 * scalar[0] - np.pi / 2) / np.pi)) / 3000
+    np.testing.assert_allclose(scalar[0], turns, atol=1e-12)

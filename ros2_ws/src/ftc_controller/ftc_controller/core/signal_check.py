@@ -38,8 +38,19 @@ The grid
     the grid resolves, which is refused too, with that said: a sinusoid is
     refused only above the grid's Nyquist rate, ``omega step > pi``, e.g.
     ``sin(3200*t)`` on the 1 ms grid; ``sin(3000*t)`` passes). A pole of
-    even order (``1/(t - a)**2``) between grid points is not caught (the
-    values the grid sees there are large but finite).
+    even order (``1/(t - a)**2``) between grid points keeps the sign rule
+    (the value is about the same at both ends) but turns its derivative
+    round: wherever the derivative changes sign inside a step, the turning
+    point is found by bisection on that sign, and the value there must be
+    finite and within ``_TURN_FACTOR`` x step x the larger end derivative
+    of the nearer end value (a smooth turn whose derivative the grid
+    resolves stays within 1 x; at a pole the value there is ~1e30 or inf).
+    What no sampling finds is a pole whose part of the value is small at
+    both ends next to a faster term's (``2 + 0.1*sin(3000*t) +
+    1e-9/(t - 5.0005)**2``: 0.004 of 2 at the ends, and the sinusoid's
+    derivative keeps its sign across the step); such a signal is as
+    expected at every grid point, and the law, stepped on the grid, sees
+    nothing else.
 
 References
 ----------
@@ -77,6 +88,15 @@ _REL_TOL = 1e-6
 """A change against the derivative's sign counts only above this fraction of the values
 (rounding of a nearly flat signal must not count)."""
 
+_TURN_FACTOR = 4.0
+"""How far past an end value a turning point inside a step may go, in steps x the larger
+end derivative (module doc; a smooth turn with a monotone derivative goes at most 1 x)."""
+_BISECTIONS = 64
+"""Most halvings of a step to find a turning point (it stops once the brackets are adjacent
+doubles: 34 from 1 ms near t = 600 s)."""
+_SCALAR_TURNS = 32
+"""Up to this many turning steps in a chunk are bisected one by one in floats (faster)."""
+
 NOT_FINITE, UNRESOLVED, ORDER, OUTSIDE = "not_finite", "unresolved", "order", "outside"
 _PRIORITY = {NOT_FINITE: 0, UNRESOLVED: 1, ORDER: 2, OUTSIDE: 3}
 
@@ -106,7 +126,8 @@ class SignalFault:
     bounds). ``key``: the signal (``reference``, ``constraints.position.hi``)
     or, for ``ORDER``, the pair (``constraints.velocity``). ``joint``:
     0-based. ``values``: the value (``NOT_FINITE``), the values at both ends
-    then the derivatives at both ends (``UNRESOLVED``), ``(lo, hi)``
+    then the derivatives at both ends, and for a turning point inside the step
+    its time and value (``UNRESOLVED``), ``(lo, hi)``
     (``ORDER``) or ``(y_d, lo, hi)`` (``OUTSIDE``). ``derivative``: the fault
     is in the time derivative.
     """
@@ -135,9 +156,15 @@ class SignalFault:
             what = "time derivative not finite" if self.derivative else "not finite"
             return f"{what} at t = {t} s ({self.values[0]}, joint {j})"
         if self.kind == UNRESOLVED:
-            v0, v1, d0, d1 = self.values
-            return (f"a pole or a change faster than the {_fmt(self.step)} s check grid between "
-                    f"t = {t} s and {_fmt_t(self.t_end)} s (the value goes {_fmt(v0)} -> {_fmt(v1)} "
+            v0, v1, d0, d1 = self.values[:4]
+            head = (f"a pole or a change faster than the {_fmt(self.step)} s check grid between "
+                    f"t = {t} s and {_fmt_t(self.t_end)} s")
+            if len(self.values) == 6:               # a turning point inside the step
+                t_turn, v_turn = self.values[4:]
+                return (f"{head} (its derivative {_fmt(d0)}, {_fmt(d1)} turns at "
+                        f"t = {t_turn:.9g} s, where the value is {_fmt(v_turn)}, from "
+                        f"{_fmt(v0)} and {_fmt(v1)} at the ends; joint {j})")
+            return (f"{head} (the value goes {_fmt(v0)} -> {_fmt(v1)} "
                     f"against its derivative {_fmt(d0)}, {_fmt(d1)}; joint {j})")
         if self.kind == ORDER:
             lo, hi = self.values
@@ -233,6 +260,64 @@ def _first_against(v: np.ndarray, d: np.ndarray):
     return None
 
 
+def _turn_brackets(d, lo: np.ndarray, hi: np.ndarray, rising: np.ndarray):
+    """Bisect each ``[lo, hi]`` on the sign of ``d`` (``rising``: positive at ``lo``) until
+    its ends are adjacent doubles (or :data:`_BISECTIONS` halvings): ``(lo, hi)``.
+
+    A few brackets go one by one in floats (the scalar path of ``Expr`` costs ~0.2 us, an
+    array call ~7 us plus numpy's own per-call cost), many at once in arrays.
+    """
+    if lo.size <= _SCALAR_TURNS:
+        fd = d.float_fn
+        los, his = lo.tolist(), hi.tolist()
+        for i, up in enumerate(rising.tolist()):
+            a, b = los[i], his[i]
+            for _ in range(_BISECTIONS):
+                m = 0.5 * (a + b)
+                if not a < m < b:
+                    break
+                if (fd(m) > 0) == up:         # nan (a pole at m) moves one end onto it
+                    a = m
+                else:
+                    b = m
+            los[i], his[i] = a, b
+        return np.array(los), np.array(his)
+    lo, hi = lo.copy(), hi.copy()
+    for _ in range(_BISECTIONS):
+        mid = 0.5 * (lo + hi)
+        if not ((mid > lo) & (mid < hi)).any():
+            break
+        same = (d(mid) > 0) == rising
+        np.copyto(lo, mid, where=same)
+        np.copyto(hi, mid, where=~same)
+    return lo, hi
+
+
+def _first_bad_turn(e, d, t: np.ndarray, v: np.ndarray, dd: np.ndarray):
+    """First ``(k, t_turn, v_turn)`` where the derivative changes sign between ``t_k`` and
+    ``t_k+1`` and the value at the turn is not finite or too far from the ends (module doc:
+    an even-order pole), or ``None``."""
+    k = np.flatnonzero(dd[:-1] * dd[1:] < 0)
+    if not k.size:
+        return None
+    lo, hi = _turn_brackets(d, t[k], t[k + 1], dd[k] > 0)
+    v0, v1 = v[k], v[k + 1]
+    slope = np.maximum(np.abs(dd[k]), np.abs(dd[k + 1]))
+    allowed = (_TURN_FACTOR * (t[k + 1] - t[k]) * slope
+               + _REL_TOL * np.maximum(np.abs(v0), np.abs(v1)))
+    ends = []
+    for tt in (lo, hi):                      # one end is as near the turn as doubles go
+        vt = e(tt)
+        away = np.where(np.isfinite(vt), np.minimum(np.abs(vt - v0), np.abs(vt - v1)), np.inf)
+        ends.append((tt, vt, away))
+    (t_lo, v_lo, a_lo), (t_hi, v_hi, a_hi) = ends
+    i = _first(np.maximum(a_lo, a_hi) > allowed)
+    if i is None:
+        return None
+    tt, vt = (t_hi, v_hi) if a_hi[i] > a_lo[i] else (t_lo, v_lo)
+    return int(k[i]), float(tt[i]), float(vt[i])
+
+
 def _series(signals, keys: dict) -> list:
     """``(key, joint, value Expr, derivative Expr)`` of the reference and the six bounds."""
     out = [(keys["reference"], j, e, d)
@@ -284,14 +369,20 @@ def _check_chunk(signals, t: np.ndarray, step: float, keys: dict, extra=(),
         with np.errstate(all="ignore"):
             for key, j, e, d in series:
                 if (e, d) not in pole_seen:
-                    pole_seen[(e, d)] = _first_against(ev(e), ev(d))
-                i = pole_seen[(e, d)]
+                    against = _first_against(ev(e), ev(d))
+                    turn = _first_bad_turn(e, d, t, ev(e), ev(d))
+                    if turn is not None and (against is None or turn[0] < against):
+                        pole_seen[(e, d)] = (turn[0], turn[1:])
+                    else:
+                        pole_seen[(e, d)] = (against, ())
+                i, turn = pole_seen[(e, d)]
                 if i is not None:
                     v, dd = ev(e), ev(d)
                     found.append((i, _PRIORITY[UNRESOLVED],
                                   SignalFault(UNRESOLVED, key, j, float(t[i]),
                                               (float(v[i]), float(v[i + 1]), float(dd[i]),
-                                               float(dd[i + 1])), t_end=float(t[i + 1]), step=step)))
+                                               float(dd[i + 1])) + turn, t_end=float(t[i + 1]),
+                                              step=step)))
     for _, name in _PAIRS:
         if only is not None and not {f"{keys[name]}.lo", f"{keys[name]}.hi"} & only:
             continue
