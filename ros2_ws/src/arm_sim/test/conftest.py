@@ -102,9 +102,13 @@ class Peer:
         self._Float64MultiArray = Float64MultiArray
         self.pub = self.node.create_publisher(Float64MultiArray, names.TOPIC_COMMANDS,
                                               qos.profile(names.TOPIC_COMMANDS))
+        # it records every state, as the recorder does: a deep queue (the simulator's reliable
+        # history repairs what a starved peer misses); with profile()'s 10 a peer starved for
+        # more than 10 ms lost state 0 after a reset (test_reset_service_..., 1 of 3 full runs
+        # under a busy loop)
         self.sub = self.node.create_subscription(JointState, names.TOPIC_JOINT_STATES,
                                                  self._on_state,
-                                                 qos.profile(names.TOPIC_JOINT_STATES))
+                                                 qos.recorder_profile(names.TOPIC_JOINT_STATES))
         self.node.create_subscription(Clock, names.TOPIC_CLOCK, self._on_clock,
                                       qos.profile(names.TOPIC_CLOCK))
         self.node.create_subscription(String, names.TOPIC_SIM_STATS, self._on_stats,
