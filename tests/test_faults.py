@@ -263,6 +263,43 @@ def test_simulator_reset_mid_run_restarts_the_engaged_controller_at_once(system)
     assert ctl.stop() == 0
 
 
+def test_a_recorder_frozen_as_the_run_ends_still_gets_every_state_and_command(system, tmp_path):
+    # a writer's history lives in its process: the states a starved recorder has not received
+    # when the simulator exits are lost unless it waits for their acknowledgement first
+    # (qos.wait_for_acks; the stress runs saw a lockstep run end with the recorder 699 states
+    # behind). SIGSTOP stands in for the starved recorder; it is let go 1.2 s after the run's
+    # end, past the 1 s the simulator used to wait (for its final stats alone); its repair
+    # then waits for the writers' next heartbeat (up to 3 s: qos.FINAL_ACK_TIMEOUT_S)
+    from ftc_tools import bag_reader
+
+    bag = tmp_path / "bag"
+    rec = system.recorder(bag)
+    ctl = system.controller()
+    sim = system.sim(clock="lockstep", duration=1.0, wait_for_controller=START, wait_for_readers=2)
+    assert sim.wait_for_log("run started", START), sim.log()
+    time.sleep(0.2)
+    rec.send(signal.SIGSTOP)
+    try:
+        assert sim.wait_for_log("duration 1 s reached", 30.0), sim.log()
+        time.sleep(1.2)
+    finally:
+        rec.send(signal.SIGCONT)
+    assert sim.wait(30.0) == 0, sim.log()
+    assert "not every reader acknowledged" not in sim.log(), sim.log()
+    assert ctl.stop() == 0
+    assert "not every reader acknowledged" not in ctl.log(), ctl.log()
+    assert rec.stop() == 0, rec.log()
+    steps = json.loads(procs.log_records(sim.log(), "run statistics: ")[-1][2].split(": ", 1)[1])
+    final = json.loads(procs.log_records(ctl.log(), "final stats: ")[-1][2].split(": ", 1)[1])
+    b = bag_reader.open_bag(bag)
+    js = b.topic(names.TOPIC_JOINT_STATES)
+    # every state 0 .. 1000 once, in order; every /clock tick; every command the controller sent
+    assert steps["steps"] == 1000
+    np.testing.assert_array_equal(np.round(js.fields["stamp"] * 1000), np.arange(1001))
+    assert b.counts()[names.TOPIC_CLOCK] == 1001
+    assert b.counts()[names.TOPIC_COMMANDS] == final["stepped"] > 0
+
+
 START_SYSTEM = ROOT / "scripts" / "start_system.py"
 
 

@@ -82,7 +82,10 @@ Starting a run (state 0, sim time 0) without losing it:
    The lockstep clock waits for every answer anyway (``lockstep_timeout``).
 
 A run of ``duration`` > 0 sim seconds ends by itself; SIGINT and SIGTERM end it too.
-Either way the final statistics are published, logged and written to
+Either way the node waits (at most ``ftc_msgs_py.qos.FINAL_ACK_TIMEOUT_S``) until
+every reliable reader has acknowledged every state and ``/clock`` tick (a starved
+recorder catches up from this process's history, which ends with it), then the
+final statistics are published, logged and written to
 ``stats_file``, then rclpy is shut down and the process exits 0 (2 for bad
 parameters).
 """
@@ -531,6 +534,11 @@ class ArmSimNode(Node):
             self._stop.set()
         if self._thread is not None:
             self._thread.join(timeout=2.0)
+        # the states a starved recorder has not received yet live only in this process
+        late = qos.wait_for_acks({names.TOPIC_JOINT_STATES: self._pub_js,
+                                  names.TOPIC_CLOCK: self._pub_clock})
+        if late:
+            self.get_logger().warning(qos.unacked_text(late))
         d = self.publish_stats(final=True)
         try:
             self._pub_stats.wait_for_all_acked(Duration(seconds=1.0))

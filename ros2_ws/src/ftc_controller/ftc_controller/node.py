@@ -574,9 +574,12 @@ def main(args=None) -> int:
                                        "saturations", "floors", "violations", "stale_events",
                                        "engagements", "step_us")}, default=_json_default))
             controller.publish_stats(final=True)
-            from rclpy.duration import Duration
-
-            controller.pub_stats.wait_for_all_acked(Duration(seconds=0.5))
+            # what a starved recorder has not received yet lives only in this process
+            late = qos.wait_for_acks({names.TOPIC_COMMANDS: controller.pub_cmd,
+                                      names.TOPIC_DIAGNOSTICS: controller.pub_diag,
+                                      names.TOPIC_CONTROLLER_STATS: controller.pub_stats})
+            if late:
+                controller.log.warning(qos.unacked_text(late))
         except Exception:  # the context may already be gone
             pass
         executor.shutdown()

@@ -10,14 +10,20 @@ Choices (measured in shared/dds/README.md and by scripts/bench.py):
   ``use_sim_time`` subscription (BEST_EFFORT depth 1).
 - diagnostics and stats: RELIABLE, KEEP_LAST 100.
 - the recorder subscribes everything RELIABLE with a deep queue.
+- a node that ends waits, bounded, until its reliable readers have acknowledged
+  what it published (:func:`wait_for_acks`): a writer's history dies with its
+  process, and with it what a starved recorder had not received yet.
 """
 
 from __future__ import annotations
 
+import time
+
 from . import names
 
 __all__ = ["CONTROL_DEPTH", "profile", "publisher_profile", "recorder_profile", "bag_qos_dicts",
-           "PUBLISHER_HISTORY_DEPTH", "latest_profile"]
+           "PUBLISHER_HISTORY_DEPTH", "latest_profile", "FINAL_ACK_TIMEOUT_S", "wait_for_acks",
+           "unacked_text"]
 
 CONTROL_DEPTH = 10
 _DEPTHS = {
@@ -113,3 +119,41 @@ def bag_qos_dicts(topic: str) -> list[dict]:
         "liveliness_lease_duration": dict(infinite),
         "avoid_ros_namespace_conventions": False,
     }]
+
+
+#: How long a node that is ending waits for its reliable readers to acknowledge what it
+#: published (:func:`wait_for_acks`). A recorder starved on a loaded machine was seen 0.7 s
+#: (699 states) behind a lockstep simulator when it ended; a reader that resumes after a
+#: stall is repaired at the writer's next heartbeat, which came up to 3 s later (measured,
+#: tests/test_faults.py ...frozen_as_the_run_ends...). A reader that is gone but not yet
+#: dropped by discovery costs the whole wait.
+FINAL_ACK_TIMEOUT_S = 5.0
+
+
+def wait_for_acks(publishers: dict, timeout: float = FINAL_ACK_TIMEOUT_S) -> list[str]:
+    """Before a node ends: wait until every matched reliable reader has acknowledged every
+    sample of ``publishers`` (``{topic: rclpy Publisher}``), all within one ``timeout`` [s].
+
+    A writer's history lives in its process: what a reader that fell behind (a starved
+    recorder) has not yet received is lost once the publishing process exits, reliable or
+    not. Returns the topics not acknowledged in time (a reader starved for longer, or one
+    that is gone but not yet noticed by discovery), for the caller to say.
+    """
+    from rclpy.duration import Duration
+
+    deadline = time.monotonic() + timeout
+    late = []
+    for topic, pub in publishers.items():
+        try:
+            ok = pub.wait_for_all_acked(Duration(seconds=max(0.0, deadline - time.monotonic())))
+        except Exception:  # noqa: BLE001 - the context may be going away: nothing to wait for
+            ok = True
+        if not ok:
+            late.append(topic)
+    return late
+
+
+def unacked_text(late: list[str], timeout: float = FINAL_ACK_TIMEOUT_S) -> str:
+    """The warning a node logs when :func:`wait_for_acks` returned ``late`` topics."""
+    return (f"not every reader acknowledged the last messages on {', '.join(late)} within "
+            f"{timeout:g} s: a reader starved that long, or gone, may lack the end of the run")
