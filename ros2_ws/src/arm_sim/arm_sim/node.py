@@ -103,7 +103,6 @@ from pathlib import Path
 
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
-from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
@@ -534,16 +533,14 @@ class ArmSimNode(Node):
             self._stop.set()
         if self._thread is not None:
             self._thread.join(timeout=2.0)
-        # the states a starved recorder has not received yet live only in this process
+        d = self.publish_stats(final=True)
+        # the states a starved recorder has not received yet live only in this process; one
+        # wait for all three (acknowledgements come with the writers' heartbeats)
         late = qos.wait_for_acks({names.TOPIC_JOINT_STATES: self._pub_js,
-                                  names.TOPIC_CLOCK: self._pub_clock})
+                                  names.TOPIC_CLOCK: self._pub_clock,
+                                  names.TOPIC_SIM_STATS: self._pub_stats})
         if late:
             self.get_logger().warning(qos.unacked_text(late))
-        d = self.publish_stats(final=True)
-        try:
-            self._pub_stats.wait_for_all_acked(Duration(seconds=1.0))
-        except Exception:  # noqa: BLE001 - best effort at shutdown
-            pass
         self.get_logger().info("run statistics: " + json.dumps(d))
         if self.cfg.stats_file:
             try:
