@@ -275,7 +275,9 @@ def test_a_recorder_frozen_as_the_run_ends_still_gets_every_state_and_command(sy
     bag = tmp_path / "bag"
     rec = system.recorder(bag)
     ctl = system.controller()
-    sim = system.sim(clock="lockstep", duration=1.0, wait_for_controller=START, wait_for_readers=2)
+    stats_file = tmp_path / "frozen_sim_stats.json"
+    sim = system.sim(clock="lockstep", duration=1.0, wait_for_controller=START, wait_for_readers=2,
+                     stats_file=str(stats_file))
     assert sim.wait_for_log("run started", START), sim.log()
     time.sleep(0.2)
     rec.send(signal.SIGSTOP)
@@ -289,7 +291,7 @@ def test_a_recorder_frozen_as_the_run_ends_still_gets_every_state_and_command(sy
     assert ctl.stop() == 0
     assert "not every reader acknowledged" not in ctl.log(), ctl.log()
     assert rec.stop() == 0, rec.log()
-    steps = json.loads(procs.log_records(sim.log(), "run statistics: ")[-1][2].split(": ", 1)[1])
+    steps = json.loads(stats_file.read_text())
     final = json.loads(procs.log_records(ctl.log(), "final stats: ")[-1][2].split(": ", 1)[1])
     b = bag_reader.open_bag(bag)
     js = b.topic(names.TOPIC_JOINT_STATES)

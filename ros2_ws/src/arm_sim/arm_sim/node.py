@@ -82,12 +82,12 @@ Starting a run (state 0, sim time 0) without losing it:
    The lockstep clock waits for every answer anyway (``lockstep_timeout``).
 
 A run of ``duration`` > 0 sim seconds ends by itself; SIGINT and SIGTERM end it too.
-Either way the node waits (at most ``ftc_msgs_py.qos.FINAL_ACK_TIMEOUT_S``) until
-every reliable reader has acknowledged every state and ``/clock`` tick (a starved
-recorder catches up from this process's history, which ends with it), then the
-final statistics are published, logged and written to
-``stats_file``, then rclpy is shut down and the process exits 0 (2 for bad
-parameters).
+Either way the final statistics are published, the node waits (at most
+``ftc_msgs_py.qos.FINAL_ACK_TIMEOUT_S``) until every reliable reader has
+acknowledged every state, ``/clock`` tick and those statistics (a starved
+recorder catches up from this process's history, which ends with it), then
+they are logged and written to ``stats_file``, rclpy is shut down and the
+process exits 0 (2 for bad parameters).
 """
 
 from __future__ import annotations

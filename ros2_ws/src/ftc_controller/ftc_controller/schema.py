@@ -335,8 +335,8 @@ def _scenario_specs() -> list[ParamSpec]:
         "horizon of the up-front check of the reference and the bounds: on [t, t + check_horizon] "
         "(t the latest state's stamp, 0 at start-up; a 1 ms grid) every value and time derivative "
         "must be finite, without a pole (of odd or even order) between grid points, lo < hi for "
-        "every pair and the "
-        "reference strictly inside the position bounds, or the set is refused; 0 disables",
+        "every pair and the reference strictly inside the position bounds, or the set is "
+        "refused; 0 disables",
         unit="s", eq="control_law.md sections 2, 4", range=(0.0, 600.0), group="constraints",
         notes="a 60 s horizon takes about 15 ms per request or start-up for the paper's "
               "signals (measured; it grows linearly with the horizon, and with the number of "
