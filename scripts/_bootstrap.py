@@ -15,8 +15,9 @@ which, in order:
    package of ``ros2_ws/src`` editable, showing pip's progress, writes the
    stamp last, and re-executes. A failed set-up removes ``.venv`` so the next
    run starts clean instead of trusting a half-made environment;
-4. sets the DDS locality variables (``ROS_AUTOMATIC_DISCOVERY_RANGE``,
-   ``ROS_DOMAIN_ID``) before anything imports rclpy, unless the user did.
+4. sets the DDS locality variable (``ROS_AUTOMATIC_DISCOVERY_RANGE``) and,
+   inside the venv, Fast DDS's profile file (``ftc_msgs_py.dds``) before
+   anything imports rclpy, unless the user did.
 
 Only the standard library is used here: it runs before anything is installed.
 """
@@ -152,9 +153,16 @@ def set_local_dds_env(environ: "os._Environ[str] | dict[str, str]" = os.environ)
     """Keep DDS on this machine (see shared/dds/README.md) unless the user chose.
 
     ``ROS_DOMAIN_ID`` is only defaulted here when unset; the system launcher
-    and the tests pick a free domain of their own (``ftc_msgs_py.dds``).
+    and the tests pick a free domain of their own (``ftc_msgs_py.dds``). Once the
+    packages are importable (inside the venv), ``ftc_msgs_py.dds.ensure_local_dds``
+    adds the rest (Fast DDS's profile file).
     """
     environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    try:
+        from ftc_msgs_py.dds import ensure_local_dds
+    except ImportError:  # before the venv exists or outside it: the re-exec comes back here
+        return
+    ensure_local_dds(environ)
 
 
 def ensure() -> None:

@@ -269,7 +269,8 @@ def test_a_recorder_frozen_as_the_run_ends_still_gets_every_state_and_command(sy
     # (qos.wait_for_acks; the stress runs saw a lockstep run end with the recorder 699 states
     # behind). SIGSTOP stands in for the starved recorder; it is let go 1.2 s after the run's
     # end, past the 1 s the simulator used to wait (for its final stats alone); its repair
-    # then waits for the writers' next heartbeat (up to 3 s: qos.FINAL_ACK_TIMEOUT_S)
+    # then waits for the writers' next heartbeat (every 100 ms under the project's Fast DDS
+    # profile, ftc_msgs_py/fastdds_profiles.xml; 3 s without it: qos.FINAL_ACK_TIMEOUT_S)
     from ftc_tools import bag_reader
 
     bag = tmp_path / "bag"

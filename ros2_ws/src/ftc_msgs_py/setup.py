@@ -22,9 +22,11 @@ setup(
     name=package_name,
     version='0.1.0',
     packages=find_packages(exclude=['test']),
+    # the Fast DDS defaults ftc_msgs_py.dds points every process at
+    package_data={package_name: ['fastdds_profiles.xml']},
     data_files=data_files,
     install_requires=['setuptools'],
-    zip_safe=True,
+    zip_safe=False,  # fastdds_profiles.xml is read by path
     maintainer='FTC maintainers',
     maintainer_email='ftc-maintainers@example.org',
     description='Topic names, joints, QoS and message layouts of the FTC system, with numpy conversions.',

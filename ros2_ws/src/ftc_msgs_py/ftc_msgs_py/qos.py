@@ -123,10 +123,11 @@ def bag_qos_dicts(topic: str) -> list[dict]:
 
 #: How long a node that is ending waits for its reliable readers to acknowledge what it
 #: published (:func:`wait_for_acks`). A recorder starved on a loaded machine was seen 0.7 s
-#: (699 states) behind a lockstep simulator when it ended; a reader that resumes after a
-#: stall is repaired at the writer's next heartbeat, which came up to 3 s later (measured,
-#: tests/test_faults.py ...frozen_as_the_run_ends...). A reader that is gone but not yet
-#: dropped by discovery costs the whole wait.
+#: (699 states) behind a lockstep simulator when it ended; a reader acknowledges, or asks
+#: for what it lacks, at the writer's next heartbeat: every 100 ms under the project's
+#: Fast DDS profile (ftc_msgs_py.dds), every 3 s without it (then this wait took ~2.9 s at
+#: every normal end). A reader that is gone but not yet dropped by discovery costs the
+#: whole wait.
 FINAL_ACK_TIMEOUT_S = 5.0
 
 

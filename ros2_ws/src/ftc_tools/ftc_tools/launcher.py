@@ -602,8 +602,7 @@ def main(argv=None) -> int:
     dds.ensure_local_dds(env)
     user_domain = bool(env.get("ROS_DOMAIN_ID", "").strip())
     domain = dds.claim_free_domain(env)
-    os.environ["ROS_DOMAIN_ID"] = str(domain)
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = env["ROS_AUTOMATIC_DISCOVERY_RANGE"]
+    dds.adopt(env)
     env["PYTHONUNBUFFERED"] = "1"
     out = Path(args.out).resolve() if args.out else _default_out()
     out.mkdir(parents=True, exist_ok=True)

@@ -22,9 +22,8 @@ import time
 
 import numpy as np
 
-from ftc_msgs_py import names, qos
+from ftc_msgs_py import dds, names, qos
 from ftc_msgs_py.convert import fill_command, fill_joint_state, make_command, make_joint_state
-from ftc_msgs_py.dds import ensure_local_dds
 
 __all__ = ["run_ping", "run_pong", "measure", "main"]
 
@@ -161,8 +160,8 @@ def run_ping(seconds: float, rate_hz: float = 1000.0, match_timeout: float = 10.
 def measure(seconds: float = 10.0, env: dict | None = None) -> dict:
     """Run both sides (pong as a child process) and return the ping statistics."""
     env = dict(os.environ if env is None else env)
-    ensure_local_dds(env)
-    os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE") if k in env})
+    dds.ensure_local_dds(env)
+    dds.adopt(env)
     pong = subprocess.Popen([sys.executable, "-m", "ftc_tools.pingpong", "--role", "pong",
                              "--seconds", str(seconds + 15)], env=env)
     try:
@@ -176,7 +175,7 @@ def measure(seconds: float = 10.0, env: dict | None = None) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ensure_local_dds()
+    dds.ensure_local_dds()
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--role", choices=("both", "ping", "pong"), default="both")
     ap.add_argument("--seconds", type=float, default=10.0)

@@ -26,7 +26,7 @@ import os
 import threading
 import time
 
-from ftc_msgs_py import names, qos
+from ftc_msgs_py import dds, names, qos
 
 __all__ = ["SystemProbe"]
 
@@ -36,9 +36,9 @@ class SystemProbe:
 
     def __init__(self, env: dict, *, joint_states: bool = True, commands: bool = True,
                  diagnostics: bool = False, stats: bool = True, node_name: str | None = None):
-        os.environ["ROS_DOMAIN_ID"] = env["ROS_DOMAIN_ID"]
-        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = env.get("ROS_AUTOMATIC_DISCOVERY_RANGE",
-                                                              "LOCALHOST")
+        env = dict(env)
+        dds.ensure_local_dds(env)
+        dds.adopt(env)
         import rclpy
         from rclpy.context import Context
         from rclpy.executors import SingleThreadedExecutor
