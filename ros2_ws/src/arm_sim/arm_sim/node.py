@@ -82,12 +82,13 @@ Starting a run (state 0, sim time 0) without losing it:
    The lockstep clock waits for every answer anyway (``lockstep_timeout``).
 
 A run of ``duration`` > 0 sim seconds ends by itself; SIGINT and SIGTERM end it too.
-Either way the final statistics are published, the node waits (at most
-``ftc_msgs_py.qos.FINAL_ACK_TIMEOUT_S``) until every reliable reader has
-acknowledged every state, ``/clock`` tick and those statistics (a starved
-recorder catches up from this process's history, which ends with it), then
-they are logged and written to ``stats_file``, rclpy is shut down and the
-process exits 0 (2 for bad parameters).
+Either way the final statistics are published, logged and written to
+``stats_file``; then the node waits (at most ``ftc_msgs_py.qos.FINAL_ACK_TIMEOUT_S``)
+until every reliable reader has acknowledged every state, ``/clock`` tick and
+those statistics (a starved recorder catches up from this process's history,
+which ends with it), rclpy is shut down and the process exits 0 (2 for bad
+parameters). A reader that was killed is not dropped by discovery for a while
+and costs the whole wait.
 """
 
 from __future__ import annotations
@@ -534,13 +535,7 @@ class ArmSimNode(Node):
         if self._thread is not None:
             self._thread.join(timeout=2.0)
         d = self.publish_stats(final=True)
-        # the states a starved recorder has not received yet live only in this process; one
-        # wait for all three (acknowledgements come with the writers' heartbeats)
-        late = qos.wait_for_acks({names.TOPIC_JOINT_STATES: self._pub_js,
-                                  names.TOPIC_CLOCK: self._pub_clock,
-                                  names.TOPIC_SIM_STATS: self._pub_stats})
-        if late:
-            self.get_logger().warning(qos.unacked_text(late))
+        # log and file first: they need no reader, and survive a SIGTERM during the wait
         self.get_logger().info("run statistics: " + json.dumps(d))
         if self.cfg.stats_file:
             try:
@@ -549,6 +544,13 @@ class ArmSimNode(Node):
                 path.write_text(json.dumps(d, indent=2) + "\n", encoding="utf-8")
             except OSError as exc:
                 self.get_logger().error(f"stats_file {self.cfg.stats_file!r}: {exc}")
+        # the states a starved recorder has not received yet live only in this process; one
+        # wait for all three (acknowledgements come with the writers' heartbeats)
+        late = qos.wait_for_acks({names.TOPIC_JOINT_STATES: self._pub_js,
+                                  names.TOPIC_CLOCK: self._pub_clock,
+                                  names.TOPIC_SIM_STATS: self._pub_stats})
+        if late:
+            self.get_logger().warning(qos.unacked_text(late))
         return d
 
     def destroy_node(self):

@@ -78,6 +78,10 @@ __all__ = ["main", "Child", "SystemRun", "parse_args"]
 _LOG_TAIL = 12
 _ENGAGED = FLAGS["engaged"]
 _START_SLACK_S = 10.0     # the launcher waits this much longer than the simulator's own wait
+# SIGINT's grace before SIGTERM: a node's end may wait the whole acknowledgement wait (a killed
+# recorder stays matched for a while) and then tear down; under 3 busy loops the simulator took
+# 8 s from SIGINT to the end of that wait and got SIGTERM at the old 8 s grace
+_STOP_GRACE_S = qos.FINAL_ACK_TIMEOUT_S + 8.0
 
 
 @dataclass
@@ -118,7 +122,7 @@ class Child:
             except ProcessLookupError:
                 pass
 
-    def stop(self, timeout: float = 8.0) -> int | None:
+    def stop(self, timeout: float = _STOP_GRACE_S) -> int | None:
         """SIGINT, then SIGTERM, then SIGKILL, until the process has exited."""
         if self.proc is None:
             return None
