@@ -74,6 +74,9 @@ def test_colcon_build_of_the_workspace_installs_every_package(tmp_path):
     # subpackages are installed too (find_packages), e.g. the core of the controller
     core = list((install / "ftc_controller").glob("lib/python3*/site-packages/ftc_controller/core/expr.py"))
     assert core, "ftc_controller.core was not installed"
+    # package data: the Fast DDS profile every entry point points at (ftc_msgs_py.dds)
+    profile = list((install / "ftc_msgs_py").glob("lib/python3*/site-packages/ftc_msgs_py/fastdds_profiles.xml"))
+    assert profile, "ftc_msgs_py/fastdds_profiles.xml was not installed (setup.py package_data)"
     # the build leaves the workspace alone: nothing new in ros2_ws/{build,install,log} or src/
     for leftover in (SRC.parent / "build", SRC.parent / "install", SRC.parent / "log", SRC / "build",
                      SRC / "install", SRC / "log"):
