@@ -135,9 +135,17 @@ def test_killed_controller_gets_zero_torque_and_a_new_one_reengages_within_limit
     limit = [20.0, 5.0]
     n_cmd = len(probe.snapshot("commands"))
     second = system.controller(torque_limit=limit)
-    probe.wait_for(lambda p: any(s["_recv"] > killed_at and s.get("received", 0) > 0
-                                 for s in p.controller_stats),
-                   START, "the second controller to receive states")
+    try:
+        probe.wait_for(lambda p: any(s["_recv"] > killed_at and s.get("received", 0) > 0
+                                     for s in p.controller_stats),
+                       START, "the second controller to receive states")
+    except TimeoutError as exc:
+        # seen once, in a full suite under 3 busy loops: the second controller said 'ready'
+        # and received nothing for 60 s (Fast DDS 2.14 has open issues of shared-memory
+        # ports after a SIGKILL, e.g. eProsima/Fast-DDS#5053); say what each side saw
+        stats = probe.snapshot("controller_stats")[-2:]
+        raise AssertionError(f"{exc}\nlast controller stats: {stats}\n--- second controller ---\n"
+                             f"{second.log()[-1500:]}\n--- simulator ---\n{sim.log()[-1500:]}") from exc
     assert len(probe.snapshot("commands")) == n_cmd, "engaged on a state outside the bounds"
     probe.reset_sim()
     reset_at = time.monotonic()
