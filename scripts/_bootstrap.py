@@ -152,10 +152,10 @@ def _set_up(python: str) -> None:
 def set_local_dds_env(environ: "os._Environ[str] | dict[str, str]" = os.environ) -> None:
     """Keep DDS on this machine (see shared/dds/README.md) unless the user chose.
 
-    ``ROS_DOMAIN_ID`` is only defaulted here when unset; the system launcher
-    and the tests pick a free domain of their own (``ftc_msgs_py.dds``). Once the
-    packages are importable (inside the venv), ``ftc_msgs_py.dds.ensure_local_dds``
-    adds the rest (Fast DDS's profile file).
+    ``ROS_DOMAIN_ID`` is not set here: the system launcher and the tests claim
+    a free domain of their own (``ftc_msgs_py.dds``). Once the packages are
+    importable (inside the venv), ``ftc_msgs_py.dds.ensure_local_dds`` adds the
+    rest (Fast DDS's profile file).
     """
     environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     try:
