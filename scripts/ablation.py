@@ -139,7 +139,7 @@ def _parser() -> argparse.ArgumentParser:
 def run_row(scenario, row, lc, *, duration=None, delay=0):
     """One row at one ``lc``: the metrics dict of ``core.offline.simulate`` plus ``wall_s``."""
     import numpy as np
-    from ftc_controller.core.model import gravity, mass_matrix
+    from arm_scenario.model import gravity, mass_matrix
     from ftc_controller.core.offline import Batch, simulate
 
     key, _, preset, law, gains, options, run = row
@@ -189,7 +189,7 @@ HEADER = ("| run | lc [m] | violations P V T [steps] | IAE | ISE | CE | max abs 
 
 def main(argv: list[str]) -> int:
     args = _parser().parse_args(argv)
-    from ftc_controller.core.scenario import default_scenario_path, load_scenario
+    from arm_scenario.scenario import default_scenario_path, load_scenario
 
     if args.table == "poles":
         print(f"<!-- python scripts/ablation.py {' '.join(argv)} -->")

@@ -43,7 +43,7 @@ def main(argv: list[str]) -> int:
     import numpy as np
 
     from ftc_controller.core.offline import Batch, simulate
-    from ftc_controller.core.scenario import default_scenario_path, load_scenario
+    from arm_scenario.scenario import default_scenario_path, load_scenario
     from ftc_tools.bench import report
 
     sc = load_scenario(default_scenario_path())

@@ -26,8 +26,8 @@ from ftc_msgs_py import names  # noqa: E402
 from ftc_controller.core.offline import plant_params, rk4_step  # noqa: E402
 from ftc_controller.core.law import make_config, init_state, step  # noqa: E402
 from ftc_controller.core.rbf import grid_layout  # noqa: E402
-from ftc_controller.core.scenario import load_scenario, default_scenario_path  # noqa: E402
-from ftc_controller.core import metrics  # noqa: E402
+from arm_scenario.scenario import load_scenario, default_scenario_path  # noqa: E402
+from arm_scenario import metrics  # noqa: E402
 
 
 def timing(bagdir):

@@ -116,7 +116,7 @@ def main(argv: list[str]) -> int:
     args = _parser().parse_args(argv)
     from ftc_controller.core import presets
     from ftc_controller.core.offline import simulate
-    from ftc_controller.core.scenario import ScenarioError, default_scenario_path, load_scenario
+    from arm_scenario.scenario import ScenarioError, default_scenario_path, load_scenario
     from ftc_tools.figures import paper_figures
 
     path = args.scenario or str(default_scenario_path())

@@ -58,7 +58,7 @@ def _parser() -> argparse.ArgumentParser:
 
 def draws(scenario, n: int, lc: float, seed: int) -> dict:
     """The per-run draws (see the module doc), ``n`` of them."""
-    from ftc_controller.core.model import ArmModel
+    from arm_scenario.model import ArmModel
 
     rng = np.random.default_rng(seed)
     s0 = scenario.signals.sample(0.0)
@@ -218,7 +218,7 @@ def figure(results: dict, D: dict, path: str, title: str) -> None:
 
 def main(argv: list[str]) -> int:
     args = _parser().parse_args(argv)
-    from ftc_controller.core.scenario import default_scenario_path, load_scenario
+    from arm_scenario.scenario import default_scenario_path, load_scenario
 
     scenario = load_scenario(args.scenario or str(default_scenario_path()))
     names = [c.strip() for c in args.controllers.split(",")]

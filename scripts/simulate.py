@@ -53,7 +53,7 @@ def _strict(value, inf=None):
 def main(argv: list[str]) -> int:
     args = _parser().parse_args(argv)
     from ftc_controller.core.offline import simulate
-    from ftc_controller.core.scenario import ScenarioError, default_scenario_path, load_scenario
+    from arm_scenario.scenario import ScenarioError, default_scenario_path, load_scenario
 
     path = args.scenario or str(default_scenario_path())
     try:

@@ -79,7 +79,7 @@ def _split(overrides):
 
 def _scenario():
     if "sc" not in _STATE:
-        from ftc_controller.core.scenario import default_scenario_path, load_scenario
+        from arm_scenario.scenario import default_scenario_path, load_scenario
 
         _STATE["sc"] = load_scenario(default_scenario_path())
     return _STATE["sc"]

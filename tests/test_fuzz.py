@@ -31,7 +31,7 @@ import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from ftc_controller.core.scenario import Scenario, ScenarioError, default_scenario_path, load_scenario
+from arm_scenario.scenario import Scenario, ScenarioError, default_scenario_path, load_scenario
 
 PAPER_TEXT = default_scenario_path().read_text()
 PAPER = yaml.safe_load(PAPER_TEXT)

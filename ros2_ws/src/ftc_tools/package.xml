@@ -16,6 +16,7 @@
   <exec_depend>arm_sim</exec_depend>
   <exec_depend>ftc_msgs_py</exec_depend>
   <exec_depend>ftc_controller</exec_depend>
+  <exec_depend>arm_scenario</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>

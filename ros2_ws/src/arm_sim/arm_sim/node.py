@@ -113,7 +113,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import Trigger
 
-from ftc_controller.core.signals import VectorSignal
+from arm_scenario.signals import VectorSignal
 from ftc_msgs_py import convert, dds, names, qos
 from ftc_msgs_py.startup import init_or_exit
 

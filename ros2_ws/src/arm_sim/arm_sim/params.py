@@ -29,7 +29,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from ftc_controller.core.model import ArmModel
+from arm_scenario.model import ArmModel
 from ftc_msgs_py import names
 
 __all__ = ["PARAMETERS", "Param", "SimConfig", "ConfigError", "load_config", "defaults",

@@ -3,7 +3,7 @@
 :class:`Sim` owns one pybullet physics client (``DIRECT`` by default, ``GUI``
 on request) and passes its id to every call: no pybullet global state, so
 several simulators live in one process. The robot is built from an
-:class:`~ftc_controller.core.model.ArmModel` (:mod:`arm_sim.urdf`, written to a
+:class:`~arm_scenario.model.ArmModel` (:mod:`arm_scenario.urdf`, written to a
 temporary file that is removed once loaded).
 
 What pybullet needs for the paper's plant ``M q'' + C q' + G = tau``
@@ -35,10 +35,10 @@ import tempfile
 import numpy as np
 import pybullet as p
 
-from ftc_controller.core.model import ArmModel
+from arm_scenario.model import ArmModel
 from ftc_msgs_py import names
 
-from .urdf import urdf_text
+from arm_scenario.urdf import urdf_text
 
 __all__ = ["Sim", "DEFAULT_DT"]
 

@@ -14,8 +14,8 @@ import pytest
 
 from arm_sim.params import PAPER_DISTURBANCE
 from arm_sim.sim import Sim
-from ftc_controller.core.model import ArmModel
-from ftc_controller.core.signals import VectorSignal
+from arm_scenario.model import ArmModel
+from arm_scenario.signals import VectorSignal
 
 pytestmark = pytest.mark.ros
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from arm_sim.sim import Sim
-from ftc_controller.core.model import ArmModel, forward_dynamics, gravity
+from arm_scenario.model import ArmModel, forward_dynamics, gravity
 
 
 def test_gravity_torque_holds_the_arm_still():

@@ -1,4 +1,4 @@
-"""pybullet's arm (arm_sim.Sim) is the paper's model (ftc_controller.core.model).
+"""pybullet's arm (arm_sim.Sim) is the paper's model (arm_scenario.model).
 
 Reference values come from the core model itself (Section 4 of Lou, Wen,
 Shavetov 2025), evaluated at the same states.
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from arm_sim.sim import Sim
-from ftc_controller.core.model import (ArmModel, coriolis_matrix, forward_dynamics, gravity,
+from arm_scenario.model import (ArmModel, coriolis_matrix, forward_dynamics, gravity,
                                         mass_matrix)
 
 LCS = (0.5, 1.0)  # lc = l/2 (default) and lc = l (the reading that gives the paper's CE)

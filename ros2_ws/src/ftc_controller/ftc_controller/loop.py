@@ -355,7 +355,7 @@ _POS_LO, _POS_HI, _VEL_LO, _VEL_HI = (SAMPLE_FIELDS.index(k) for k in ("pos_lo",
 def _outside(q, dq, sample, joints) -> str | None:
     """Text naming the first joint outside (or on) its position or velocity bound, or None.
 
-    ``q``, ``dq``: lists of floats; ``sample``: a ``core.signals.SampleRow``.
+    ``q``, ``dq``: lists of floats; ``sample``: a ``arm_scenario.signals.SampleRow``.
     """
     cols = sample.columns
     for kind, x, lo, hi, unit in (("position", q, cols[_POS_LO], cols[_POS_HI], "rad"),

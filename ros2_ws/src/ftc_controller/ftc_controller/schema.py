@@ -162,7 +162,7 @@ class ParamSpec:
         if self.choices is not None and value not in self.choices:
             return f"{self.name}: {value!r} is not one of {', '.join(self.choices)}"
         if self.expression:
-            from .core.expr import ExprError, parse
+            from arm_scenario.expr import ExprError, parse
 
             for i, text in enumerate(items):
                 try:
@@ -593,7 +593,7 @@ def signals_hold_over_horizon(v: dict, ctx: RuleContext) -> str | None:
     horizon = float(v["check_horizon"])
     if horizon == 0.0:
         return None
-    from .core.signal_check import check_signals
+    from arm_scenario.signal_check import check_signals
 
     # a live change checks what it changes (the rest passed its own check when it was set):
     # the executor answers no state meanwhile, about 14 ms for everything over 60 s
@@ -637,7 +637,7 @@ def _item(v: dict, name: str, i: int) -> str:
 
 def build_signals(v: dict):
     """``TimeSignals`` of the reference and bounds (``ValueError`` naming the field)."""
-    from .core.signals import BoundPair, TimeSignals, VectorSignal
+    from arm_scenario.signals import BoundPair, TimeSignals, VectorSignal
 
     n = len(v["joints"])
     try:
@@ -827,7 +827,7 @@ def markdown_text() -> str:
         "outside them is refused.",
         "- A change of the reference, a bound or `check_horizon` is checked over "
         "`[t, t + check_horizon]` (`t` the latest state's stamp, 0 at start-up; a 1 ms grid, "
-        "`ftc_controller.core.signal_check`): a value or analytic derivative that is not finite, "
+        "`arm_scenario.signal_check`): a value or analytic derivative that is not finite, "
         "a pole between grid points, `lo >= hi`, or the reference on or outside the position "
         "bounds refuses it, e.g. `constraints.velocity: lo >= hi for joint 2 at t = 3.8 s "
         "(1 >= 1)`. At start-up such a parameters file stops the node (exit 2, one line). "

@@ -15,7 +15,7 @@ import numpy as np
 
 from . import schema
 from .core.law import LawConfig, make_config
-from .core.model import ArmModel
+from arm_scenario.model import ArmModel
 from .core.rbf import RBFLayout, grid_layout
 
 __all__ = ["Settings", "build_settings", "rbf_key", "model_from_values", "settings_from_defaults"]

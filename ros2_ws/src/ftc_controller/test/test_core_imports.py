@@ -3,8 +3,7 @@
 import subprocess
 import sys
 
-CORE = ("model", "expr", "signals", "scenario", "mapping", "rbf", "observer", "law", "presets", "metrics",
-        "offline", "signal_check")
+CORE = ("mapping", "rbf", "observer", "law", "presets", "discrete", "offline")
 
 
 def test_importing_the_core_does_not_import_rclpy_or_pybullet():

@@ -5,8 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from ftc_controller.core import law, model, rbf
-from ftc_controller.core.scenario import default_scenario_path, load_scenario
+from ftc_controller.core import law, rbf
+from arm_scenario import model
+from arm_scenario.scenario import default_scenario_path, load_scenario
 from ftc_msgs_py.layouts import DIAGNOSTIC_FIELDS
 
 # the paper's signals, 81-neuron layout and arm (Section 4), from the project's one copy of them

@@ -13,9 +13,10 @@ import math
 import numpy as np
 import pytest
 
-from ftc_controller.core import law, model, rbf
-from ftc_controller.core.scenario import default_scenario_path, load_scenario
-from ftc_controller.core.signals import SampleRow
+from ftc_controller.core import law, rbf
+from arm_scenario import model
+from arm_scenario.scenario import default_scenario_path, load_scenario
+from arm_scenario.signals import SampleRow
 
 # the paper's signals, 81-neuron layout and arm (Section 4), from the project's one copy of them
 PAPER_SCENARIO = load_scenario(default_scenario_path())      # scenarios/paper.yaml

@@ -1,11 +1,11 @@
-"""Two-link model of Section 4 (core.model) against hand-worked values, and its structure."""
+"""Two-link model of Section 4 (arm_scenario.model) against hand-worked values, and its structure."""
 
 import math
 
 import numpy as np
 import pytest
 
-from ftc_controller.core import model as mdl
+from arm_scenario import model as mdl
 from ftc_controller.core.offline import accel, plant_params
 
 # m1 = 2.3, m2 = 0.8, l1 = l2 = 1, lc1 = lc2 = 0.5, I1 = m1 l1^2 / 4 = 0.575, I2 = 0.2:

@@ -3,9 +3,10 @@
 import numpy as np
 import pytest
 
-from ftc_controller.core import metrics, offline
-from ftc_controller.core.model import ArmModel
-from ftc_controller.core.scenario import default_scenario_path, load_scenario
+from ftc_controller.core import offline
+from arm_scenario import metrics
+from arm_scenario.model import ArmModel
+from arm_scenario.scenario import default_scenario_path, load_scenario
 
 PAPER = load_scenario(default_scenario_path())
 #: A configuration that keeps every bound on the paper scenario (control_law.md section 8:

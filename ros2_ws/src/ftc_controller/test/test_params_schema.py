@@ -9,7 +9,7 @@ from ftc_controller import schema
 from ftc_controller.core import presets
 from ftc_controller.core.law import init_state, make_config, step
 from ftc_controller.core.rbf import grid_layout
-from ftc_controller.core.scenario import default_scenario_path, load_scenario
+from arm_scenario.scenario import default_scenario_path, load_scenario
 from ftc_controller.settings import build_settings, model_from_values, settings_from_defaults
 
 

@@ -11,10 +11,11 @@ import math
 import numpy as np
 import pytest
 
-from ftc_controller.core import discrete, law, model, presets, rbf
+from ftc_controller.core import discrete, law, presets, rbf
+from arm_scenario import model
 from ftc_controller.core.mapping import invert
 from ftc_controller.core.offline import Batch, simulate
-from ftc_controller.core.scenario import default_scenario_path, load_scenario
+from arm_scenario.scenario import default_scenario_path, load_scenario
 
 SCENARIO = load_scenario(default_scenario_path())
 ARM = model.ArmModel()

@@ -12,7 +12,7 @@ import pytest
 
 from ftc_controller.core import offline
 from ftc_controller.core import timing_model as tm
-from ftc_controller.core.scenario import default_scenario_path, load_scenario
+from arm_scenario.scenario import default_scenario_path, load_scenario
 
 DT = 1e-3
 

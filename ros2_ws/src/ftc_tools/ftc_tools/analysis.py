@@ -6,9 +6,9 @@ gets its metadata rebuilt) and returns a report:
 
 - ``metrics``: the contract's metrics (system.md "JSON metrics") of the
   controller's trace, rebuilt from the diagnostics topic and computed by
-  ``ftc_controller.core.metrics.summarize``, the one implementation of them;
+  ``arm_scenario.metrics.summarize``, the one implementation of them;
 - ``violations``: per bound, the intervals of sim time with the state on
-  or outside the bound (the criterion of ``core.metrics``: any joint);
+  or outside the bound (the criterion of ``arm_scenario.metrics``: any joint);
 - ``loop``: achieved rate (JointStates per wall second, from receive times;
   sim rate from the header stamps), gaps (missing sim steps; receive gaps),
   JointState -> command latency from receive times (each command paired with
@@ -70,13 +70,13 @@ def bag_trace(bag: bag_reader.Bag) -> dict:
 def violation_intervals(trace: dict) -> dict:
     """Per bound, the intervals ``[t_start, t_end]`` with the state on or outside it.
 
-    Uses the bounds and the criterion of ``core.metrics`` (``BOUNDS``: any
+    Uses the bounds and the criterion of ``arm_scenario.metrics`` (``BOUNDS``: any
     joint on or outside), so the steps of the intervals add up to the
     metrics' violation counts. Each interval: ``{"start", "end", "steps",
     "joints" (1-based), "sides" ("lo"/"hi")}``; at most 200 per bound
     (``truncated`` says when there were more).
     """
-    from ftc_controller.core.metrics import BOUNDS
+    from arm_scenario.metrics import BOUNDS
 
     out = {}
     t = np.asarray(trace.get("t", np.zeros(0)), dtype=float)
@@ -333,7 +333,7 @@ def analyze(path, *, rebuild_metadata: bool = True, tau_rated=None) -> dict:
     ``rebuild_metadata``: write ``metadata.yaml`` when the bag has none
     (the counts of what the file holds).
     """
-    from ftc_controller.core.metrics import TAU_RATED, summarize
+    from arm_scenario.metrics import TAU_RATED, summarize
 
     path = Path(path)
     rebuilt = None

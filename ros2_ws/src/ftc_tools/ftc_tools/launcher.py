@@ -41,7 +41,7 @@ its bounds: Assumption 1).
 
 During the run it shows the elapsed sim and wall time, the live tracking
 error ``|q - y_d|`` and the violations so far (from the diagnostics, with
-the criterion of ``core.metrics``). The simulator ends the run after
+the criterion of ``arm_scenario.metrics``). The simulator ends the run after
 ``--duration`` s of sim time (``duration`` parameter); ``--duration 0`` runs
 until Ctrl-C. Stopping is ordered, each child by SIGINT (SIGTERM, then
 SIGKILL, if it does not exit): simulator, controller, recorder (which
@@ -259,7 +259,7 @@ class _Monitor:
         """Decode what arrived: counts, violations so far, the latest step."""
         if not self._raw:
             return
-        from ftc_controller.core.metrics import BOUNDS
+        from arm_scenario.metrics import BOUNDS
 
         from . import cdr
 
@@ -569,7 +569,7 @@ class SystemRun:
 
 def _no_record_report(run: SystemRun) -> dict:
     """A report like ``analysis.analyze`` from the live diagnostics and the simulator's stats file."""
-    from ftc_controller.core.metrics import summarize
+    from arm_scenario.metrics import summarize
 
     from . import analysis
 

@@ -585,7 +585,7 @@ def _diff_stats(a: np.ndarray, b: np.ndarray) -> dict:
 
 
 def _metrics(trace: dict) -> dict | None:
-    from ftc_controller.core.metrics import summarize
+    from arm_scenario.metrics import summarize
 
     needed = ("q", "dq", "yd", "e1", "pos_lo", "pos_hi", "vel_lo", "vel_hi", "trk_lo", "trk_hi")
     if any(k not in trace for k in needed):

@@ -92,9 +92,9 @@ def _smooth_trace(T, violate=()):
 
 
 def test_bag_metrics_equal_the_metrics_of_the_trace_that_was_recorded(tmp_path):
-    from ftc_controller.core.metrics import summarize
+    from arm_scenario.metrics import summarize
     from ftc_controller.core.offline import simulate
-    from ftc_controller.core.scenario import default_scenario_path, load_scenario
+    from arm_scenario.scenario import default_scenario_path, load_scenario
 
     # the paper preset at 1 kHz ends non-finite within 0.2 s: NaN/inf cross the bag as they are
     sim = simulate(load_scenario(default_scenario_path()), duration=0.3)

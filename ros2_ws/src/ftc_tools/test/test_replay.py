@@ -64,7 +64,7 @@ def make_run_bag(path: Path, *, steps: int = 600, retune_step: int | None = 300,
     from std_msgs.msg import Float64MultiArray
 
     from ftc_controller import schema
-    from ftc_controller.core.model import ArmModel, forward_dynamics
+    from arm_scenario.model import ArmModel, forward_dynamics
     from ftc_controller.loop import ControlLoop
     from ftc_controller.settings import build_settings
     from ftc_msgs_py.convert import (fill_command, fill_joint_state, make_command,

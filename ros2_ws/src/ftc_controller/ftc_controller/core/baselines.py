@@ -24,11 +24,11 @@ import dataclasses
 
 import numpy as np
 
-from . import metrics as _metrics
+from arm_scenario import metrics as _metrics
 from .mapping import invert
-from .model import ArmModel, coriolis_matrix, gravity, mass_matrix
+from arm_scenario.model import ArmModel, coriolis_matrix, gravity, mass_matrix
 from .offline import DelayLine, plant_params, plant_period
-from .signals import VectorSignal
+from arm_scenario.signals import VectorSignal
 
 __all__ = ["computed_torque_pd", "simulate_pd"]
 

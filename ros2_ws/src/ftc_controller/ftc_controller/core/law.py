@@ -50,11 +50,11 @@ import numpy as np
 
 from .discrete import applied_correction, elapsed_correction, filter_time_constant, saturate
 from .mapping import _invert
-from .model import ArmModel
+from arm_scenario.model import ArmModel
 from .observer import estimate, initial_xi, sig, xi_rate
 from .presets import GAIN_NAMES, OPTION_DEFAULTS, OPTIONS, preset as _preset
 from .rbf import RBFLayout, _features_aug, features
-from .signals import SAMPLE_FIELDS, SampleRow
+from arm_scenario.signals import SAMPLE_FIELDS, SampleRow
 
 __all__ = ["LAWS", "SAMPLE_FIELDS", "DIAG_JOINT_FIELDS", "LawConfig", "ControllerState", "SampleRow", "StepDiag",
            "make_config", "init_state", "step", "sig"]

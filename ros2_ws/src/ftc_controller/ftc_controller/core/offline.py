@@ -30,9 +30,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import metrics as _metrics
+from arm_scenario import metrics as _metrics
 from .law import DIAG_JOINT_FIELDS, SAMPLE_FIELDS, LawConfig, SampleRow, init_state, make_config, step
-from .model import ArmModel
+from arm_scenario.model import ArmModel
 from .rbf import grid_layout
 
 __all__ = ["Batch", "SimResult", "simulate", "plant_params", "accel", "rk4_step", "plant_period", "plant_period_floats", "DelayLine"]
@@ -209,7 +209,7 @@ def simulate(scenario, *, substeps: int = 2, lc: float | None = None, law: str |
              preset: str | None = None, gains: dict | None = None, options: dict | None = None,
              batch: Batch | None = None, duration: float | None = None, rate_hz: float | None = None,
              progress=None) -> SimResult:
-    """Run ``scenario`` (a ``core.scenario.Scenario``) offline.
+    """Run ``scenario`` (a ``arm_scenario.scenario.Scenario``) offline.
 
     Parameters
     ----------

@@ -50,7 +50,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import metrics as _metrics
+from arm_scenario import metrics as _metrics
 from .law import DIAG_JOINT_FIELDS, SampleRow, init_state, make_config, step
 from .mapping import phi_inv
 from .offline import _sample_block, plant_params, plant_period_floats
@@ -284,7 +284,7 @@ def run(scenario, timing: TimingParams | Schedule, *, seed: int = 0, lc=None, pr
     Returns
     -------
     dict
-        ``metrics`` (``core.metrics.summarize``), ``timing`` (answered fraction, delay
+        ``metrics`` (``arm_scenario.metrics.summarize``), ``timing`` (answered fraction, delay
         histogram at the acting step, timed-out steps), and ``trace`` when ``record``.
     """
     substeps = int(substeps)

@@ -170,7 +170,7 @@ def offline_runs(batch: int = 256, *, params: dict | None = None, say=_noop) -> 
     import numpy as np
 
     from ftc_controller.core.offline import Batch, simulate
-    from ftc_controller.core.scenario import default_scenario_path, load_scenario
+    from arm_scenario.scenario import default_scenario_path, load_scenario
 
     params = dict(WORKLOAD if params is None else params)
     kw = {"preset": params["preset"]} if "preset" in params else {}

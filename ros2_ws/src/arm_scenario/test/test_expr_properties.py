@@ -8,7 +8,7 @@ import numpy as np
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from ftc_controller.core.expr import Expr, ExprError, parse
+from arm_scenario.expr import Expr, ExprError, parse
 
 # --- well-formed expression texts -------------------------------------------
 

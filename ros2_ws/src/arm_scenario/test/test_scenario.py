@@ -1,4 +1,4 @@
-"""Scenario loader (ftc_controller.core.scenario): the paper's defaults, merging, and named errors."""
+"""Scenario loader (arm_scenario.scenario): the paper's defaults, merging, and named errors."""
 
 import json
 import math
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import yaml
 
-from ftc_controller.core.scenario import Scenario, ScenarioError, default_scenario_path, load_scenario
+from arm_scenario.scenario import Scenario, ScenarioError, default_scenario_path, load_scenario
 
 
 def test_paper_scenario_has_the_papers_values():
@@ -183,7 +183,7 @@ ERRORS = [
 @pytest.mark.parametrize("mapping,message", ERRORS, ids=[m for _, m in ERRORS])
 def test_errors_name_the_key_and_value(mapping, message):
     with pytest.raises(ScenarioError) as info:
-        load_scenario(mapping)
+        load_scenario(mapping, presets=("paper", "robust_1khz"))   # the names ftc_controller knows
     err = info.value
     assert str(err).startswith(message), str(err)
     assert isinstance(err, ValueError)
@@ -274,11 +274,11 @@ def test_initial_state_on_the_bound_counts_as_outside():
     assert np.all(np.isfinite(load_scenario({}).signals.sample(np.linspace(0, 20, 101)).trk_dlo))
 
 
-# --- the up-front check of the signals over the run (core.signal_check) ---------------------
+# --- the up-front check of the signals over the run (arm_scenario.signal_check) ---------------------
 
 def _refusal(mapping) -> ScenarioError:
     with pytest.raises(ScenarioError) as info:
-        load_scenario(mapping)
+        load_scenario(mapping, presets=("paper", "robust_1khz"))   # the names ftc_controller knows
     return info.value
 
 

@@ -1,9 +1,9 @@
-"""Table 2 metrics (core.metrics) on hand-made traces."""
+"""Table 2 metrics (arm_scenario.metrics) on hand-made traces."""
 
 import numpy as np
 import pytest
 
-from ftc_controller.core import metrics
+from arm_scenario import metrics
 
 
 def trace():

@@ -1,4 +1,4 @@
-"""Time signals of a scenario (ftc_controller.core.signals): shapes, dedupe, errors, grid rows."""
+"""Time signals of a scenario (arm_scenario.signals): shapes, dedupe, errors, grid rows."""
 
 import math
 import pickle
@@ -7,8 +7,8 @@ import time
 import numpy as np
 import pytest
 
-from ftc_controller.core.expr import parse
-from ftc_controller.core.signals import SAMPLE_FIELDS, BoundPair, Sample, SignalError, TimeSignals, VectorSignal
+from arm_scenario.expr import parse
+from arm_scenario.signals import SAMPLE_FIELDS, BoundPair, Sample, SignalError, TimeSignals, VectorSignal
 
 # the paper's scenario, Section 4 of Lou, Wen, Shavetov 2025 (shared/spec/control_law.md s. 1-2)
 PAPER = dict(

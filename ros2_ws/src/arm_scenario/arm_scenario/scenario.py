@@ -50,7 +50,6 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from . import presets as _presets
 from . import signal_check as _signal_check
 from .model import ArmModel
 from .signals import BoundPair, SignalError, TimeSignals, VectorSignal
@@ -149,13 +148,12 @@ class Scenario:
 # paths and defaults
 
 def default_scenario_path() -> Path:
-    """``<repo>/scenarios/paper.yaml``: the paper's scenario, found above this file."""
-    here = Path(__file__).resolve()
-    for parent in here.parents:
-        candidate = parent / "scenarios" / "paper.yaml"
-        if candidate.is_file():
-            return candidate
-    raise FileNotFoundError(f"scenarios/paper.yaml not found in any directory above {here}")
+    """The paper's scenario: ``paper.yaml``, package data of ``arm_scenario``.
+
+    ``scenarios/paper.yaml`` at the repository root is a link to this file,
+    so the documented command lines name it there.
+    """
+    return Path(__file__).resolve().parent / "scenarios" / "paper.yaml"
 
 
 _DEFAULTS_CACHE: dict = {}
@@ -316,15 +314,16 @@ def _check_rbf(raw: dict) -> dict:
     return {"grid": grid, "lo": lo, "hi": hi, "width": width}
 
 
-def _check_controller(raw: dict) -> dict:
+def _check_controller(raw: dict, presets=None) -> dict:
     c = _mapping(raw, "controller", ("law", "preset", "gains", "options"))
     law = c.get("law", "npftcsc")
     if law not in LAWS:
         raise ScenarioError("controller.law", law, f"must be one of {', '.join(LAWS)}")
     preset = c.get("preset", "paper")
-    if not isinstance(preset, str) or preset not in _presets.PRESETS:
-        raise ScenarioError("controller.preset", preset,
-                            f"unknown preset (known: {', '.join(sorted(_presets.PRESETS))})")
+    if not isinstance(preset, str) or not _NAME_RE.match(preset):
+        raise ScenarioError("controller.preset", preset, "not a valid preset name ([a-z_][a-z0-9_]*)")
+    if presets is not None and preset not in presets:
+        raise ScenarioError("controller.preset", preset, f"unknown preset (known: {', '.join(sorted(presets))})")
     gains_raw = c.get("gains") or {}
     if not isinstance(gains_raw, dict):
         raise ScenarioError("controller.gains", gains_raw, "expected a mapping of gain names to numbers")
@@ -417,7 +416,7 @@ _TOP_KEYS = ("description", "model", "initial", "duration", "rate_hz", "referenc
              "constraints", "rbf", "controller")
 
 
-def load_scenario(source, *, overrides: dict | None = None) -> Scenario:
+def load_scenario(source, *, overrides: dict | None = None, presets=None) -> Scenario:
     """Load, merge over the paper's values, and validate a scenario.
 
     Parameters
@@ -429,6 +428,10 @@ def load_scenario(source, *, overrides: dict | None = None) -> Scenario:
         Nested mapping merged over the file (e.g. ``{"model": {"lc1": 1.0,
         "lc2": 1.0}}`` for a CLI ``--lc 1.0``); dotted keys
         (``{"model.lc1": 1.0}``) are expanded.
+    presets : collection of str, optional
+        The preset names the controller knows (``ftc_controller.core.presets.PRESETS``):
+        ``controller.preset`` must be one of them. Without it any name is taken
+        (this package knows no controller); the controller refuses an unknown one.
 
     Raises
     ------
@@ -436,12 +439,12 @@ def load_scenario(source, *, overrides: dict | None = None) -> Scenario:
         Naming the key path and the value.
     """
     try:
-        return _load(source, overrides)
+        return _load(source, overrides, presets)
     except RecursionError:  # a mapping nested thousands deep, from a Python caller
         raise ScenarioError("", reason="the scenario is nested too deeply") from None
 
 
-def _load(source, overrides) -> Scenario:
+def _load(source, overrides, presets=None) -> Scenario:
     origin = None
     if isinstance(source, (str, Path)):
         origin = str(source)
@@ -485,7 +488,7 @@ def _load(source, overrides) -> Scenario:
                                 _signal(pair["hi"], f"constraints.{kind}.hi"))
     signals = TimeSignals(reference, pairs["position"], pairs["velocity"], pairs["tracking"])
     rbf = _check_rbf(merged["rbf"])
-    controller = _check_controller(merged["controller"])
+    controller = _check_controller(merged["controller"], presets)
 
     texts = {"reference": merged["reference"], "disturbance": merged["disturbance"]}
     for kind in ("position", "velocity", "tracking"):

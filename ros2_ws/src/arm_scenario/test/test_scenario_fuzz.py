@@ -6,7 +6,7 @@ import time
 
 import yaml
 
-from ftc_controller.core.scenario import Scenario, ScenarioError, default_scenario_path, load_scenario
+from arm_scenario.scenario import Scenario, ScenarioError, default_scenario_path, load_scenario
 
 PAPER = yaml.safe_load(default_scenario_path().read_text())
 

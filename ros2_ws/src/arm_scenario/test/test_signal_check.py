@@ -1,13 +1,13 @@
-"""core.signal_check: each kind of fault found at its time, named; the paper's signals pass."""
+"""arm_scenario.signal_check: each kind of fault found at its time, named; the paper's signals pass."""
 
 import math
 
 import numpy as np
 import pytest
 
-from ftc_controller.core import signal_check as sc
-from ftc_controller.core.scenario import default_scenario_path, load_scenario
-from ftc_controller.core.signals import TimeSignals
+from arm_scenario import signal_check as sc
+from arm_scenario.scenario import default_scenario_path, load_scenario
+from arm_scenario.signals import TimeSignals
 
 # The paper's signals (Section 4 of Lou et al. 2025; scenarios/paper.yaml)
 REF = "0.5*sin(t)"
@@ -145,7 +145,7 @@ def test_result_is_cached_per_signals_and_span():
 
 
 def test_extra_signals_need_finite_values_only():
-    from ftc_controller.core.signals import VectorSignal
+    from arm_scenario.signals import VectorSignal
 
     good = VectorSignal.from_spec("1/(t - 5.0005)", 2, key="disturbance")   # poles allowed here
     assert sc.check_signals(_signals(), 0.0, 60.0, extra=(("disturbance", good),)) is None

@@ -1,4 +1,4 @@
-"""The whitelist expression grammar (ftc_controller.core.expr): accepts, refuses, evaluates, derives."""
+"""The whitelist expression grammar (arm_scenario.expr): accepts, refuses, evaluates, derives."""
 
 import math
 import pickle
@@ -7,7 +7,7 @@ import time
 import numpy as np
 import pytest
 
-from ftc_controller.core.expr import MAX_LENGTH, ExprError, parse
+from arm_scenario.expr import MAX_LENGTH, ExprError, parse
 
 # --- the paper's bounds (Section 4 of Lou, Wen, Shavetov 2025; shared/spec/control_law.md s. 2)
 

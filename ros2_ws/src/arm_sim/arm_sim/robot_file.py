@@ -1,0 +1,47 @@
+"""arm_sim's static copy of the two-link URDF, ``urdf/two_link.urdf``, for users.
+
+``python -m arm_sim.robot_file [--out FILE] [--m1 ...]`` rewrites it from the
+default (paper) model or one with changed parameters; the node always builds
+its own from its ``model.*`` parameters (:func:`arm_scenario.urdf.urdf_text`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from arm_scenario.model import ArmModel
+from arm_scenario.urdf import write_urdf
+from ftc_msgs_py import names
+
+__all__ = ["default_urdf_path", "main"]
+
+
+def default_urdf_path() -> Path:
+    """The static copy for users: ``share/arm_sim/urdf/two_link.urdf``."""
+    from ftc_msgs_py.paths import share_path
+
+    return share_path("arm_sim", "urdf", "two_link.urdf")
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description="Write the two-link arm URDF of the default "
+                                     "(paper) model, or of one with changed parameters.")
+    parser.add_argument("--out", type=Path, default=None,
+                        help="output file (default: the package's urdf/two_link.urdf)")
+    for key in ("m1", "m2", "l1", "l2", "lc1", "lc2", "I1", "I2", "g"):
+        parser.add_argument(f"--{key}", type=float, default=None)
+    args = parser.parse_args(argv)
+    overrides = {k: v for k, v in vars(args).items() if k != "out" and v is not None}
+    try:
+        model = ArmModel(**overrides)
+    except ValueError as exc:
+        parser.error(str(exc))
+    out = write_urdf(model, args.out or default_urdf_path(), joints=names.JOINTS)
+    print(out)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
