@@ -72,8 +72,11 @@ def test_colcon_build_of_the_workspace_installs_every_package(tmp_path):
             exe = prefix / "lib" / name / script
             assert exe.is_file() and os.access(exe, os.X_OK), f"{name}: console script lib/{name}/{script} missing"
     # subpackages are installed too (find_packages), e.g. the core of the controller
-    core = list((install / "ftc_controller").glob("lib/python3*/site-packages/ftc_controller/core/expr.py"))
+    core = list((install / "ftc_controller").glob("lib/python3*/site-packages/ftc_controller/core/law.py"))
     assert core, "ftc_controller.core was not installed"
+    # package data: the paper's scenario every tool reads (arm_scenario.scenario.default_scenario_path)
+    paper = list((install / "arm_scenario").glob("lib/python3*/site-packages/arm_scenario/scenarios/paper.yaml"))
+    assert paper and paper[0].is_file(), "arm_scenario/scenarios/paper.yaml was not installed (setup.py package_data)"
     # package data: the Fast DDS profile every entry point points at (ftc_msgs_py.dds)
     profile = list((install / "ftc_msgs_py").glob("lib/python3*/site-packages/ftc_msgs_py/fastdds_profiles.xml"))
     assert profile, "ftc_msgs_py/fastdds_profiles.xml was not installed (setup.py package_data)"
