@@ -7,7 +7,7 @@ Topics (names from :mod:`ftc_msgs_py.names`, QoS from :mod:`ftc_msgs_py.qos`):
   ``velocity``, ``effort``; stamp = sim time ``k dt``) and ``/clock`` (the same
   sim time) after every step: the JointState first, since that is what the
   controller waits for. Both go out as CDR bytes refilled in place
-  (:mod:`arm_sim.wire`, checked against ``ftc_msgs_py.convert``), which spares
+  (:mod:`ftc_msgs_py.cdr`), which spares
   rclpy's per-call message conversion;
 - subscribes ``/effort_controller/commands`` (``std_msgs/Float64MultiArray``, as
   effort_controllers/JointGroupEffortController: ``data[i]`` is the torque of
@@ -115,13 +115,13 @@ from std_srvs.srv import Trigger
 
 from arm_scenario.signals import VectorSignal
 from ftc_msgs_py import convert, dds, names, qos
+from ftc_msgs_py.cdr import ClockWire, JointStateWire
 from ftc_msgs_py.startup import init_or_exit
 
 from .pacing import Pacer, tighten_timer_slack
 from .params import PARAMETERS, ConfigError, SimConfig, load_config
 from .sim import Sim
 from .stats import RunStats
-from .wire import ClockWire, JointStateWire
 
 __all__ = ["ArmSimNode", "main"]
 

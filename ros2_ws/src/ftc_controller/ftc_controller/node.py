@@ -12,7 +12,7 @@ Topics (``ftc_msgs_py.names``; QoS ``ftc_msgs_py.qos``):
   joint name, any order (``ftc_msgs_py.convert.joint_state_arrays``); taken
   serialised (``raw=True``): the ordinary state (names in the order of
   ``joints``, all finite) is read from the CDR bytes
-  (``ftc_msgs_py.wire.JointStateReader``), anything else is deserialised;
+  (``ftc_msgs_py.cdr.JointStateReader``), anything else is deserialised;
 - publishes ``/effort_controller/commands`` (``std_msgs/Float64MultiArray``,
   ``data[i]`` = torque of ``joints[i]``) and ``/ftc_controller/diagnostics``
   (labelled layout ``ftc_msgs_py.layouts.DIAGNOSTICS``, set once on a reused
@@ -43,12 +43,10 @@ Run: ``ftc_controller [--ros-args --params-file config/ftc_controller.yaml]``.
 
 from __future__ import annotations
 
-import array
 import gc
 import json
 import math
 import signal
-import struct
 import sys
 import time
 
@@ -58,14 +56,13 @@ from ftc_msgs_py import names, qos
 from ftc_msgs_py.convert import JointStateError, joint_state_arrays, stamp_to_sec
 from ftc_msgs_py.layouts import DIAGNOSTICS
 from ftc_msgs_py.startup import init_or_exit
-from ftc_msgs_py.wire import CDR_LE, JointStateReader
+from ftc_msgs_py.cdr import Float64ArrayWire, JointStateReader, read_clock
 
 from .loop import DROPPED, NOT_ENGAGED, STEPPED, ControlLoop
 from .settings import Settings, build_settings
 
 __all__ = ["ControllerNode", "main", "classify_drop"]
 
-_CLOCK_STAMP = struct.Struct("<iI").unpack_from    # rosgraph_msgs/Clock: sec, nanosec
 _STATS_PERIOD = 1.0
 _WATCH_PERIOD = 0.1
 #: main(): seconds per executor call, and the period of the stop poller (the longest a
@@ -115,13 +112,9 @@ class ControllerNode:
         n = settings.n
 
         # reused, pre-serialised messages: the loop writes into numpy views of their bytes
-        cmd = Float64MultiArray()
-        cmd.data = array.array("d", [0.0] * n)
-        diag = Float64MultiArray()
-        diag.layout = DIAGNOSTICS.to_msg_layout()       # the labelled layout, set once
-        diag.data = array.array("d", [math.nan] * DIAGNOSTICS.size)
-        self._cmd = RawFloat64Array(cmd)
-        self._diag = RawFloat64Array(diag)
+        # (the diagnostics' labelled layout is encoded once)
+        self._cmd = Float64ArrayWire(n)
+        self._diag = Float64ArrayWire(DIAGNOSTICS.size, DIAGNOSTICS.to_msg_layout())
         self.loop = ControlLoop(settings, diag_out=self._diag.values, tau_out=self._cmd.values)
         self._last_q = None
         self._last_dq = None
@@ -150,7 +143,7 @@ class ControllerNode:
         self._stats_msg = String()
         # depth 1: a starved controller answers the newest state, never a backlog
         # raw: the callback gets the CDR bytes and reads the ordinary state from them
-        # (ftc_msgs_py.wire); anything else is deserialised and takes the message path
+        # (ftc_msgs_py.cdr); anything else is deserialised and takes the message path
         self._js_type = JointState
         self._deserialize = deserialize_message
         self._js_reader = JointStateReader(settings.joints)
@@ -357,12 +350,11 @@ class ControllerNode:
 
     def _on_clock_raw(self, raw: bytes) -> None:
         """``TimeSource.clock_callback`` on the serialised ``rosgraph_msgs/Clock``."""
-        msg_type = self._ros_time[2]
-        if raw[:2] == CDR_LE and len(raw) >= 12:
-            sec, nanosec = _CLOCK_STAMP(raw, 4)
-        else:                                           # another encoding: let rclpy read it
-            stamp = self._deserialize(raw, msg_type).clock
-            sec, nanosec = stamp.sec, stamp.nanosec
+        stamp = read_clock(raw)
+        if stamp is None:                               # another encoding: let rclpy read it
+            clock = self._deserialize(raw, self._ros_time[2]).clock
+            stamp = clock.sec, clock.nanosec
+        sec, nanosec = stamp
         self._set_ros_time(sec, nanosec)
 
     def _set_ros_time(self, sec: int, nanosec: int) -> None:
@@ -456,44 +448,6 @@ class ControllerNode:
 
     def destroy(self) -> None:
         self.node.destroy_node()
-
-
-class RawFloat64Array:
-    """A ``std_msgs/Float64MultiArray`` kept serialised, its ``data`` writable in place.
-
-    rclpy converts a Python message to C on every ``publish``; for the
-    diagnostics that is the 30 labelled layout dimensions each step (about
-    20 us). Here the message is serialised once (layout included) and
-    ``values`` is a float64 view of the ``data`` doubles inside those bytes:
-    write them, then publish :meth:`wire` (rclpy publishes ``bytes`` as they
-    are). The data's place is found with a probe pattern and the round trip
-    checked once, so a different wire format fails at start-up, not silently.
-    """
-
-    def __init__(self, msg):
-        from rclpy.serialization import deserialize_message, serialize_message
-
-        n = len(msg.data)
-        probe = (np.arange(n, dtype=np.float64) + 1.0) * math.pi
-        msg.data = array.array("d", probe)
-        raw = serialize_message(msg)
-        at = raw.rfind(probe.tobytes())
-        if at < 0 or raw.find(probe.tobytes()) != at:
-            raise RuntimeError("cannot find the data of a serialised Float64MultiArray")
-        pad = (-at) % 8                                  # align the doubles in our buffer
-        self._buf = bytearray(pad) + bytearray(raw)
-        self._pad = pad
-        self._view = memoryview(self._buf)[pad:]
-        self.values = np.frombuffer(self._buf, dtype=np.float64, count=n, offset=pad + at)
-        self.values[:] = np.arange(n) + 0.5
-        back = deserialize_message(self.wire(), type(msg))
-        if list(back.data) != (np.arange(n) + 0.5).tolist() or back.layout != msg.layout:
-            raise RuntimeError("serialised Float64MultiArray does not round-trip")
-        self.values[:] = math.nan
-
-    def wire(self) -> bytes:
-        """The serialised message as it is now (a copy of a few hundred bytes)."""
-        return bytes(self._view)
 
 
 def _short(v) -> str:

@@ -31,9 +31,9 @@ from typing import Iterator
 import numpy as np
 import yaml
 
+from ftc_msgs_py import cdr
 from ftc_msgs_py.layouts import unpack_labelled
 
-from . import cdr
 from .bag_writer import metadata_document, write_metadata_yaml
 
 __all__ = ["BagReadError", "Bag", "TopicData", "open_bag", "rebuild_metadata",

@@ -261,7 +261,7 @@ class _Monitor:
             return
         from arm_scenario.metrics import BOUNDS
 
-        from . import cdr
+        from ftc_msgs_py import cdr
 
         batch, self._raw[:] = list(self._raw), []
         rows = []

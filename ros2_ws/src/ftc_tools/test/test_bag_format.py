@@ -171,7 +171,7 @@ def test_cdr_readers_agree_with_mcap_ros2_on_rclpy_bytes():
     from rclpy.serialization import serialize_message
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray, MultiArrayDimension
-    from ftc_tools import cdr
+    from ftc_msgs_py import cdr
 
     dec_js = generate_dynamic("sensor_msgs/msg/JointState",
                               msgdefs.message_definition("sensor_msgs/msg/JointState"))["sensor_msgs/msg/JointState"]

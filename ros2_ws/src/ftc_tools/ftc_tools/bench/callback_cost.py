@@ -6,7 +6,7 @@
 The real :class:`ftc_controller.node.ControllerNode` (``use_sim_time``, the
 project's preset, QoS and messages) and a stand-in simulator node share one
 ``EventsExecutor`` in one thread. The stand-in publishes a serialised
-``/joint_states`` and ``/clock`` (``arm_sim.wire``, as the simulator does,
+``/joint_states`` and ``/clock`` (``ftc_msgs_py.cdr``, as the simulator does,
 states along the paper's reference, inside every bound) and, when the
 controller's command arrives, the next pair: a closed loop that runs as fast
 as the CPU allows, with warm caches. The CPU time per cycle (every thread of
@@ -69,7 +69,7 @@ def measure(cycles: int = 5000, repeats: int = 5, spin: str = "until",
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
 
-    from arm_sim.wire import ClockWire, JointStateWire
+    from ftc_msgs_py.cdr import ClockWire, JointStateWire
     from ftc_msgs_py import names, qos
 
     from ftc_controller.node import ControllerNode
