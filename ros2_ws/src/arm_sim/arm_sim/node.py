@@ -96,7 +96,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import signal
 import sys
 import threading
 import time
@@ -104,19 +103,16 @@ from pathlib import Path
 
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.signals import SignalHandlerOptions
-from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import Trigger
 
 from arm_scenario.signals import VectorSignal
-from ftc_msgs_py import convert, dds, names, qos
+from ftc_msgs_py import convert, names, qos
 from ftc_msgs_py.cdr import ClockWire, JointStateWire
-from ftc_msgs_py.startup import init_or_exit
+from ftc_runtime.runner import NodeApp
 
 from .pacing import Pacer, tighten_timer_slack
 from .params import PARAMETERS, ConfigError, SimConfig, load_config
@@ -148,7 +144,7 @@ def _disturbance(spec: tuple[str, ...], n: int):
         raise ConfigError([str(exc)]) from exc
 
 
-class ArmSimNode(Node):
+class ArmSimNode(Node, NodeApp):
     """The simulator node: :meth:`start`, then :meth:`tick` between executor slices."""
 
     def __init__(self, **kwargs):
@@ -525,8 +521,9 @@ class ArmSimNode(Node):
         self._pub_stats.publish(String(data=json.dumps(d)))
         return d
 
-    def finish(self) -> dict:
-        """Stop stepping; publish, log and write the final statistics."""
+    def finish(self) -> None:
+        """Stop stepping; publish, log and write the final statistics (``run_node`` then waits
+        for their acknowledgement, :meth:`reliable_publishers`)."""
         with self._lock:
             self._running = False
             self._awaiting = False
@@ -544,72 +541,50 @@ class ArmSimNode(Node):
                 path.write_text(json.dumps(d, indent=2) + "\n", encoding="utf-8")
             except OSError as exc:
                 self.get_logger().error(f"stats_file {self.cfg.stats_file!r}: {exc}")
-        # the states a starved recorder has not received yet live only in this process; one
-        # wait for all three (acknowledgements come with the writers' heartbeats)
-        late = qos.wait_for_acks({names.TOPIC_JOINT_STATES: self._pub_js,
-                                  names.TOPIC_CLOCK: self._pub_clock,
-                                  names.TOPIC_SIM_STATS: self._pub_stats})
-        if late:
-            self.get_logger().warning(qos.unacked_text(late))
-        return d
+        return None
+
+    def reliable_publishers(self) -> dict:
+        """The states a starved recorder has not received yet live only in this process."""
+        return {names.TOPIC_JOINT_STATES: self._pub_js, names.TOPIC_CLOCK: self._pub_clock,
+                names.TOPIC_SIM_STATS: self._pub_stats}
+
+    @property
+    def node(self):
+        """The rclpy node ``run_node`` spins: this one."""
+        return self
+
+    def destroy(self) -> None:
+        self.destroy_node()
 
     def destroy_node(self):
         self.sim.close()
         return super().destroy_node()
 
 
+def _build(context, _stop):
+    """``run_node``'s builder: the node, or exit code 2 (each bad parameter logged)."""
+    try:
+        return ArmSimNode(context=context)
+    except ConfigError as exc:
+        logger = rclpy.logging.get_logger(names.NODE_SIM)
+        for err in exc.errors:
+            logger.error(f"bad parameter {err}")
+        return 2
+
+
 def main(args=None) -> int:
     """Entry point (``arm_sim`` console script, ``python -m arm_sim.node``).
 
-    The executor runs in this (the main) thread, in slices of ``spin_until_future_complete``
-    with a finite timeout: in rclpy 7.1.6 ``EventsExecutor.spin()`` (no timeout) never fires
-    timers and deadlocks with other threads calling into rclpy (``try_shutdown``, publishing
-    to a topic subscribed in the process); with a timeout both work. rclpy's own signal
-    handlers would shut the context down at once; ours end the run, so that the final
-    statistics still go out before shutdown.
+    ``ftc_runtime.runner.run_node``: the executor in this (the main) thread, in
+    slices of ``_SPIN_SLICE_S`` with :meth:`ArmSimNode.tick` between them;
+    SIGINT/SIGTERM end the run, so that the final statistics still go out.
     """
-    dds.ensure_local_dds()
+    from ftc_runtime.runner import run_node
+
     # a thread waiting for the GIL waits up to the switch interval (5 ms by default) when
     # another one runs Python: keep the stepping thread's worst case well under a period
     sys.setswitchinterval(_SWITCH_INTERVAL_S)
-    init_or_exit(names.NODE_SIM, args, signal_handler_options=SignalHandlerOptions.NO)
-    stop = threading.Event()
-
-    def _on_signal(signum, frame):
-        stop.set()
-
-    old = {s: signal.signal(s, _on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    node = None
-    try:
-        try:
-            node = ArmSimNode()
-        except ConfigError as exc:
-            logger = rclpy.logging.get_logger(names.NODE_SIM)
-            for err in exc.errors:
-                logger.error(f"bad parameter {err}")
-            return 2
-        from rclpy.experimental import EventsExecutor
-
-        executor = EventsExecutor()
-        executor.add_node(node)
-        never = Future()
-        node.start(stop)
-        while not stop.is_set():
-            executor.spin_until_future_complete(never, timeout_sec=_SPIN_SLICE_S)
-            node.tick()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            try:
-                node.finish()
-            except Exception as exc:  # noqa: BLE001 - shutting down regardless
-                rclpy.logging.get_logger(names.NODE_SIM).error(f"finishing the run: {exc}")
-            node.destroy_node()
-        rclpy.try_shutdown()
-        for s, handler in old.items():
-            signal.signal(s, handler)
-    return 0
+    return run_node(names.NODE_SIM, _build, args=args, slice_s=_SPIN_SLICE_S)
 
 
 if __name__ == "__main__":

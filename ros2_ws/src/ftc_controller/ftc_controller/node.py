@@ -28,35 +28,30 @@ Topics (``ftc_msgs_py.names``; QoS ``ftc_msgs_py.qos``):
 
 Event-driven: the subscription callback validates, steps and publishes
 (no timer, no queue: the lowest latency). A wall-clock timer (10 Hz) only
-watches for stale input and sends the stats. Runs on
-``rclpy.experimental.EventsExecutor`` in the main thread, one
-``spin_until_future_complete(future, timeout_sec=1)`` call per second (not
-one ``spin_once`` per message: measured with ``ftc_tools.bench.spin_cost``).
-rclpy 7.1.6's executor without a timeout (``spin()``, ``spin_once()``)
-never fires timers and busy-waits a full core; with one it fires them.
-SIGINT/SIGTERM set a flag that a 20 Hz wall-clock timer turns into the
-slice's future completing, so the loop ends within about 0.1 s; the final
-stats are published, then the node shuts down.
+watches for stale input and sends the stats. ``main`` is
+``ftc_runtime.runner.run_node``: ``EventsExecutor`` in the main thread, one
+executor call per second (not one per message: measured with
+``ftc_tools.bench.spin_cost``); SIGINT/SIGTERM end the loop within about
+0.1 s; the final stats are published and acknowledged, then the node shuts
+down.
 
 Run: ``ftc_controller [--ros-args --params-file config/ftc_controller.yaml]``.
 """
 
 from __future__ import annotations
 
-import gc
 import json
 import math
-import signal
 import sys
 import time
 
 import numpy as np
 
 from ftc_msgs_py import names, qos
+from ftc_msgs_py.cdr import Float64ArrayWire, JointStateReader, read_clock
 from ftc_msgs_py.convert import JointStateError, joint_state_arrays, stamp_to_sec
 from ftc_msgs_py.layouts import DIAGNOSTICS
-from ftc_msgs_py.startup import init_or_exit
-from ftc_msgs_py.cdr import Float64ArrayWire, JointStateReader, read_clock
+from ftc_runtime.runner import NodeApp
 
 from .loop import DROPPED, NOT_ENGAGED, STEPPED, ControlLoop
 from .settings import Settings, build_settings
@@ -65,10 +60,9 @@ __all__ = ["ControllerNode", "main", "classify_drop"]
 
 _STATS_PERIOD = 1.0
 _WATCH_PERIOD = 0.1
-#: main(): seconds per executor call, and the period of the stop poller (the longest a
-#: signal waits before the loop ends; measured with ftc_tools.bench.spin_cost)
+#: main(): seconds per executor call (measured with ftc_tools.bench.spin_cost; a signal ends
+#: the slice within ftc_runtime.runner.STOP_POLL_S)
 _SPIN_SLICE = 1.0
-_STOP_POLL = 0.05
 
 
 def classify_drop(error: JointStateError) -> str:
@@ -81,7 +75,7 @@ def classify_drop(error: JointStateError) -> str:
     return "wrong_length"
 
 
-class ControllerNode:
+class ControllerNode(NodeApp):
     """The controller node (composition: owns an rclpy ``Node``; see the module doc).
 
     ``context``, ``cli_args``: as for ``rclpy.node.Node`` (tests run it in
@@ -446,6 +440,22 @@ class ControllerNode:
         self._throttle[key] = now
         (self.log.warning if warn else self.log.info)(text)
 
+    # -- the end (ftc_runtime.runner.run_node) ----------------------------------------------
+
+    def finish(self) -> None:
+        """Log and publish the final stats."""
+        final = self.stats(final=True)
+        self.log.info("final stats: " + json.dumps(
+            {k: final[k] for k in ("received", "stepped", "dropped_total", "not_engaged",
+                                   "saturations", "floors", "violations", "stale_events",
+                                   "engagements", "step_us")}, default=_json_default))
+        self.publish_stats(final=True)
+
+    def reliable_publishers(self) -> dict:
+        """What a starved recorder has not received yet lives only in this process."""
+        return {names.TOPIC_COMMANDS: self.pub_cmd, names.TOPIC_DIAGNOSTICS: self.pub_diag,
+                names.TOPIC_CONTROLLER_STATS: self.pub_stats}
+
     def destroy(self) -> None:
         self.node.destroy_node()
 
@@ -463,83 +473,27 @@ def _json_default(o):
     return str(o)
 
 
-def main(args=None) -> int:
-    """Console entry ``ftc_controller``: spin until SIGINT/SIGTERM; exit 2 on bad parameters."""
-    from ftc_msgs_py.dds import ensure_local_dds
-
-    ensure_local_dds()
-    import rclpy
-    from rclpy.experimental import EventsExecutor
-    from rclpy.signals import SignalHandlerOptions
-    from rclpy.task import Future
-
+def _build(context, _stop):
+    """``run_node``'s builder: the node, or exit code 2 (said on stderr) for bad parameters."""
     from .params import StartupError
 
-    init_or_exit(names.NODE_CONTROLLER, args if args is not None else sys.argv,
-                 signal_handler_options=SignalHandlerOptions.NO)
-    stop = {"signal": None}
-
-    def on_signal(signum, _frame):
-        stop["signal"] = signum
-
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
     try:
-        controller = ControllerNode()
+        return ControllerNode(context=context)
     except StartupError as exc:
         sys.stderr.write(f"[ftc_controller] error: invalid parameters: {exc}\n")
-        rclpy.try_shutdown()
         return 2
-    executor = EventsExecutor()
-    executor.add_node(controller.node)
-    # One C++ call per _SPIN_SLICE seconds, not one per message: the executor runs every
-    # event (states, /clock, timers) inside it. A signal only sets stop["signal"] (a
-    # Python handler runs between the callbacks' bytecodes); the stop poller, a timer
-    # on the executor's own thread, then completes the slice's future, which ends the
-    # slice after the current callback (set_result from a signal handler could land
-    # inside the future's own lock; from another thread it deadlocks this executor).
-    slice_done = {"future": None}
 
-    def poll_stop():
-        fut = slice_done["future"]
-        if stop["signal"] is not None and fut is not None and not fut.done():
-            fut.set_result(stop["signal"])
 
-    stop_timer = controller.node.create_timer(_STOP_POLL, poll_stop, clock=controller._wall)
-    # everything built so far lives as long as the process: keep it out of the cyclic
-    # collector's generations, so that its collections during the 1 kHz loop stay short
-    gc.collect()
-    gc.freeze()
-    code = 0
-    try:
-        while stop["signal"] is None and rclpy.ok():
-            slice_done["future"] = Future()
-            executor.spin_until_future_complete(slice_done["future"], timeout_sec=_SPIN_SLICE)
-    except Exception as exc:  # pragma: no cover - logged, then a clean shutdown
-        controller.log.error(f"executor failed: {exc!r}")
-        code = 1
-    finally:
-        if stop["signal"] is not None:
-            controller.log.info(f"{signal.Signals(stop['signal']).name}: stopping")
-        try:
-            final = controller.stats(final=True)
-            controller.log.info("final stats: " + json.dumps(
-                {k: final[k] for k in ("received", "stepped", "dropped_total", "not_engaged",
-                                       "saturations", "floors", "violations", "stale_events",
-                                       "engagements", "step_us")}, default=_json_default))
-            controller.publish_stats(final=True)
-            # what a starved recorder has not received yet lives only in this process
-            late = qos.wait_for_acks({names.TOPIC_COMMANDS: controller.pub_cmd,
-                                      names.TOPIC_DIAGNOSTICS: controller.pub_diag,
-                                      names.TOPIC_CONTROLLER_STATS: controller.pub_stats})
-            if late:
-                controller.log.warning(qos.unacked_text(late))
-        except Exception:  # the context may already be gone
-            pass
-        executor.shutdown()
-        controller.destroy()
-        rclpy.try_shutdown()
-    return code
+def main(args=None) -> int:
+    """Console entry ``ftc_controller``: spin until SIGINT/SIGTERM; exit 2 on bad parameters.
+
+    ``ftc_runtime.runner.run_node``: one executor call per ``_SPIN_SLICE`` s
+    (not one per message: measured with ``ftc_tools.bench.spin_cost``), the
+    start-up objects frozen out of the cyclic collector's generations.
+    """
+    from ftc_runtime.runner import run_node
+
+    return run_node(names.NODE_CONTROLLER, _build, args=args, slice_s=_SPIN_SLICE, freeze_gc=True)
 
 
 if __name__ == "__main__":

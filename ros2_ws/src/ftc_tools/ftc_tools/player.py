@@ -45,7 +45,6 @@ import importlib
 import json
 import math
 import os
-import signal
 import sys
 import threading
 import time
@@ -715,33 +714,32 @@ def _main(argv: list[str] | None) -> int:
             err.write(f"[play_bag] error: {info['name']}: {exc}\n")
             return 1
 
-    import rclpy
-    from rclpy.signals import SignalHandlerOptions
+    from ftc_runtime.runner import NodeApp, run_node
 
-    from ftc_msgs_py.dds import ensure_local_dds
-
-    ensure_local_dds()
     player = Player(msgs, opt, out=err)
-    previous = {}
-
-    def _on_signal(signum, _frame):
-        player.request_stop(signal.Signals(signum).name)
-
-    for s in (signal.SIGINT, signal.SIGTERM):
-        previous[s] = signal.signal(s, _on_signal)
-    context = rclpy.context.Context()
-    rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
     span = (msgs.log_time[-1] - msgs.start_ns) * 1e-9
-    err.write(f"[play_bag] {args.bag}: {msgs.log_time.size} messages on {len(msgs.topics)} "
-              f"topics, {span:.3f} s, rate {opt.rate:g}"
-              f"{', /clock at %g Hz' % opt.clock_hz if opt.clock_hz else ''}"
-              f"{', looping' if opt.loop else ''}\n")
-    try:
-        stats = player.run(context)
-    finally:
-        context.try_shutdown()
-        for s, h in previous.items():
-            signal.signal(s, h)
+
+    class _PlayerApp(NodeApp):
+        """No executor: :meth:`Player.run` publishes from this thread until done or stopped."""
+
+        def __init__(self, context):
+            self.context = context
+
+        def run(self) -> int:
+            player.run(self.context)
+            return 0
+
+    def build(context, stop):
+        player.stop = stop                 # SIGINT/SIGTERM (run_node) stop the playback
+        err.write(f"[play_bag] {args.bag}: {msgs.log_time.size} messages on {len(msgs.topics)} "
+                  f"topics, {span:.3f} s, rate {opt.rate:g}"
+                  f"{', /clock at %g Hz' % opt.clock_hz if opt.clock_hz else ''}"
+                  f"{', looping' if opt.loop else ''}\n")
+        return _PlayerApp(context)
+
+    run_node(NODE_NAME, build)
+    stats = player.stats
+    player._stop_reason = player._stop_reason or (getattr(player.stop, "reason", None) or "")
     te = stats.timing_error_us()
     how = f"stopped ({player._stop_reason})" if stats.stopped else "done"
     err.write(f"[play_bag] {how}: {sum(stats.published.values())} messages"

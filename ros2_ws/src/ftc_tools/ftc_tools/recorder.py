@@ -40,14 +40,12 @@ from __future__ import annotations
 import argparse
 import importlib
 import json
-import signal
 import sys
-import threading
 import time
 from pathlib import Path
 
-from ftc_msgs_py import dds, names, qos
-from ftc_msgs_py.startup import init_or_exit
+from ftc_msgs_py import names, qos
+from ftc_runtime.runner import NodeApp, run_node
 
 from .bag_writer import (DEFAULT_CHUNK_SIZE, DEFAULT_FLUSH_INTERVAL, BagWriteError, BagWriter,
                          QueuedBagWriter)
@@ -180,45 +178,53 @@ def _declare(node, name, default, description):
         name, default, ParameterDescriptor(description=description, read_only=True)).value
 
 
-def _spin_until(executor, done, recorder, drain_timeout: float) -> None:
-    """Spin until ``done`` is set, then until no message for a moment (at most ``drain_timeout``)."""
-    import rclpy
+class _RecorderApp(NodeApp):
+    """The recorder process for ``run_node``: drain after the stop, then finalise the bag."""
 
-    future = rclpy.task.Future()
-    while not done.is_set():
-        executor.spin_until_future_complete(future, timeout_sec=0.1)
-    t_stop = time.monotonic()
-    seen, quiet_since = recorder.received(), time.monotonic()
-    while time.monotonic() - t_stop < drain_timeout:
-        executor.spin_until_future_complete(future, timeout_sec=0.05)
-        now_seen = recorder.received()
-        if now_seen != seen:
-            seen, quiet_since = now_seen, time.monotonic()
-        elif time.monotonic() - quiet_since >= _QUIET_S:
-            break
+    def __init__(self, node, recorder: Recorder, drain_timeout: float):
+        self.node, self.recorder, self.drain_timeout = node, recorder, drain_timeout
+
+    def drain(self, spin) -> None:
+        """Receive until no message came for ``_QUIET_S`` (at most ``drain_timeout``)."""
+        recorder = self.recorder
+        t_stop = time.monotonic()
+        seen, quiet_since = recorder.received(), time.monotonic()
+        while time.monotonic() - t_stop < self.drain_timeout:
+            spin(0.05)
+            now_seen = recorder.received()
+            if now_seen != seen:
+                seen, quiet_since = now_seen, time.monotonic()
+            elif time.monotonic() - quiet_since >= _QUIET_S:
+                break
+
+    def finish(self) -> int:
+        recorder = self.recorder
+        try:
+            doc = recorder.close()
+        except (BagWriteError, OSError) as exc:
+            self.node.get_logger().error(f"finalising the bag {recorder.bag_dir}: {exc}")
+            return 1
+        print(json.dumps({"recorder": {
+            "bag": str(recorder.bag_dir), "message_count": doc["message_count"],
+            "counts": {e["topic_metadata"]["name"]: e["message_count"]
+                       for e in doc["topics_with_message_count"]}}}), flush=True)
+        return 0
 
 
 def main(argv=None) -> int:
     """Entry point (``recorder`` console script, ``python -m ftc_tools.recorder``)."""
     argv = list(sys.argv if argv is None else argv)
-    dds.ensure_local_dds()
-    import rclpy
-    from rclpy.experimental import EventsExecutor
-    from rclpy.signals import SignalHandlerOptions
-    from rclpy.utilities import remove_ros_args
-
     parser = argparse.ArgumentParser(prog="recorder", description=__doc__.split("\n\n")[0])
     parser.add_argument("--bag", help="bag directory to create (overrides the 'bag' parameter)")
-    # rclpy's handlers would shut the context down at once; ours drain first. rclpy.init
-    # goes first: it reports a bad --ros-args (e.g. a params file that is not YAML) clearly
-    init_or_exit(names.NODE_RECORDER, argv, signal_handler_options=SignalHandlerOptions.NO)
-    opts = parser.parse_args(remove_ros_args(argv)[1:])
-    done = threading.Event()
-    old = {s: signal.signal(s, lambda *_: done.set()) for s in (signal.SIGINT, signal.SIGTERM)}
-    logger = rclpy.logging.get_logger(names.NODE_RECORDER)
-    node = recorder = None
-    try:
-        node = rclpy.create_node(names.NODE_RECORDER)
+
+    def build(context, _stop):
+        import rclpy
+        from rclpy.utilities import remove_ros_args
+
+        # after rclpy.init (run_node): it reports a bad --ros-args (a params file that is
+        # not YAML) clearly
+        opts = parser.parse_args(remove_ros_args(argv)[1:])
+        node = rclpy.create_node(names.NODE_RECORDER, context=context)
         bag_param = _declare(node, "bag", "", "bag directory to create ('' = rosbag2_<time>)")
         bag = opts.bag or bag_param or default_bag_name()
         topics = _declare(node, "topics", list(names.RECORDED_TOPICS), "topics to record")
@@ -233,32 +239,13 @@ def main(argv=None) -> int:
                                 chunk_size=int(chunk_size), flush_interval=float(flush_interval),
                                 custom_data={"ftc.recorder.topics": ",".join(topics)})
         except (BagWriteError, ValueError) as exc:
-            logger.error(f"bad parameter: {exc}")
-            return 2
-        logger.info(f"recording {len(topics)} topics into {recorder.bag_dir}")
-        executor = EventsExecutor()
-        executor.add_node(node)
-        _spin_until(executor, done, recorder, float(drain_timeout))
-    except KeyboardInterrupt:
-        pass
-    finally:
-        rc = 0
-        if recorder is not None:
-            try:
-                doc = recorder.close()
-                print(json.dumps({"recorder": {
-                    "bag": str(recorder.bag_dir), "message_count": doc["message_count"],
-                    "counts": {e["topic_metadata"]["name"]: e["message_count"]
-                               for e in doc["topics_with_message_count"]}}}), flush=True)
-            except (BagWriteError, OSError) as exc:
-                logger.error(f"finalising the bag {recorder.bag_dir}: {exc}")
-                rc = 1
-        if node is not None:
+            node.get_logger().error(f"bad parameter: {exc}")
             node.destroy_node()
-        rclpy.try_shutdown()
-        for s, h in old.items():
-            signal.signal(s, h)
-    return rc
+            return 2
+        node.get_logger().info(f"recording {len(topics)} topics into {recorder.bag_dir}")
+        return _RecorderApp(node, recorder, float(drain_timeout))
+
+    return run_node(names.NODE_RECORDER, build, args=argv, slice_s=0.1)
 
 
 if __name__ == "__main__":
