@@ -20,11 +20,13 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import subprocess
+import signal
 import sys
 import tempfile
 import time
 from pathlib import Path
+
+from ftc_runtime.child import ChildProcess
 
 __all__ = ["main", "run_realtime", "run_lockstep", "echo_main"]
 
@@ -32,8 +34,9 @@ _READY_MARK = "clock at"  # the node's first log line: parameters loaded, Sim bu
 
 
 def _start(args, env, log_path):
-    log = open(log_path, "w")
-    return subprocess.Popen(args, env=env, stdout=log, stderr=subprocess.STDOUT), log
+    """``args`` in a child process (``ftc_runtime.child``): ``(its Popen, the ChildProcess)``."""
+    child = ChildProcess(Path(log_path).stem, args, log_path).start(env)
+    return child.proc, child
 
 
 def _wait_for_text(path: Path, text: str, timeout: float) -> None:
@@ -133,15 +136,8 @@ def run_realtime(duration: float = 20.0, *, priority: int = 50, echo: bool = Fal
 
 
 def _stop_all(procs: dict) -> None:
-    for p, log in procs.values():
-        if p.poll() is None:
-            p.terminate()
-            try:
-                p.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait(timeout=10)
-        log.close()
+    for _popen, child in procs.values():
+        child.stop(signal.SIGTERM, 10.0)
 
 
 #: Controllers the lockstep benchmark can run against.

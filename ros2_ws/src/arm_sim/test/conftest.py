@@ -14,60 +14,35 @@ from __future__ import annotations
 import json
 import os
 import signal
-import subprocess
-import sys
 import threading
 import time
 
 import pytest
 
+from ftc_runtime.child import ChildProcess, node_command
+
 _NODE_START_TIMEOUT_S = 30.0  # python + rclpy + pybullet import; generous on a loaded machine
 
 
-def _param_text(value) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, (list, tuple)):
-        return json.dumps(list(value))
-    if isinstance(value, str):
-        return json.dumps(value)
-    return repr(value)
-
-
-class SimProcess:
-    """A running ``arm_sim`` node; ``stop()`` signals it and returns the exit code."""
+class SimProcess(ChildProcess):
+    """A running ``arm_sim`` node (``ftc_runtime.child``); ``stop()`` signals it and returns
+    the exit code."""
 
     def __init__(self, env, tmp_path, params: dict):
         self.stats_path = tmp_path / f"sim_stats_{time.monotonic_ns()}.json"
-        self.log_path = tmp_path / f"sim_log_{time.monotonic_ns()}.txt"
         params = dict(params)
         params.setdefault("stats_file", str(self.stats_path))
-        args = [sys.executable, "-m", "arm_sim.node", "--ros-args"]
-        for name, value in params.items():
-            args += ["-p", f"{name}:={_param_text(value)}"]
-        self._log = open(self.log_path, "w")
-        self.proc = subprocess.Popen(args, env=env, stdout=self._log, stderr=subprocess.STDOUT)
+        super().__init__("arm_sim", node_command("arm_sim.node", params=params),
+                         tmp_path / f"sim_log_{time.monotonic_ns()}.txt")
+        self.start(env)
 
     def wait(self, timeout: float) -> int:
-        try:
-            return self.proc.wait(timeout=timeout)
-        finally:
-            self._log.flush()
+        """The exit code (``subprocess.TimeoutExpired`` after ``timeout``)."""
+        return self.proc.wait(timeout=timeout)
 
     def stop(self, sig=signal.SIGINT, timeout: float = 15.0) -> int:
-        if self.proc.poll() is None:
-            self.proc.send_signal(sig)
+        self.send(sig)
         return self.wait(timeout)
-
-    def kill(self) -> None:
-        if self.proc.poll() is None:
-            self.proc.kill()
-            self.proc.wait(timeout=10)
-        self._log.close()
-
-    def log(self) -> str:
-        self._log.flush()
-        return self.log_path.read_text(errors="replace")
 
     def stats(self) -> dict:
         return json.loads(self.stats_path.read_text())
@@ -208,7 +183,7 @@ def sim_process(ros_env, tmp_path):
 
     yield start
     for p in started:
-        p.kill()
+        p.close()
 
 
 @pytest.fixture

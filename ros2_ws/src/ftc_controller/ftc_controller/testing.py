@@ -4,7 +4,8 @@ Used by this package's tests (and usable by the launcher's): no mocks, real
 DDS on loopback in a domain of the caller's (the ``ros_env`` fixture).
 
 - :class:`ControllerProcess` starts ``python -m ftc_controller.node`` with
-  ``--ros-args`` parameters, stops it with a signal, returns its output;
+  ``--ros-args`` parameters (``ftc_runtime.child``), stops it with a signal,
+  returns its output;
 - :class:`Probe` is an rclpy node in its own ``Context`` that publishes
   JointStates and records commands, diagnostics and stats.
 """
@@ -14,8 +15,7 @@ from __future__ import annotations
 import json
 import os
 import signal
-import subprocess
-import sys
+import tempfile
 import time
 
 import numpy as np
@@ -23,76 +23,41 @@ import numpy as np
 from ftc_msgs_py import names, qos
 from ftc_msgs_py.convert import fill_joint_state, make_joint_state, sec_to_stamp
 from ftc_msgs_py.layouts import unpack_labelled
+from ftc_runtime.child import ChildProcess, node_command, ros_args
 
 __all__ = ["ControllerProcess", "Probe", "ros_args"]
 
 
-def ros_args(params: dict | None = None, params_file=None) -> list[str]:
-    """``--ros-args [--params-file F] -p name:=value ...`` (values as YAML)."""
-    out = ["--ros-args"]
-    if params_file is not None:
-        out += ["--params-file", str(params_file)]
-    for name, value in (params or {}).items():
-        if isinstance(value, str):
-            text = json.dumps(value)
-        elif isinstance(value, bool):
-            text = "true" if value else "false"
-        elif isinstance(value, (list, tuple)):
-            text = "[" + ", ".join(json.dumps(v) if isinstance(v, str) else repr(v)
-                                   for v in value) + "]"
-        else:
-            text = repr(value)
-        out += ["-p", f"{name}:={text}"]
-    return out
-
-
-class ControllerProcess:
-    """``python -m ftc_controller.node`` in a child process (stdout+stderr to a file)."""
+class ControllerProcess(ChildProcess):
+    """``python -m ftc_controller.node`` in a child process (``ftc_runtime.child``), output
+    in ``log_path`` (a temporary file when not given); :meth:`stop` and :meth:`wait` give
+    ``(exit code, output)``."""
 
     def __init__(self, env: dict, *, params: dict | None = None, params_file=None,
                  log_path=None):
-        self.env = dict(env)
-        self.env.setdefault("PYTHONUNBUFFERED", "1")
-        self.args = [sys.executable, "-m", "ftc_controller.node"] + ros_args(params, params_file)
-        self.log_path = log_path
-        self._log = open(log_path, "w+") if log_path else subprocess.PIPE
-        self.proc = subprocess.Popen(self.args, env=self.env, stdout=self._log,
-                                     stderr=subprocess.STDOUT, text=True)
-        self._output = None
-
-    def alive(self) -> bool:
-        return self.proc.poll() is None
+        env = dict(env)
+        env.setdefault("PYTHONUNBUFFERED", "1")
+        if log_path is None:
+            fd, log_path = tempfile.mkstemp(prefix="ftc_controller_", suffix=".log")
+            os.close(fd)
+        super().__init__(names.NODE_CONTROLLER,
+                         node_command("ftc_controller.node", params=params, params_file=params_file),
+                         log_path)
+        self.args = self.cmd
+        self.start(env)
 
     def stop(self, sig=signal.SIGTERM, timeout: float = 15.0) -> tuple[int, str]:
-        """Send ``sig``, wait, return ``(exit code, output)`` (SIGKILL after ``timeout``)."""
-        if self.proc.poll() is None:
-            self.proc.send_signal(sig)
-            try:
-                self.proc.wait(timeout=timeout)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait()
-        return self.proc.returncode, self.output()
+        """Send ``sig``, wait, return ``(exit code, output)`` (SIGTERM, SIGKILL after ``timeout``)."""
+        code = super().stop(sig, timeout)
+        return code, self.output()
 
     def wait(self, timeout: float = 20.0) -> tuple[int, str]:
-        self.proc.wait(timeout=timeout)
-        return self.proc.returncode, self.output()
+        """Wait for the exit (``subprocess.TimeoutExpired`` after ``timeout``): ``(code, output)``."""
+        code = self.proc.wait(timeout=timeout)
+        return code, self.output()
 
     def output(self) -> str:
-        if self._output is not None:
-            return self._output
-        if self.log_path:
-            self._log.flush()
-            self._log.seek(0)
-            text = self._log.read()
-            if self.proc.poll() is not None:
-                self._log.close()
-                self._output = text
-            return text
-        if self.proc.poll() is None:
-            return ""
-        self._output = self.proc.stdout.read() if self.proc.stdout else ""
-        return self._output
+        return self.log()
 
 
 class Probe:

@@ -62,18 +62,17 @@ import argparse
 import json
 import os
 import signal
-import subprocess
 import sys
 import time
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from ftc_msgs_py import dds, names, qos
 from ftc_msgs_py.layouts import FLAGS
+from ftc_runtime.child import ChildProcess
 
-__all__ = ["main", "Child", "SystemRun", "parse_args"]
+__all__ = ["main", "SystemRun", "parse_args"]
 
 _LOG_TAIL = 12
 _ENGAGED = FLAGS["engaged"]
@@ -83,87 +82,6 @@ _START_SLACK_S = 10.0     # the launcher waits this much longer than the simulat
 # 8 s from SIGINT to the end of that wait and got SIGTERM at the old 8 s grace
 _STOP_GRACE_S = qos.FINAL_ACK_TIMEOUT_S + 8.0
 
-
-@dataclass
-class Child:
-    """One child process and its log."""
-
-    name: str
-    cmd: list[str]
-    log_path: Path
-    proc: subprocess.Popen | None = None
-    expected_exit: bool = False
-    nice: int = 0
-    stop_sent: bool = False
-    _log: object = field(default=None, repr=False)
-
-    def start(self, env: dict) -> None:
-        self.log_path.parent.mkdir(parents=True, exist_ok=True)
-        nice = self.nice
-        self._log = open(self.log_path, "w", encoding="utf-8")
-        self._log.write("$ " + " ".join(self.cmd) + "\n")
-        self._log.flush()
-        self.proc = subprocess.Popen(self.cmd, env=env, stdout=self._log, stderr=subprocess.STDOUT,
-                                     stdin=subprocess.DEVNULL, start_new_session=True,
-                                     preexec_fn=(lambda: _renice(nice)) if nice else None)
-
-    @property
-    def running(self) -> bool:
-        return self.proc is not None and self.proc.poll() is None
-
-    @property
-    def returncode(self):
-        return None if self.proc is None else self.proc.poll()
-
-    def signal(self, sig) -> None:
-        if self.running:
-            try:
-                self.proc.send_signal(sig)
-            except ProcessLookupError:
-                pass
-
-    def stop(self, timeout: float = _STOP_GRACE_S) -> int | None:
-        """SIGINT, then SIGTERM, then SIGKILL, until the process has exited."""
-        if self.proc is None:
-            return None
-        for sig, wait in ((signal.SIGINT, timeout), (signal.SIGTERM, 3.0), (signal.SIGKILL, 3.0)):
-            if not self.running:
-                break
-            self.stop_sent = True
-            self.signal(sig)
-            try:
-                self.proc.wait(timeout=wait)
-            except subprocess.TimeoutExpired:
-                continue
-        self.close_log()
-        return self.returncode
-
-    def close_log(self) -> None:
-        if self._log is not None and not self._log.closed:
-            self._log.close()
-
-    def tail(self, n: int = _LOG_TAIL) -> list[str]:
-        try:
-            lines = self.log_path.read_text(encoding="utf-8", errors="replace").splitlines()
-        except OSError:
-            return []
-        return lines[-n:]
-
-    def last_errors(self, n: int = _LOG_TAIL) -> list[str]:
-        """The last log lines, from the first error/traceback among them if any."""
-        lines = self.tail(200)
-        for i, line in enumerate(lines):
-            if "Traceback" in line or "[ERROR]" in line or "error:" in line.lower():
-                return lines[i:][-n:]
-        return lines[-n:]
-
-
-def _renice(nice: int) -> None:
-    """In the child before exec: change the niceness if permitted (else leave it)."""
-    try:
-        os.nice(nice)
-    except OSError:
-        pass
 
 
 class _Monitor:
@@ -376,12 +294,12 @@ class SystemRun:
         self.sim_stats_file = out / "arm_sim_stats.json"
         py = sys.executable
         params = ["--params-file", str(Path(args.params).resolve())] if args.params else []
-        self.children: dict[str, Child] = {}
+        self.children: dict[str, ChildProcess] = {}
         if not args.no_record:
-            self.children["recorder"] = Child("recorder", [
+            self.children["recorder"] = ChildProcess("recorder", [
                 py, "-m", "ftc_tools.recorder", "--bag", str(self.bag)], out / "logs" / "recorder.log",
-                nice=int(args.recorder_nice))
-        self.children["arm_sim"] = Child("arm_sim", [
+                nice=int(args.recorder_nice), header=True)
+        self.children["arm_sim"] = ChildProcess("arm_sim", [
             py, "-m", "arm_sim.node", "--ros-args", *params,
             "-p", f"clock:={'lockstep' if args.lockstep else 'realtime'}",
             "-p", f"duration:={float(args.duration)}",
@@ -389,11 +307,12 @@ class SystemRun:
             "-p", f"wait_for_controller:={float(args.start_timeout)}",
             # the JointState readers state 0 must reach: the controller's and the recorder's
             "-p", f"wait_for_readers:={1 if args.no_record else 2}",
-            "-p", "wait_for_start:=true"], out / "logs" / "arm_sim.log")
+            "-p", "wait_for_start:=true"], out / "logs" / "arm_sim.log", header=True)
         ctl = [py, "-m", "ftc_controller.node", "--ros-args", *params]
         if args.preset:
             ctl += ["-p", f"preset:={args.preset}"]
-        self.children["ftc_controller"] = Child("ftc_controller", ctl, out / "logs" / "ftc_controller.log")
+        self.children["ftc_controller"] = ChildProcess(
+            "ftc_controller", ctl, out / "logs" / "ftc_controller.log", header=True)
         self.stop_requested: str | None = None
         self.failed: dict | None = None
         self.monitor: _Monitor | None = None
@@ -406,9 +325,9 @@ class SystemRun:
             self.stop_requested = why
 
     # -- start-up ---------------------------------------------------------------------------------
-    def _died(self) -> Child | None:
+    def _died(self) -> ChildProcess | None:
         for c in self.children.values():
-            if c.proc is not None and not c.running and not c.expected_exit:
+            if c.proc is not None and not c.alive() and not c.expected_exit:
                 return c
         return None
 
@@ -424,7 +343,7 @@ class SystemRun:
             if time.monotonic() - t0 > timeout:
                 self.failed = {"node": what, "exit_code": None,
                                "error": f"{what} not up after {timeout:g} s",
-                               "last_lines": self.children[what].tail() if what in self.children else []}
+                               "last_lines": self.children[what].tail(_LOG_TAIL) if what in self.children else []}
                 return False
             self.monitor.spin(0.05)
         return True
@@ -437,7 +356,7 @@ class SystemRun:
             return True
         return False
 
-    def _fail(self, child: Child) -> None:
+    def _fail(self, child: ChildProcess) -> None:
         if self.failed is None:
             self.failed = {"node": child.name, "exit_code": child.returncode,
                            "error": f"{child.name} exited with code {child.returncode}",
@@ -515,7 +434,7 @@ class SystemRun:
         sim = self.children["arm_sim"]
         while self.stop_requested is None:
             self.monitor.spin(0.1)
-            if not sim.running:
+            if not sim.alive():
                 if self._sim_done():
                     self.request_stop("duration")
                 else:
@@ -545,9 +464,9 @@ class SystemRun:
         codes = {}
         for name in ("arm_sim", "ftc_controller"):
             c = self.children[name]
-            if c.running:
+            if c.alive():
                 c.expected_exit = True
-                codes[name] = c.stop()
+                codes[name] = c.stop(timeout=_STOP_GRACE_S, term_grace=3.0, kill_grace=3.0)
             else:
                 codes[name] = c.returncode
                 c.close_log()
@@ -558,9 +477,9 @@ class SystemRun:
             r = self.children["recorder"]
             if self.monitor is not None:
                 self.monitor.spin(0.2)
-            if r.running:
+            if r.alive():
                 r.expected_exit = True
-                codes["recorder"] = r.stop(timeout=20.0)
+                codes["recorder"] = r.stop(timeout=20.0, term_grace=3.0, kill_grace=3.0)
             else:
                 codes["recorder"] = r.returncode
                 r.close_log()
@@ -622,7 +541,7 @@ def main(argv=None) -> int:
             print("\n[start_system] stopping (again to force) ...", flush=True)
         else:  # a second Ctrl-C: no more waiting for clean exits
             for c in run.children.values():
-                c.signal(signal.SIGKILL if c.stop_sent else signal.SIGTERM)
+                c.send(signal.SIGKILL if c.stop_sent else signal.SIGTERM)
 
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     codes = {}

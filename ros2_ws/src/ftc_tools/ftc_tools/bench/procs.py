@@ -13,47 +13,21 @@ computed after the fact.
 
 from __future__ import annotations
 
-import json
 import os
 import re
-import signal
-import subprocess
 import sys
 import time
 from pathlib import Path
 
+# START_TIMEOUT_S, param_text and ros_args are this module's API (the studies use them)
+from ftc_runtime.child import START_TIMEOUT_S, ChildProcess, param_text, ros_args  # noqa: F401
+
 __all__ = ["NodeProcess", "ProcessMeter", "system_env", "release_env", "ros_args", "param_text",
            "simulator", "controller", "recorder", "log_records"]
 
-#: start-up of a node (python, rclpy, numpy, pybullet imports) on a loaded 2-core machine
-START_TIMEOUT_S = 60.0
 
 _LOG_LINE = re.compile(r"^\[(?P<level>[A-Z]+)\] \[(?P<stamp>\d+\.\d+)\] \[(?P<logger>[^\]]+)\]: "
                        r"(?P<text>.*)$")
-
-
-def param_text(value) -> str:
-    """``value`` as the YAML text of ``-p name:=value``."""
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, str):
-        return json.dumps(value)
-    if isinstance(value, (list, tuple)):
-        return "[" + ", ".join(json.dumps(v) if isinstance(v, str) else param_text(v)
-                               for v in value) + "]"
-    if isinstance(value, float):
-        return repr(value)
-    return str(value)
-
-
-def ros_args(params: dict | None = None, params_file=None) -> list[str]:
-    """``--ros-args [--params-file F] -p name:=value ...``."""
-    out = ["--ros-args"]
-    if params_file is not None:
-        out += ["--params-file", str(params_file)]
-    for name, value in (params or {}).items():
-        out += ["-p", f"{name}:={param_text(value)}"]
-    return out
 
 
 def system_env(base: dict | None = None) -> dict:
@@ -89,88 +63,14 @@ def log_records(text: str, contains: str = "") -> list[tuple[float, str, str]]:
     return out
 
 
-class NodeProcess:
-    """One node in a child process, its output in ``log_path`` (started at once)."""
+class NodeProcess(ChildProcess):
+    """One node in a child process (``ftc_runtime.child``), its output in ``log_path``, started
+    at once."""
 
     def __init__(self, name: str, argv: list[str], log_path: Path, env: dict):
-        self.name = name
-        self.argv = list(argv)
-        self.log_path = Path(log_path)
-        self.log_path.parent.mkdir(parents=True, exist_ok=True)
-        self._log = open(self.log_path, "w", encoding="utf-8")
-        self.started_at = time.monotonic()
-        self.proc = subprocess.Popen(self.argv, env=env, stdout=self._log, stderr=subprocess.STDOUT,
-                                     stdin=subprocess.DEVNULL)
-
-    @property
-    def pid(self) -> int:
-        return self.proc.pid
-
-    def alive(self) -> bool:
-        return self.proc.poll() is None
-
-    @property
-    def returncode(self):
-        return self.proc.poll()
-
-    def log(self) -> str:
-        if not self._log.closed:
-            self._log.flush()
-        try:
-            return self.log_path.read_text(encoding="utf-8", errors="replace")
-        except OSError:
-            return ""
-
-    def wait_for_log(self, text: str, timeout: float = START_TIMEOUT_S) -> bool:
-        """True once ``text`` is in the log; False after ``timeout`` or if the process exited."""
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            if text in self.log():
-                return True
-            if not self.alive():
-                return text in self.log()
-            time.sleep(0.05)
-        return False
-
-    def send(self, sig) -> None:
-        if self.alive():
-            try:
-                self.proc.send_signal(sig)
-            except ProcessLookupError:
-                pass
-
-    def kill(self) -> int:
-        """SIGKILL, wait, return the exit code (-9)."""
-        self.send(signal.SIGKILL)
-        code = self.proc.wait(timeout=30)
-        self._log.flush()
-        return code
-
-    def wait(self, timeout: float) -> int | None:
-        try:
-            return self.proc.wait(timeout=timeout)
-        except subprocess.TimeoutExpired:
-            return None
-
-    def stop(self, sig=signal.SIGINT, timeout: float = 20.0) -> int:
-        """``sig``, then SIGTERM, then SIGKILL, until the process has exited; its exit code."""
-        for s, wait in ((sig, timeout), (signal.SIGTERM, 5.0), (signal.SIGKILL, 10.0)):
-            if not self.alive():
-                break
-            self.send(s)
-            self.wait(wait)
-        code = self.proc.wait(timeout=10)
-        self.close()
-        return code
-
-    def close(self) -> None:
-        if self.alive():
-            self.kill()
-        if not self._log.closed:
-            self._log.close()
-
-    def __repr__(self) -> str:
-        return f"NodeProcess({self.name!r}, pid={self.pid}, rc={self.returncode})"
+        super().__init__(name, argv, log_path)
+        self.argv = self.cmd
+        self.start(env)
 
 
 def simulator(env: dict, log_dir, *, log_name: str = "arm_sim.log", **params) -> NodeProcess:
