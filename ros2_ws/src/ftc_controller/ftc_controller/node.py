@@ -24,7 +24,7 @@ Topics (``ftc_msgs_py.names``; QoS ``ftc_msgs_py.qos``):
   (``sim_time_source: joint_states``) the stamp of the latest state, set on
   the watch timer and before each parameter request, with no ``/clock``
   subscription; ``sim_time_source: clock`` subscribes ``/clock``
-  (serialised, :meth:`ControllerNode._take_over_clock_topic`).
+  (serialised, :mod:`ftc_controller.sim_time`).
 
 Event-driven: the subscription callback validates, steps and publishes
 (no timer, no queue: the lowest latency). A wall-clock timer (10 Hz) only
@@ -40,21 +40,24 @@ Run: ``ftc_controller [--ros-args --params-file config/ftc_controller.yaml]``.
 
 from __future__ import annotations
 
-import json
-import math
 import sys
 import time
 
 import numpy as np
 
 from ftc_msgs_py import names, qos
-from ftc_msgs_py.cdr import Float64ArrayWire, JointStateReader, read_clock
-from ftc_msgs_py.convert import JointStateError, joint_state_arrays, stamp_to_sec
+from ftc_msgs_py.cdr import Float64ArrayWire, JointStateReader
+from ftc_msgs_py.convert import JointStateError
 from ftc_msgs_py.layouts import DIAGNOSTICS
 from ftc_runtime.runner import NodeApp
 
+from .joint_input import state_from_message
 from .loop import DROPPED, NOT_ENGAGED, STEPPED, ControlLoop
+from .param_events import ParameterAnnouncer
+from .reports import (classify_drop, final_summary, gap_text, params_changed_texts, state_reports,
+                      stats_document, stats_json)
 from .settings import Settings, build_settings
+from .sim_time import SimTimeSource
 
 __all__ = ["ControllerNode", "main", "classify_drop"]
 
@@ -63,16 +66,6 @@ _WATCH_PERIOD = 0.1
 #: main(): seconds per executor call (measured with ftc_tools.bench.spin_cost; a signal ends
 #: the slice within ftc_runtime.runner.STOP_POLL_S)
 _SPIN_SLICE = 1.0
-
-
-def classify_drop(error: JointStateError) -> str:
-    """The ``dropped`` counter key of a ``JointStateError`` (from its message)."""
-    text = str(error)
-    for prefix, reason in (("duplicated", "duplicated_joint"), ("missing", "missing_joint"),
-                           ("unknown", "unknown_joint"), ("non-finite", "non_finite")):
-        if text.startswith(prefix):
-            return reason
-    return "wrong_length"
 
 
 class ControllerNode(NodeApp):
@@ -96,10 +89,9 @@ class ControllerNode(NodeApp):
                          start_parameter_services=False)
         self.log = self.node.get_logger()
         # before the declarations turn use_sim_time on: no /clock subscription until the
-        # gate knows sim_time_source (_apply_sim_time_source below)
+        # gate knows sim_time_source (sim_time.apply below)
         self.gate = None
-        self._ros_time = None
-        self._take_over_clock_topic()
+        self.sim_time = SimTimeSource(self.node, self._sim_time_source, lambda: self.loop.last_t)
         values = params.declare_all(self.node)
         signals = values.pop("__signals__")
         settings = build_settings(values, signals=signals)
@@ -117,8 +109,8 @@ class ControllerNode(NodeApp):
         self._throttle: dict = {}
 
         self.gate = params.ParameterGate(self.node, values, settings, on_accept=self._on_params,
-                                         state=self._latest_state, before_set=self._sync_sim_time)
-        self._apply_sim_time_source()
+                                         state=self._latest_state, before_set=self.sim_time.sync)
+        self.sim_time.apply()
         self._param_service = params.AtomicParameterService(self.node, self.gate)
 
         # publishers keep a deep history so a reliable reader that stalled (a starved
@@ -147,7 +139,7 @@ class ControllerNode(NodeApp):
                                                  raw=True)
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._ticks = 0
-        self._announced_to = 0
+        self._announcer = ParameterAnnouncer(self.node)
         self.timer = self.node.create_timer(_WATCH_PERIOD, self._on_watch, clock=self._wall)
         self.log.info(
             f"ready: law {values['law']}, preset {values['preset']}, joints {list(settings.joints)}, "
@@ -163,29 +155,13 @@ class ControllerNode(NodeApp):
         if started_ns is None:
             started_ns = time.perf_counter_ns()
         loop = self.loop
-        joints = loop.settings.joints
-        pos, vel, name = msg.position, msg.velocity, msg.name
-        # fast path: the names exactly in the order of ``joints`` (what the simulator and
-        # joint_state_broadcaster send), lengths right, every value finite; anything else
-        # (another order, missing, extra, duplicated, non-finite) goes through convert
-        if (len(name) == len(joints) and len(pos) == len(joints) and len(vel) == len(joints)
-                and tuple(name) == joints and all(map(math.isfinite, pos))
-                and all(map(math.isfinite, vel))):
-            t = stamp_to_sec(msg.header.stamp)
-            q, dq = list(pos), list(vel)          # the loop steps on plain floats
-            effort = msg.effort          # the applied torque (option applied_torque; the loop checks it)
-            effort = list(effort) if len(effort) == len(joints) else None
-        else:
-            try:
-                t, q, dq = joint_state_arrays(msg, joints)
-            except JointStateError as exc:
-                reason = classify_drop(exc)
-                loop.drop(reason)
-                self._say(reason, f"dropping a JointState: {exc}", warn=True)
-                return DROPPED
-            # the names are now known complete and unique: the effort follows them
-            effort = ([msg.effort[list(name).index(j)] for j in joints]
-                      if len(msg.effort) == len(name) else None)
+        try:
+            t, q, dq, effort = state_from_message(msg, loop.settings.joints)
+        except JointStateError as exc:
+            reason = classify_drop(exc)
+            loop.drop(reason)
+            self._say(reason, f"dropping a JointState: {exc}", warn=True)
+            return DROPPED
         status = loop.on_state(t, q, dq, time.monotonic(), started_ns, effort)
         self._last_q, self._last_dq = q, dq
         return status
@@ -215,149 +191,21 @@ class ControllerNode(NodeApp):
             started = time.perf_counter_ns()
         self._publish(self.compute(msg, started))
 
-    def _say_gap(self) -> None:
-        """Say the stale episode the loop just counted (:attr:`ControlLoop.gap`), every one.
-
-        Found by the watch, the input has stopped; found at a state, it came
-        after a gap (a starved peer or process) and engages afresh. Episodes
-        are at least ``stale_timeout`` apart, so this is not throttled.
-        """
-        (gap, t), self.loop.gap = self.loop.gap, None
-        head = (f"{names.TOPIC_JOINT_STATES} stale: nothing for {gap:.3f} s (stale_timeout "
-                f"{self.loop.settings.stale_timeout:g} s)")
-        if t is None:
-            self.log.warning(f"{head}; stopped publishing commands. The next state "
-                             "re-initialises the estimates (W_hat, xi, zeta, a_d) before engaging")
-        else:
-            self.log.warning(f"{head} before the state at t = {t:.4f} s: the estimates (W_hat, "
-                             "xi, zeta, a_d) start again from it")
-
     def _publish(self, status: str) -> None:
         loop = self.loop
         if loop.gap is not None:
-            self._say_gap()
-        if loop.restart is not None:
-            (before, now), loop.restart = loop.restart, None
-            self._say("restart", f"{names.TOPIC_JOINT_STATES} went back in time from t = {before:.4f} s "
-                      f"to t = {now:.4f} s: the source restarted (e.g. the simulator's ~/reset); "
-                      "the estimates (W_hat, xi, zeta, a_d) start again from this state", warn=True)
+            self.log.warning(gap_text(loop))
         if status == STEPPED:
             self._send_cmd(self._cmd.wire())
             self._send_diag(self._diag.wire())
-            if loop.violation is not None:
-                self._say("violation", f"constraint violation while engaged at t = "
-                          f"{loop.last_t:.4f} s: {loop.violation}; still publishing (the mapped "
-                          "law pushes back; margins floored and counted)", warn=True)
         elif status == NOT_ENGAGED:
             self._send_diag(self._diag.wire())
-            self._say("not_engaged", f"not engaged at t = {loop.last_t:.4f} s: {loop.outside}; "
-                      "no command until the state is inside its position and velocity bounds "
-                      "(Assumption 1)", warn=True)
-        elif loop.last_drop in ("time_backwards", "repeated_stamp"):
-            d = loop.counters["dropped"]
-            self._say("time", f"dropping a JointState whose stamp does not advance past "
-                      f"t = {loop.last_t:.6f} s ({d['time_backwards']} backwards, "
-                      f"{d['repeated_stamp']} repeated so far)", warn=True)
-        elif loop.last_drop == "nonfinite_torque":
-            self._say("nonfinite", "the law gave a non-finite torque: command dropped, "
-                      "re-initialising at the next state", warn=True)
-
-    # -- sim time (use_sim_time) -------------------------------------------------------------
-
-    def _take_over_clock_topic(self) -> None:
-        """Own rclpy's ``TimeSource`` subscription of ``/clock`` (see :meth:`_apply_sim_time_source`).
-
-        With ``use_sim_time`` rclpy subscribes ``/clock`` (1 kHz from the
-        simulator) with a callback that builds the Python ``Clock`` message,
-        then a ``Time``, then sets every attached clock: about 12 % of the
-        node's per-cycle CPU in ``ftc_tools.bench.callback_cost``, and a second
-        wake-up of the node per step. Here the time source's subscribe method
-        is replaced on this instance by one that subscribes only when
-        ``sim_time_source`` is ``clock``, and then ``raw=True``, reading the
-        stamp from the CDR bytes (:meth:`_on_clock_raw`; same topic, QoS and
-        effect as rclpy's). Toggling ``use_sim_time`` keeps working through
-        rclpy's own setter, which calls it. rclpy internals (7.1.6): if they
-        are not there, rclpy's subscription stays (the ``clock`` behaviour).
-        """
-        ts = getattr(self.node, "_time_source", None)
-        if ts is None or not all(hasattr(ts, a) for a in (
-                "_clock_sub", "_associated_clocks", "_last_time_set", "_subscribe_to_clock_topic",
-                "ros_time_is_active")):
-            return
-        from rclpy.clock import ClockType
-        from rclpy.qos import QoSProfile, ReliabilityPolicy
-        from rclpy.time import Time
-        from rclpy.time_source import CLOCK_TOPIC
-        from rosgraph_msgs.msg import Clock as ClockMsg
-
-        self._ros_time = (Time, ClockType.ROS_TIME, ClockMsg, ts)
-
-        def subscribe_raw():
-            if ts._clock_sub is None and self._sim_time_source() == "clock":
-                ts._clock_sub = self.node.create_subscription(
-                    ClockMsg, CLOCK_TOPIC, self._on_clock_raw,
-                    QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT), raw=True)
-
-        ts._subscribe_to_clock_topic = subscribe_raw
-        if ts._clock_sub is not None:                   # use_sim_time already: drop rclpy's
-            self.node.destroy_subscription(ts._clock_sub)
-            ts._clock_sub = None
-            subscribe_raw()
+        for key, text in state_reports(loop, status):
+            self._say(key, text, warn=True)
 
     def _sim_time_source(self) -> str | None:
         """``sim_time_source`` as accepted (``None`` while the parameters are being declared)."""
         return None if self.gate is None else self.gate.values["sim_time_source"]
-
-    def _apply_sim_time_source(self) -> None:
-        """Subscribe ``/clock`` or not, as ``use_sim_time`` and ``sim_time_source`` say."""
-        if self._ros_time is None:
-            return
-        ts = self._ros_time[3]
-        if self._sim_time_source() == "clock":
-            if ts.ros_time_is_active:
-                ts._subscribe_to_clock_topic()
-            return
-        if ts._clock_sub is not None:
-            self.node.destroy_subscription(ts._clock_sub)
-            ts._clock_sub = None
-        self._sync_sim_time()
-
-    def _sync_sim_time(self) -> None:
-        """``sim_time_source: joint_states``: set the ROS clock to the latest state's stamp.
-
-        Called by the 10 Hz watch timer and by the parameter gate before every
-        request (not per step: a ``Time`` and the override cost microseconds
-        of the 50 us step budget), so the clock lags the states by at most
-        0.1 s between those and a ``ParameterEvent`` (stamped by rclpy from
-        this clock) carries the sim time of the last state the node stepped
-        on. Set whether or not ``use_sim_time`` is on (without it the clock
-        reads the system time and ignores the override), so turning it on
-        reads the last state's time at once. Before the first state the
-        clock reads 0, rclpy's "not set yet".
-        """
-        if self._ros_time is None or self._sim_time_source() != "joint_states":
-            return
-        t = self.loop.last_t
-        if t is None:
-            return
-        self._set_ros_time(0, round(t * 1e9))
-
-    def _on_clock_raw(self, raw: bytes) -> None:
-        """``TimeSource.clock_callback`` on the serialised ``rosgraph_msgs/Clock``."""
-        stamp = read_clock(raw)
-        if stamp is None:                               # another encoding: let rclpy read it
-            clock = self._deserialize(raw, self._ros_time[2]).clock
-            stamp = clock.sec, clock.nanosec
-        sec, nanosec = stamp
-        self._set_ros_time(sec, nanosec)
-
-    def _set_ros_time(self, sec: int, nanosec: int) -> None:
-        """What rclpy's ``TimeSource.clock_callback`` does with a time: every attached clock reads it."""
-        Time, ros_time, _msg_type, ts = self._ros_time
-        t = Time(seconds=sec, nanoseconds=nanosec, clock_type=ros_time)
-        ts._last_time_set = t
-        for clock in ts._associated_clocks:
-            clock.set_ros_time_override(t)
 
     def _latest_state(self):
         q, dq = self._last_q, self._last_dq
@@ -369,64 +217,32 @@ class ControllerNode(NodeApp):
     def _on_params(self, settings: Settings, changes: dict, rbf_changed: bool) -> None:
         resets = self.loop.set_settings(settings)       # one reference assignment
         if "sim_time_source" in changes:
-            self._apply_sim_time_source()
+            self.sim_time.apply()
         self._param_changes += 1
-        text = ", ".join(f"{k}: {_short(a)} -> {_short(b)}" for k, (a, b) in sorted(changes.items()))
         self._last_change = {"wall_time": time.time(), "changed": sorted(changes),
                              "rbf_reset": bool(rbf_changed and resets)}
-        self.log.info(f"parameters changed ({text}); effective at the next step")
-        if rbf_changed:
-            self.log.warning(f"RBF layout changed ({settings.law.rbf.size} neurons): the weights "
-                             "W_hat are reset to zero at the next step")
+        info, warn = params_changed_texts(settings, changes, rbf_changed)
+        self.log.info(info)
+        if warn:
+            self.log.warning(warn)
 
     # -- wall-clock watch: staleness and stats -----------------------------------------------
 
-    def _announce_parameters(self) -> None:
-        """Publish every parameter as one ``ParameterEvent`` when a new reader appears.
-
-        rclpy announces the declarations once, inside the constructor, before
-        DDS has matched any reader of ``/parameter_events``, so a recorder never
-        sees them. Re-announcing them (as ``new_parameters``) whenever the
-        number of readers grows puts the full initial set in every bag; the
-        replay (``ftc_tools.replay``) starts from it.
-        """
-        pub = getattr(self.node, "_parameter_event_publisher", None)
-        if pub is None:
-            return
-        readers = pub.get_subscription_count()
-        if readers <= self._announced_to:
-            self._announced_to = min(self._announced_to, readers)
-            return
-        from rcl_interfaces.msg import ParameterEvent
-
-        event = ParameterEvent()
-        event.stamp = self.node.get_clock().now().to_msg()
-        event.node = self.node.get_fully_qualified_name()
-        event.new_parameters = [p.to_parameter_msg()
-                                for p in self.node.get_parameters_by_prefix("").values()]
-        pub.publish(event)
-        self._announced_to = readers
-
     def _on_watch(self) -> None:
-        self._sync_sim_time()
-        self._announce_parameters()
+        self.sim_time.sync()
+        self._announcer.tick()
         if self.loop.check_stale(time.monotonic()):
-            self._say_gap()
+            self.log.warning(gap_text(self.loop))
         self._ticks += 1
         if self._ticks % round(_STATS_PERIOD / _WATCH_PERIOD) == 0:
             self.publish_stats()
 
     def stats(self, *, final: bool = False) -> dict:
-        out = {"node": names.NODE_CONTROLLER, "wall_time": round(time.time(), 3)}
-        out.update(self.loop.stats())
-        v = self.gate.values
-        out.update({"law": v["law"], "preset": v["preset"], "param_changes": self._param_changes,
-                    "last_param_change": self._last_change, "final": final})
-        return out
+        return stats_document(self.loop, self.gate.values, self._param_changes, self._last_change,
+                              final=final)
 
     def publish_stats(self, *, final: bool = False) -> None:
-        self._stats_msg.data = json.dumps(self.stats(final=final), allow_nan=False,
-                                          default=_json_default)
+        self._stats_msg.data = stats_json(self.stats(final=final))
         self.pub_stats.publish(self._stats_msg)
 
     # -- logging -----------------------------------------------------------------------------
@@ -444,11 +260,7 @@ class ControllerNode(NodeApp):
 
     def finish(self) -> None:
         """Log and publish the final stats."""
-        final = self.stats(final=True)
-        self.log.info("final stats: " + json.dumps(
-            {k: final[k] for k in ("received", "stepped", "dropped_total", "not_engaged",
-                                   "saturations", "floors", "violations", "stale_events",
-                                   "engagements", "step_us")}, default=_json_default))
+        self.log.info(final_summary(self.stats(final=True)))
         self.publish_stats(final=True)
 
     def reliable_publishers(self) -> dict:
@@ -458,19 +270,6 @@ class ControllerNode(NodeApp):
 
     def destroy(self) -> None:
         self.node.destroy_node()
-
-
-def _short(v) -> str:
-    s = repr(v)
-    return s if len(s) <= 60 else s[:57] + "..."
-
-
-def _json_default(o):
-    if isinstance(o, (np.floating, np.integer)):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    return str(o)
 
 
 def _build(context, _stop):

@@ -1,0 +1,119 @@
+"""What the controller node says: its log texts and its stats document (ROS-free).
+
+The node (:mod:`ftc_controller.node`) only logs and publishes these; the
+texts are built from :class:`ftc_controller.loop.ControlLoop`'s state
+after a step (its ``gap``, ``restart``, ``violation``, ``outside`` and
+``last_drop``), the stats from its counters and the accepted parameters.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+
+import numpy as np
+
+from ftc_msgs_py import names
+
+from .loop import NOT_ENGAGED, STEPPED
+
+__all__ = ["classify_drop", "gap_text", "state_reports", "params_changed_texts",
+           "stats_document", "stats_json", "final_summary"]
+
+_FINAL_KEYS = ("received", "stepped", "dropped_total", "not_engaged", "saturations", "floors",
+               "violations", "stale_events", "engagements", "step_us")
+
+
+def classify_drop(error) -> str:
+    """The ``dropped`` counter key of a ``JointStateError`` (from its message)."""
+    text = str(error)
+    for prefix, reason in (("duplicated", "duplicated_joint"), ("missing", "missing_joint"),
+                           ("unknown", "unknown_joint"), ("non-finite", "non_finite")):
+        if text.startswith(prefix):
+            return reason
+    return "wrong_length"
+
+
+def gap_text(loop) -> str:
+    """The stale episode the loop just counted (:attr:`ControlLoop.gap`, consumed), every one.
+
+    Found by the watch, the input has stopped; found at a state, it came
+    after a gap (a starved peer or process) and engages afresh. Episodes
+    are at least ``stale_timeout`` apart, so this is not throttled.
+    """
+    (gap, t), loop.gap = loop.gap, None
+    head = (f"{names.TOPIC_JOINT_STATES} stale: nothing for {gap:.3f} s (stale_timeout "
+            f"{loop.settings.stale_timeout:g} s)")
+    if t is None:
+        return (f"{head}; stopped publishing commands. The next state re-initialises the "
+                "estimates (W_hat, xi, zeta, a_d) before engaging")
+    return (f"{head} before the state at t = {t:.4f} s: the estimates (W_hat, xi, zeta, a_d) "
+            "start again from it")
+
+
+def state_reports(loop, status: str) -> list[tuple[str, str]]:
+    """``(throttle key, warning)`` for what the state just stepped on showed (``restart`` consumed)."""
+    out = []
+    if loop.restart is not None:
+        (before, now), loop.restart = loop.restart, None
+        out.append(("restart", f"{names.TOPIC_JOINT_STATES} went back in time from t = "
+                    f"{before:.4f} s to t = {now:.4f} s: the source restarted (e.g. the "
+                    "simulator's ~/reset); the estimates (W_hat, xi, zeta, a_d) start again "
+                    "from this state"))
+    if status == STEPPED:
+        if loop.violation is not None:
+            out.append(("violation", f"constraint violation while engaged at t = "
+                        f"{loop.last_t:.4f} s: {loop.violation}; still publishing (the mapped "
+                        "law pushes back; margins floored and counted)"))
+    elif status == NOT_ENGAGED:
+        out.append(("not_engaged", f"not engaged at t = {loop.last_t:.4f} s: {loop.outside}; "
+                    "no command until the state is inside its position and velocity bounds "
+                    "(Assumption 1)"))
+    elif loop.last_drop in ("time_backwards", "repeated_stamp"):
+        d = loop.counters["dropped"]
+        out.append(("time", f"dropping a JointState whose stamp does not advance past "
+                    f"t = {loop.last_t:.6f} s ({d['time_backwards']} backwards, "
+                    f"{d['repeated_stamp']} repeated so far)"))
+    elif loop.last_drop == "nonfinite_torque":
+        out.append(("nonfinite", "the law gave a non-finite torque: command dropped, "
+                    "re-initialising at the next state"))
+    return out
+
+
+def params_changed_texts(settings, changes: dict, rbf_changed: bool) -> tuple[str, str | None]:
+    """The info line of an accepted parameter change, and the warning of an RBF reset (or None)."""
+    text = ", ".join(f"{k}: {_short(a)} -> {_short(b)}" for k, (a, b) in sorted(changes.items()))
+    warn = (f"RBF layout changed ({settings.law.rbf.size} neurons): the weights W_hat are reset "
+            "to zero at the next step") if rbf_changed else None
+    return f"parameters changed ({text}); effective at the next step", warn
+
+
+def stats_document(loop, values: dict, param_changes: int, last_change, *, final: bool) -> dict:
+    """The JSON document of ``/ftc_controller/stats``: the loop's counters and the law in use."""
+    out = {"node": names.NODE_CONTROLLER, "wall_time": round(time.time(), 3)}
+    out.update(loop.stats())
+    out.update({"law": values["law"], "preset": values["preset"], "param_changes": param_changes,
+                "last_param_change": last_change, "final": final})
+    return out
+
+
+def stats_json(doc: dict) -> str:
+    return json.dumps(doc, allow_nan=False, default=_json_default)
+
+
+def final_summary(doc: dict) -> str:
+    """The log line of the final stats."""
+    return "final stats: " + json.dumps({k: doc[k] for k in _FINAL_KEYS}, default=_json_default)
+
+
+def _short(v) -> str:
+    s = repr(v)
+    return s if len(s) <= 60 else s[:57] + "..."
+
+
+def _json_default(o):
+    if isinstance(o, (np.floating, np.integer)):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    return str(o)
