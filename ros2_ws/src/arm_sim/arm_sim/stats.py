@@ -34,9 +34,12 @@ Keys of :meth:`RunStats.as_dict` (counts since the run started or was reset):
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import numpy as np
 
-__all__ = ["RunStats", "LATENCY_BIN_S", "LATENCY_BINS"]
+__all__ = ["RunStats", "LATENCY_BIN_S", "LATENCY_BINS", "write_stats_file"]
 
 #: Answer latencies go into a histogram (a snapshot then costs microseconds, not the
 #: milliseconds of a percentile over a long array, which would stall the stepping thread).
@@ -74,6 +77,23 @@ class RunStats:
         self._hist[:] = 0
         self._lat_n = 0
         self._lat_max = 0.0
+
+    def clip_command(self, data, limits) -> tuple:
+        """A valid command (finite, one value per joint) clipped to ``+-limits``, counted
+        (``commands``, ``saturated``, ``saturated_by_joint``)."""
+        tau = [float(x) for x in data]
+        clipped = False
+        for i, lim in enumerate(limits):
+            if tau[i] > lim:
+                tau[i], clipped = lim, True
+                self.saturated_by_joint[i] += 1
+            elif tau[i] < -lim:
+                tau[i], clipped = -lim, True
+                self.saturated_by_joint[i] += 1
+        if clipped:
+            self.saturated += 1
+        self.commands += 1
+        return tuple(tau)
 
     def add_latency(self, seconds: float) -> None:
         # a clock read before a lock can make a tiny negative sample: it belongs in bin 0
@@ -135,3 +155,10 @@ class RunStats:
             "resets": self.resets,
             "final": bool(final),
         }
+
+
+def write_stats_file(path, doc: dict) -> None:
+    """``doc`` as indented JSON in ``path`` (its folder created); ``OSError`` when it cannot."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
