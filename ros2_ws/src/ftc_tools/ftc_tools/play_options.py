@@ -136,24 +136,22 @@ def parse_remaps(rules) -> dict:
 
 # --- command line ----------------------------------------------------------------------------
 
-def _positive(text: str) -> float:
+def _number(text: str, ok, must: str) -> float:
     try:
         v = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not (math.isfinite(v) and v > 0):
-        raise argparse.ArgumentTypeError(f"{text!r} must be a positive number")
+    if not (math.isfinite(v) and ok(v)):
+        raise argparse.ArgumentTypeError(f"{text!r} must be {must}")
     return v
+
+
+def _positive(text: str) -> float:
+    return _number(text, lambda v: v > 0, "a positive number")
 
 
 def _non_negative(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not (math.isfinite(v) and v >= 0):
-        raise argparse.ArgumentTypeError(f"{text!r} must be >= 0")
-    return v
+    return _number(text, lambda v: v >= 0, ">= 0")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
