@@ -157,7 +157,8 @@ class JointStateWire:
     def fill(self, t: float, q, dq, effort) -> bytes:
         """The serialised JointState at sim time ``t`` (``stamp_of`` rounding)."""
         buf = self._buf
-        _I32U32.pack_into(buf, self._stamp, *divmod(int(round(t * 1e9)), 1_000_000_000))
+        sec, nsec = divmod(int(round(t * 1e9)), 1_000_000_000)
+        _I32U32.pack_into(buf, self._stamp, sec, nsec)
         pack, offs, n = self._pack, self._offsets, self._n
         for j in range(n):
             pack(buf, offs[j], q[j])
@@ -173,7 +174,8 @@ class ClockWire:
         self._buf = bytearray(encode_clock(0, 0))
 
     def fill(self, t: float) -> bytes:
-        _I32U32.pack_into(self._buf, _ORIGIN, *divmod(int(round(t * 1e9)), 1_000_000_000))
+        sec, nsec = divmod(int(round(t * 1e9)), 1_000_000_000)
+        _I32U32.pack_into(self._buf, _ORIGIN, sec, nsec)
         return bytes(self._buf)
 
 
