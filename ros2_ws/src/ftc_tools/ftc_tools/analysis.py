@@ -1,8 +1,9 @@
 """Analysis of a recorded run from its bag alone.
 
-:func:`analyze` reads a bag (:mod:`ftc_tools.bag_reader`; a bag cut short by
-a killed recorder and one without ``metadata.yaml`` read too, the latter
-gets its metadata rebuilt) and returns a report:
+:func:`analyze` takes the run's record (``ftc_tools.run_record.read_run``:
+the bag read once; a bag cut short by a killed recorder and one without
+``metadata.yaml`` read too, the latter gets its metadata rebuilt), or a
+bag's path, read into one, and returns a report:
 
 - ``metrics``: the contract's metrics (system.md "JSON metrics") of the
   controller's trace, rebuilt from the diagnostics topic and computed by
@@ -27,6 +28,8 @@ gets its metadata rebuilt) and returns a report:
 ``scripts/start_system.py`` both print :func:`format_summary` of the same
 report, so the two always agree on a bag. :func:`figures` draws Figures 3-8
 of the paper (``ftc_tools.figures.paper_figures``) from one or more bags.
+Nothing here reads a bag: every function takes the record (or the report
+made of it).
 """
 
 from __future__ import annotations
@@ -38,11 +41,11 @@ import numpy as np
 from ftc_msgs_py import names
 from ftc_msgs_py.layouts import FLAGS
 
-from . import bag_reader
+from .run_record import Diagnostics, JointStates, RunRecord, read_run
 
 __all__ = ["AnalysisError", "analyze", "summary", "format_summary", "compare_table", "figures",
-           "bag_trace", "loop_statistics", "violation_intervals", "label_of", "figures_dir_for",
-           "SUMMARY_KEYS"]
+           "loop_statistics", "violation_intervals", "parameter_events", "label_of",
+           "figures_dir_for", "SUMMARY_KEYS"]
 
 #: Keys of :func:`summary` beyond the metrics (system.md "JSON metrics", system summary).
 SUMMARY_KEYS = ("bag", "rate_hz", "late_steps", "latency_us", "dropped")
@@ -54,18 +57,6 @@ class AnalysisError(RuntimeError):
 
 
 # --- the trace ---------------------------------------------------------------------------------
-
-def bag_trace(bag: bag_reader.Bag) -> dict:
-    """The controller's trace (diagnostics labels) plus ``floored`` from its flags."""
-    diag = bag.topic(names.TOPIC_DIAGNOSTICS)
-    if diag is None or diag.count == 0:
-        return {}
-    trace = bag_reader.trace_from_diagnostics(diag)
-    if "flags" in trace and "floored" not in trace:
-        flags = np.nan_to_num(trace["flags"]).astype(np.int64)
-        trace["floored"] = (flags & FLAGS["margin_floored"]) != 0
-    return trace
-
 
 def violation_intervals(trace: dict) -> dict:
     """Per bound, the intervals ``[t_start, t_end]`` with the state on or outside it.
@@ -115,20 +106,18 @@ def _percentiles_us(x_ns: np.ndarray) -> dict:
             "max": float(np.max(us)), "n": int(us.size)}
 
 
-def _last_stats(bag: bag_reader.Bag, topic: str) -> dict | None:
-    records = bag_reader.stats_records(bag.topic(topic))
+def _last_stats(records: list[dict]) -> dict | None:
     if not records:
         return None
     finals = [r for r in records if r.get("final")]
-    return (finals or records)[-1]
+    return dict((finals or records)[-1])   # a copy: the report's, the record stays as read
 
 
-def loop_statistics(bag: bag_reader.Bag) -> dict:
+def loop_statistics(run: RunRecord) -> dict:
     """Rate, gaps, latency, unanswered and dropped messages of the control loop."""
-    js = bag.topic(names.TOPIC_JOINT_STATES)
-    cmd = bag.topic(names.TOPIC_COMMANDS)
-    sim = _last_stats(bag, names.TOPIC_SIM_STATS)
-    ctl = _last_stats(bag, names.TOPIC_CONTROLLER_STATS)
+    js, cmd, diag = run.joint_states, run.commands, run.diagnostics
+    sim = _last_stats(run.sim_stats)
+    ctl = _last_stats(run.controller_stats)
     out: dict = {"joint_states": 0, "commands": 0 if cmd is None else cmd.count,
                  "sim_stats": sim, "controller_stats": ctl}
     if js is None or js.count == 0:
@@ -137,7 +126,7 @@ def loop_statistics(bag: bag_reader.Bag) -> dict:
                    max_receive_gap_ms=None, receive_gaps_over_5ms=0)
         return out
     log = js.log_time
-    stamp = js.fields["stamp"]
+    stamp = js.stamp
     n = js.count
     out["joint_states"] = n
     wall = (int(log[-1]) - int(log[0])) * 1e-9
@@ -162,7 +151,7 @@ def loop_statistics(bag: bag_reader.Bag) -> dict:
     out["receive_gaps_over_5ms"] = int(np.sum(dlog > 5.0))
 
     c = cmd.log_time if cmd is not None else np.zeros(0, dtype=np.int64)
-    js_index = _answered_states(bag, js, c)
+    js_index = _answered_states(js, diag, c)
     answered = js_index >= 0
     paired = np.flatnonzero(answered)
     latency = c[js_index[paired]] - log[paired] if paired.size else np.zeros(0, dtype=np.int64)
@@ -187,18 +176,17 @@ def loop_statistics(bag: bag_reader.Bag) -> dict:
         out["late_steps_source"] = "JointState receive intervals > 1.5 dt"
     if sim and "steps" in sim:
         out["not_recorded"] = max(0, int(sim["steps"]) + 1 - n)
-    diag = bag.topic(names.TOPIC_DIAGNOSTICS)
     if diag is not None and diag.count:
-        trace = bag_reader.trace_from_diagnostics(diag)
+        trace = run.trace
         if "compute_us" in trace:
             cu = trace["compute_us"][np.isfinite(trace["compute_us"])]
             if cu.size:
                 out["compute_us"] = {"p50": float(np.percentile(cu, 50)),
                                      "p99": float(np.percentile(cu, 99)), "max": float(np.max(cu))}
-        out["resets"] = bag_reader.diagnostics_resets(diag)
+        out["resets"] = diag.resets
         # how far behind the newest state the controller answers: states newer than the one a
         # diagnostics message is about, already received when that message was
-        t_diag = bag_reader._diag_times(diag)
+        t_diag = diag.t
         newest = np.searchsorted(log, diag.log_time, side="right") - 1
         ok = newest >= 0
         if dt > 0 and np.any(ok):
@@ -211,13 +199,6 @@ def loop_statistics(bag: bag_reader.Bag) -> dict:
 
 
 _PAIRING = ["diagnostics"]
-
-
-def _diag_field(diag: bag_reader.TopicData, name: str) -> np.ndarray | None:
-    for label, size, stride in diag.fields.get("dims") or []:
-        if label == name and size == 1:
-            return diag.fields["data"][:, stride]
-    return None
 
 
 def _align(c: np.ndarray, ld: np.ndarray) -> np.ndarray:
@@ -249,7 +230,7 @@ def _align(c: np.ndarray, ld: np.ndarray) -> np.ndarray:
     return out
 
 
-def _answered_states(bag: bag_reader.Bag, js: bag_reader.TopicData, c: np.ndarray) -> np.ndarray:
+def _answered_states(js: JointStates, diag: Diagnostics | None, c: np.ndarray) -> np.ndarray:
     """For each JointState, the index of the command that answers it, or -1.
 
     Command ``i`` answers the state whose stamp is the ``t`` of its stepped
@@ -262,18 +243,17 @@ def _answered_states(bag: bag_reader.Bag, js: bag_reader.TopicData, c: np.ndarra
     log = js.log_time
     n = js.count
     out = np.full(n, -1, dtype=np.int64)
-    diag = bag.topic(names.TOPIC_DIAGNOSTICS)
-    t = bag_reader._diag_times(diag) if diag is not None and diag.count else None
+    t = diag.t if diag is not None and diag.count else None
     if t is not None and c.size:
         ld = diag.log_time
-        flags = _diag_field(diag, "flags")
+        flags = diag.flags
         if flags is not None:
             engaged = (np.nan_to_num(flags).astype(np.int64) & FLAGS["engaged"]) != 0
             t, ld = t[engaged], ld[engaged]
         _PAIRING[0] = "diagnostics"
         j = _align(c, ld)
         by_stamp: dict[int, list[int]] = {}
-        for i, key in enumerate(np.rint(js.fields["stamp"] * 1e9).astype(np.int64).tolist()):
+        for i, key in enumerate(np.rint(js.stamp * 1e9).astype(np.int64).tolist()):
             by_stamp.setdefault(key, []).append(i)
         stamps = np.rint(t * 1e9).astype(np.int64)
         for ci in np.flatnonzero(j >= 0).tolist():
@@ -294,24 +274,24 @@ def _answered_states(bag: bag_reader.Bag, js: bag_reader.TopicData, c: np.ndarra
     return out
 
 
-def _sim_time_of(bag: bag_reader.Bag, log_times: np.ndarray) -> np.ndarray:
-    js = bag.topic(names.TOPIC_JOINT_STATES)
+def _sim_time_of(js: JointStates | None, log_times: np.ndarray) -> np.ndarray:
     if js is None or js.count < 2:
         return np.full(log_times.shape, np.nan)
-    t = np.interp(log_times.astype(float), js.log_time.astype(float), js.fields["stamp"],
+    t = np.interp(log_times.astype(float), js.log_time.astype(float), js.stamp,
                   left=np.nan, right=np.nan)
     return t
 
 
-def parameter_events(bag: bag_reader.Bag) -> list[dict]:
-    """Parameter events with the sim time (interpolated from JointStates) of their receipt."""
-    changes = bag_reader.parameter_changes(bag.topic(names.TOPIC_PARAMETER_EVENTS))
+def parameter_events(run: RunRecord) -> list[dict]:
+    """Parameter events with the sim time (interpolated from JointStates) of their receipt.
+
+    New dicts (``t_sim`` added): the record's events are left as read.
+    """
+    changes = run.parameter_events
     if not changes:
         return []
-    t = _sim_time_of(bag, np.array([c["log_time"] for c in changes], dtype=np.int64))
-    for c, ts in zip(changes, t):
-        c["t_sim"] = None if not np.isfinite(ts) else float(ts)
-    return changes
+    t = _sim_time_of(run.joint_states, np.array([c["log_time"] for c in changes], dtype=np.int64))
+    return [{**c, "t_sim": None if not np.isfinite(ts) else float(ts)} for c, ts in zip(changes, t)]
 
 
 def _controller_setting(params: list[dict], name: str, stats: dict | None = None):
@@ -327,29 +307,25 @@ def _controller_setting(params: list[dict], name: str, stats: dict | None = None
 
 # --- the report --------------------------------------------------------------------------------
 
-def analyze(path, *, rebuild_metadata: bool = True, tau_rated=None) -> dict:
-    """The report of one bag (see the module doc).
+def analyze(run, *, rebuild_metadata: bool = True, tau_rated=None) -> dict:
+    """The report of one run (see the module doc).
 
-    ``rebuild_metadata``: write ``metadata.yaml`` when the bag has none
-    (the counts of what the file holds).
+    ``run``: a :class:`~ftc_tools.run_record.RunRecord`, or the path of a bag,
+    read once with ``read_run(path, rebuild_metadata=...)`` (``rebuild_metadata``:
+    write ``metadata.yaml`` when the bag has none, the counts of what the file
+    holds). The report keeps the record as ``_run``.
     """
     from arm_scenario.metrics import TAU_RATED, summarize
 
-    path = Path(path)
-    rebuilt = None
-    if rebuild_metadata and path.is_dir() and not (path / "metadata.yaml").is_file():
-        try:
-            rebuilt = bag_reader.rebuild_metadata(path)
-        except (bag_reader.BagReadError, OSError):
-            rebuilt = None
-    bag = bag_reader.open_bag(path)
-    trace = bag_trace(bag)
+    if not isinstance(run, RunRecord):
+        run = read_run(run, rebuild_metadata=rebuild_metadata)
+    trace = run.trace
     report: dict = {
-        "bag": str(bag.dir),
-        "truncated": bag.truncated,
-        "damage": bag.damage,
-        "metadata": bag.metadata_source if rebuilt is None else "rebuilt",
-        "topics": bag.counts(),
+        "bag": run.bag,
+        "truncated": run.truncated,
+        "damage": list(run.damage),
+        "metadata": run.metadata_source,
+        "topics": dict(run.topics),
         "trace_steps": int(trace["t"].size) if trace else 0,
     }
     if trace and trace["t"].size:
@@ -357,8 +333,8 @@ def analyze(path, *, rebuild_metadata: bool = True, tau_rated=None) -> dict:
     else:
         report["metrics"] = None
     report["violations"] = violation_intervals(trace) if trace else {}
-    report["loop"] = loop_statistics(bag)
-    params = parameter_events(bag)
+    report["loop"] = loop_statistics(run)
+    params = parameter_events(run)
     report["parameters"] = params
     report["retunes"] = [p for p in params if p["kind"] == "changed"]
     ctl = report["loop"].get("controller_stats")
@@ -367,6 +343,7 @@ def analyze(path, *, rebuild_metadata: bool = True, tau_rated=None) -> dict:
     sim = report["loop"].get("sim_stats") or {}
     report["clock"] = sim.get("clock")
     report["_trace"] = trace
+    report["_run"] = run
     return report
 
 

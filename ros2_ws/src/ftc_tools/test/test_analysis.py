@@ -206,3 +206,60 @@ def test_analyze_bag_cli_says_what_is_wrong_with_a_bad_bag(tmp_path):
     out = subprocess.run([sys.executable, str(ROOT / "scripts" / "analyze_bag.py"), str(tmp_path / "nodiag")],
                          capture_output=True, text=True, timeout=60)
     assert out.returncode == 1 and "no controller diagnostics" in out.stderr
+
+
+def _same(a, b) -> bool:
+    """Equal as JSON (NaN equal to NaN)."""
+    return json.dumps(a, sort_keys=True, default=float) == json.dumps(b, sort_keys=True, default=float)
+
+
+def test_analysis_reads_the_bag_once_and_then_needs_nothing_but_the_run_record(tmp_path, monkeypatch):
+    import shutil
+
+    from _reads import count_passes
+    from ftc_tools.run_record import RunRecord, read_run
+
+    T = 800
+    path = tmp_path / "run" / "bag"
+    _write_run(path, _smooth_trace(T, violate=[(200, 210)]), latency_ns=np.full(T, 300_000),
+               skip={50}, retune_at=0.4,
+               sim_stats={"steps": T - 1, "late_steps": 1, "dropped": 0, "final": True, "clock": "lockstep"})
+    passes = count_passes(monkeypatch)
+    report = analysis.analyze(path)
+    assert len(passes) == 1
+    assert isinstance(report["_run"], RunRecord)
+    # a bag without metadata.yaml: rebuilt from the same pass
+    (path / "metadata.yaml").unlink()
+    rebuilt = analysis.analyze(path)
+    assert len(passes) == 2 and rebuilt["metadata"] == "rebuilt" and (path / "metadata.yaml").is_file()
+    assert _same(analysis.summary(rebuilt), analysis.summary(report))
+
+    record = read_run(path)
+    assert len(passes) == 3
+    shutil.rmtree(path)   # from here on there is no bag: everything comes from the record
+    again = analysis.analyze(record)
+    assert _same(analysis.summary(again), analysis.summary(report))
+    assert _same(again["loop"], report["loop"]) and _same(again["parameters"], report["parameters"])
+    assert analysis.format_summary(again) == analysis.format_summary(report)
+    assert again["metrics"]["violations"]["position"] == 10 and again["retunes"][0]["name"] == "k2"
+    # analysing a record leaves it as it was (the parameter events gain t_sim in the report only)
+    assert all("t_sim" not in e for e in record.parameter_events)
+    figs = analysis.figures({analysis.label_of(again): again}, tmp_path / "figs")
+    assert sorted(p.name for p in figs) == [f"fig{i}.png" for i in range(3, 9)]
+    assert len(passes) == 3
+
+
+def test_analyze_bag_cli_reads_each_bag_once_and_offers_the_replay(tmp_path, monkeypatch):
+    from _reads import count_passes
+    from ftc_tools import analyze_bag
+
+    for name in ("a", "b"):
+        _write_run(tmp_path / name / "bag", _smooth_trace(300), latency_ns=np.full(300, 200_000))
+    passes = count_passes(monkeypatch)
+    code = analyze_bag.main([str(tmp_path / "a" / "bag"), "--compare", str(tmp_path / "b" / "bag"),
+                             "--no-figures", "--json", str(tmp_path / "ab.json")])
+    assert code == 0
+    assert sorted(p.parent.parent.name for p in passes) == ["a", "b"]
+    out = subprocess.run([sys.executable, str(ROOT / "scripts" / "analyze_bag.py"), "--help"],
+                         capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0 and "--replay-controller" in out.stdout and "--set NAME=VALUE" in out.stdout

@@ -14,6 +14,7 @@ import yaml
 from _rosbag2_schema import check_metadata
 from ftc_msgs_py import names
 from ftc_tools import analysis, bag_reader
+from ftc_tools.run_record import read_run
 
 pytestmark = pytest.mark.ros
 
@@ -88,7 +89,7 @@ def _check_bag_against_run(out: Path):
     sim = json.loads((out / "arm_sim_stats.json").read_text())
     js = b.topic(names.TOPIC_JOINT_STATES)
     first = round(js.fields["stamp"][0] * 1000)
-    missing = analysis.loop_statistics(b)["missing_steps"]
+    missing = analysis.loop_statistics(read_run(bag, rebuild_metadata=False))["missing_steps"]
     assert js.count + missing + first == sim["steps"] + 1, (js.count, missing, first, sim["steps"])
     clock = b.topic(names.TOPIC_CLOCK).fields["stamp"]
     assert round((clock[-1] - clock[0]) * 1000) + 1 >= counts[names.TOPIC_CLOCK]
