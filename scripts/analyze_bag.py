@@ -22,8 +22,4 @@ _bootstrap.ensure()
 from ftc_tools.analyze_bag import main  # noqa: E402
 
 if __name__ == "__main__":
-    if "--replay-controller" in sys.argv[1:]:
-        from ftc_tools.replay import main as replay_main
-
-        sys.exit(replay_main(sys.argv[1:]))
     sys.exit(main(sys.argv[1:]))

@@ -5,10 +5,13 @@ bound with their times, loop statistics, parameter changes) from the bag
 alone, writes Figures 3-8 of the paper next to the bag (``--out`` elsewhere)
 and, with ``--json``, the summary as JSON (system.md "JSON metrics" keys,
 plus ``loop`` and ``parameters``). ``--compare BAG2`` adds a side-by-side
-table of both bags and overlaid figures. A bag cut short (killed recorder)
-is read up to its last complete chunk; a bag without ``metadata.yaml`` gets
-one rebuilt. Exit codes: 0 done, 1 no controller diagnostics in a bag,
-2 no readable bag.
+table of both bags and overlaid figures. ``--replay-controller [--params
+FILE] [--set NAME=VALUE ...]`` re-runs the controller's law on the recorded
+joint states instead (``ftc_tools.replay``). Each bag is read once into a
+run record (``ftc_tools.run_record``). A bag cut short (killed recorder) is
+read up to its last complete chunk; a bag without ``metadata.yaml`` gets one
+rebuilt. Exit codes: 0 done, 1 no controller diagnostics in a bag, 2 no
+readable bag (the replay: 1 for whatever it cannot replay).
 """
 
 from __future__ import annotations
@@ -18,7 +21,8 @@ import json
 import sys
 from pathlib import Path
 
-from . import analysis, bag_reader
+from . import analysis, bag_reader, replay
+from .run_record import read_run
 
 __all__ = ["main", "report_json"]
 
@@ -46,12 +50,21 @@ def main(argv=None) -> int:
     parser.add_argument("--json", metavar="FILE", help="write the summary as JSON to FILE")
     parser.add_argument("--compare", metavar="BAG2", help="a second bag: side-by-side table, overlaid figures")
     parser.add_argument("--no-figures", action="store_true", help="do not draw the figures")
+    replay.add_arguments(parser)
     args = parser.parse_args(argv)
+    if args.replay_controller:
+        if args.compare:
+            parser.error("--compare does not go with --replay-controller")
+        return replay.run(args)
+    given = [o for o, v in (("--params", args.params), ("--set", args.set_params),
+                            ("--replay-out", args.replay_out), ("--replay-json", args.replay_json)) if v]
+    if given:
+        parser.error(f"{', '.join(given)} only go with --replay-controller")
 
     try:
-        reports = [analysis.analyze(args.bag)]
+        reports = [analysis.analyze(read_run(args.bag))]
         if args.compare:
-            reports.append(analysis.analyze(args.compare))
+            reports.append(analysis.analyze(read_run(args.compare)))
     except bag_reader.BagReadError as exc:
         print(f"analyze_bag: {exc}", file=sys.stderr)
         return 2

@@ -63,6 +63,7 @@ from ftc_msgs_py import names
 from ftc_msgs_py.layouts import FLAGS
 
 from . import bag_reader
+from .run_record import RunRecord, read_run
 
 __all__ = ["ReplayError", "Retune", "ParameterHistory", "ReplayInput", "ReplayPass", "ReplayResult",
            "recorded_parameters", "defaults_values", "load_overrides", "replay_input",
@@ -161,12 +162,12 @@ def defaults_values() -> tuple[dict, str, list]:
     return values, "defaults_file", notes
 
 
-def _events(data) -> list[tuple[int, float, list]]:
+def _events(changes: list[dict]) -> list[tuple[int, float, list]]:
     """The controller's events as ``(log_time, stamp, [change, ...])`` in receive order."""
     node = _controller_node()
     grouped: dict = {}
     order = []
-    for c in bag_reader.parameter_changes(data):
+    for c in changes:
         if c["node"] != node:
             continue
         key = (c["log_time"], c["stamp"])
@@ -177,10 +178,10 @@ def _events(data) -> list[tuple[int, float, list]]:
     return [(k[0], k[1], grouped[k]) for k in order]
 
 
-def recorded_parameters(bag: bag_reader.Bag) -> ParameterHistory:
-    """The controller's parameters as the bag records them (see the module doc)."""
+def recorded_parameters(run: RunRecord) -> ParameterHistory:
+    """The controller's parameters as the run's record holds them (see the module doc)."""
     defaults, dsource, dnotes = defaults_values()
-    events = _events(bag.topic(names.TOPIC_PARAMETER_EVENTS))
+    events = _events(run.parameter_events)
     declared: dict = {}
     retunes: list[Retune] = []
     notes: list[str] = []
@@ -203,14 +204,14 @@ def recorded_parameters(bag: bag_reader.Bag) -> ParameterHistory:
     if ignored:
         notes.append(f"ignored parameters the schema does not know: {sorted(ignored)}")
     if not declared:
-        why = ("the bag has no /parameter_events topic" if bag.topic(names.TOPIC_PARAMETER_EVENTS)
-               is None else f"/parameter_events holds no declarations of {_controller_node()}")
+        why = ("the bag has no /parameter_events topic" if names.TOPIC_PARAMETER_EVENTS
+               not in run.topics else f"/parameter_events holds no declarations of {_controller_node()}")
         notes.append(f"{why} (was the recorder started after the controller?): replaying with "
                      f"the defaults ({dsource.replace('_', ' ')}); the comparison is only right "
                      "if the run used them")
         notes += dnotes
         initial = dict(defaults)
-        hint = _stats_law_preset(bag)
+        hint = _stats_law_preset(run)
         if hint and any(initial.get(k) != v for k, v in hint.items()):
             initial.update(_schema().expand_request(initial, hint))
             notes.append(f"the controller's stats name {hint}: taken over the defaults (with the "
@@ -224,9 +225,9 @@ def recorded_parameters(bag: bag_reader.Bag) -> ParameterHistory:
                             retunes=retunes, notes=notes, declared=len(declared))
 
 
-def _stats_law_preset(bag: bag_reader.Bag) -> dict:
+def _stats_law_preset(run: RunRecord) -> dict:
     """``law`` and ``preset`` of the controller's first stats record (``{}`` if none)."""
-    records = bag_reader.stats_records(bag.topic(names.TOPIC_CONTROLLER_STATS))
+    records = run.controller_stats
     if not records:
         return {}
     first = records[0]
@@ -297,27 +298,26 @@ def _reorder(names_in_bag, joints):
                           f"controller's joints {list(joints)}") from None
 
 
-def replay_input(bag: bag_reader.Bag, history: ParameterHistory | None = None) -> ReplayInput:
+def replay_input(run: RunRecord, history: ParameterHistory | None = None) -> ReplayInput:
     """The steps to replay and the recorded answers (see the module doc)."""
     if history is None:
-        history = recorded_parameters(bag)
+        history = recorded_parameters(run)
     joints = tuple(history.initial["joints"])
     n = len(joints)
-    js = bag.topic(names.TOPIC_JOINT_STATES)
-    diag = bag.topic(names.TOPIC_DIAGNOSTICS)
+    js = run.joint_states
     notes: list[str] = []
     stamps = np.zeros(0)
     pos = vel = eff = np.zeros((0, n))
     if js is not None and js.count:
-        idx = _reorder(js.fields["names"], joints)
-        stamps = js.fields["stamp"]
-        pos, vel = js.fields["position"][:, idx], js.fields["velocity"][:, idx]
-        eff = js.fields["effort"]
+        idx = _reorder(js.names, joints)
+        stamps = js.stamp
+        pos, vel = js.position[:, idx], js.velocity[:, idx]
+        eff = js.effort
         eff = eff[:, idx] if eff.ndim == 2 and eff.shape[1] >= n else np.full(pos.shape, np.nan)
-    trace = bag_reader.trace_from_diagnostics(diag) if diag is not None and diag.count else {}
+    trace = run.trace
     if trace and "t" in trace and "flags" in trace:
         return _from_diagnostics(trace, stamps, pos, vel, eff, joints, history, notes)
-    return _from_commands(bag, stamps, pos, vel, eff, joints, history, notes)
+    return _from_commands(run, stamps, pos, vel, eff, joints, history, notes)
 
 
 def _from_diagnostics(trace, stamps, pos, vel, eff, joints, history, notes) -> ReplayInput:
@@ -359,12 +359,12 @@ def _from_diagnostics(trace, stamps, pos, vel, eff, joints, history, notes) -> R
                        history=history, from_diag=from_diag, notes=notes, effort=effort)
 
 
-def _from_commands(bag, stamps, pos, vel, eff, joints, history, notes) -> ReplayInput:
-    cmds = bag.topic(names.TOPIC_COMMANDS)
+def _from_commands(run: RunRecord, stamps, pos, vel, eff, joints, history, notes) -> ReplayInput:
+    cmds = run.commands
     if stamps.size == 0 or cmds is None or not cmds.count:
         raise ReplayError("the bag has neither the controller's diagnostics nor joint states and "
                           "commands to replay against")
-    tau = cmds.fields["data"]
+    tau = cmds.data
     m = min(stamps.size, tau.shape[0])
     notes.append(f"no diagnostics in the bag: the controller's engagement is unknown; stepping "
                  f"every JointState from the first and matching commands by order ({m} pairs)")
@@ -722,16 +722,23 @@ def _label(result: ReplayResult) -> str:
     return text + (", ..." if len(o) > 4 else "")
 
 
-def replay(bag_path, *, params_file=None, sets=(), overrides: dict | None = None) -> ReplayResult:
-    """The whole replay of the bag at ``bag_path`` (no figures; see :func:`write_figures`)."""
-    try:
-        bag = bag_reader.open_bag(bag_path)
-        bag.read()
-    except bag_reader.BagReadError as exc:
-        raise ReplayError(str(exc)) from None
+def replay(run, *, params_file=None, sets=(), overrides: dict | None = None) -> ReplayResult:
+    """The whole replay of a run (no figures; see :func:`write_figures`).
+
+    ``run``: its :class:`~ftc_tools.run_record.RunRecord`, or the path of its
+    bag, read once (``read_run``, no metadata written).
+    """
+    if isinstance(run, RunRecord):
+        bag_path = run.bag
+    else:
+        bag_path = run
+        try:
+            run = read_run(bag_path, rebuild_metadata=False)
+        except bag_reader.BagReadError as exc:
+            raise ReplayError(str(exc)) from None
     pinned = dict(overrides or {})
     pinned.update(load_overrides(params_file, sets))
-    inp = replay_input(bag)
+    inp = replay_input(run)
     reproduction = replay_pass(inp)
     check = _diff_stats(reproduction.trace["tau"], inp.recorded["tau"])
     if pinned:

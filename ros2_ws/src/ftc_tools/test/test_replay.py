@@ -216,13 +216,13 @@ def test_replay_without_declarations_falls_back_to_defaults_loudly(tmp_path):
 
 
 def test_replay_without_declarations_takes_law_and_preset_from_the_stats(tmp_path):
-    from ftc_tools import bag_reader
     from ftc_tools.replay import recorded_parameters
+    from ftc_tools.run_record import read_run
 
     path = tmp_path / "bag"
     make_run_bag(path, steps=20, retune_step=None, declare=False, stats={"law": "npcsc",
                                                                          "preset": "paper"})
-    hist = recorded_parameters(bag_reader.open_bag(path))
+    hist = recorded_parameters(read_run(path))
     assert hist.initial["law"] == "npcsc" and hist.initial["preset"] == "paper"
     assert any("stats" in n for n in hist.notes)
 
@@ -249,3 +249,31 @@ def test_replay_params_file_pins_its_values(run_bag, tmp_path):
     result = replay(path, params_file=f)
     assert result.replayed.overrides == {"k4": 3.0}
     assert min(result.comparison["difference"]["tau"]["max_abs"]) > 1e-3
+
+
+def test_replay_reads_the_bag_once_and_replays_a_run_record_without_it(run_bag, tmp_path, monkeypatch):
+    import shutil
+
+    from _reads import count_passes
+    from ftc_tools.analyze_bag import main as analyze_bag_main
+    from ftc_tools.replay import replay
+    from ftc_tools.run_record import read_run
+
+    path, info = run_bag
+    passes = count_passes(monkeypatch)
+    code = analyze_bag_main([str(path), "--replay-controller", "--set", "k2=9.0",
+                             "--replay-out", str(tmp_path / "out")])
+    assert code == 0 and len(passes) == 1
+    from_path = replay(path, sets=["k2=9.0"])
+    assert len(passes) == 2
+    copy = tmp_path / "bag"
+    shutil.copytree(path, copy)
+    record = read_run(copy)
+    shutil.rmtree(copy)   # no bag any more: the record is all the replay has
+    from_record = replay(record, sets=["k2=9.0"])
+    assert len(passes) == 3
+    assert from_record.bag == str(copy)
+    assert from_record.reproduction.switches == from_path.reproduction.switches == [300]
+    np.testing.assert_array_equal(from_record.replayed.trace["tau"], from_path.replayed.trace["tau"])
+    np.testing.assert_allclose(from_record.reproduction.trace["tau"], info["tau"], rtol=0, atol=1e-12)
+    assert from_record.comparison["metrics"] == from_path.comparison["metrics"]
