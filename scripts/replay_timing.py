@@ -21,8 +21,7 @@ _bootstrap.ensure()
 import dataclasses  # noqa: E402
 import math  # noqa: E402
 import numpy as np  # noqa: E402
-from ftc_tools import bag_reader, analysis  # noqa: E402
-from ftc_msgs_py import names  # noqa: E402
+from ftc_tools.run_record import read_run  # noqa: E402
 from ftc_controller.core.offline import plant_params, rk4_step  # noqa: E402
 from ftc_controller.core.law import make_config, init_state, step  # noqa: E402
 from ftc_controller.core.rbf import grid_layout  # noqa: E402
@@ -31,11 +30,11 @@ from arm_scenario import metrics  # noqa: E402
 
 
 def timing(bagdir):
-    bag = bag_reader.open_bag(bagdir)
-    js = bag.topic(names.TOPIC_JOINT_STATES).fields
-    tr = analysis.bag_trace(bag)
-    ts = np.round(np.asarray(js["stamp"]) / 1e-3).astype(int)       # state index of each JointState
-    eff = np.asarray(js["effort"])
+    run = read_run(bagdir, rebuild_metadata=False)
+    js = run.joint_states
+    tr = run.trace
+    ts = np.round(np.asarray(js.stamp) / 1e-3).astype(int)          # state index of each JointState
+    eff = np.asarray(js.effort)
     ans = np.round(tr["t"] / 1e-3).astype(int)                       # answered state indices
     tau = tr["tau"]
     # applied[k] = index into ans of the command applied over [k, k+1] (effort of state k+1), -1 = zero
