@@ -1,4 +1,4 @@
-"""Make every ``python scripts/<name>.py`` run inside the project's ``.venv``.
+"""Make every ``python scripts/<name>.py`` and ``python -m studies.<name>`` run inside ``.venv``.
 
 Each script starts with::
 
@@ -182,6 +182,13 @@ def ensure() -> None:
     ready = _venv_python().exists() and STAMP.exists() and STAMP.read_text() == _stamp_text()
     if not ready:
         _set_up(python)
-    script = os.path.abspath(sys.argv[0])
-    os.execv(str(_venv_python()), [str(_venv_python()), script, *sys.argv[1:]])
+    os.execv(str(_venv_python()), [str(_venv_python()), *_entry_argv(), *sys.argv[1:]])
+
+
+def _entry_argv() -> list[str]:
+    """How the caller was started: ``-m pkg.mod`` (``python -m studies.<name>``) or its file."""
+    spec = getattr(sys.modules.get("__main__"), "__spec__", None)
+    if spec is not None and spec.name and spec.name != "__main__":
+        return ["-m", spec.name]
+    return [os.path.abspath(sys.argv[0])]
 

@@ -18,7 +18,7 @@ a table at the end; ``--json`` writes system.md's keys (``controller_step_us``,
 ``bare_pingpong_us``, ``latency_ratio_p50``) plus ``machine``,
 ``recorder_msgs_per_s``, ``latency_ratio_p50_paired`` (the bag-paired latency
 over the floor) and every detail. The ping-pong runs before and after the
-loops (the machine's load drifts); the lower p50 of the two is the floor. The logic is ``ftc_tools.bench``.
+loops (the machine's load drifts); the lower p50 of the two is the floor. The logic is ``studies.bench``.
 """
 
 import sys
@@ -26,6 +26,7 @@ import sys
 import _bootstrap
 
 _bootstrap.ensure()
+sys.path.insert(0, str(_bootstrap.ROOT))  # the studies package: not installed
 
 import argparse  # noqa: E402
 import json  # noqa: E402
@@ -61,7 +62,7 @@ def main(argv: list[str]) -> int:
     if not a.seconds > 0:
         sys.stderr.write(f"bench.py: --seconds must be > 0 (got {a.seconds})\n")
         return 2
-    from ftc_tools.bench import measure, report
+    from studies.bench import measure, report
 
     try:
         params = measure.workload_params(a.preset, a.p)

@@ -26,8 +26,8 @@ import numpy as np
 import pytest
 
 from ftc_msgs_py import names
-from ftc_tools.bench import procs
-from ftc_tools.bench.probe import SystemProbe
+from studies.bench import procs
+from studies.bench.probe import SystemProbe
 
 ROOT = Path(__file__).resolve().parents[1]
 START = procs.START_TIMEOUT_S

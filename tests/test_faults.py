@@ -1,8 +1,8 @@
 """Fault injection on the running system: SIGKILL each node mid-run, see what the others do.
 
-Every node runs as a real process (``ftc_tools.bench.procs``) in the test's
+Every node runs as a real process (``studies.bench.procs``) in the test's
 own ROS domain (the ``ros_env`` fixture); a probe node in this process
-(``ftc_tools.bench.probe.SystemProbe``, its own rclpy context) records what
+(``studies.bench.probe.SystemProbe``, its own rclpy context) records what
 goes over the wire. No timing is asserted tighter than the nodes' own
 timeouts plus generous slack (the machine is shared): where a bound is in
 steps, it is counted on the simulator's own step grid (JointState stamps).
@@ -23,8 +23,8 @@ import numpy as np
 import pytest
 
 from ftc_msgs_py import names
-from ftc_tools.bench import procs
-from ftc_tools.bench.probe import SystemProbe
+from studies.bench import procs
+from studies.bench.probe import SystemProbe
 
 pytestmark = pytest.mark.ros
 
@@ -89,7 +89,7 @@ def _held_run(states: list[tuple]) -> tuple[int, int, tuple]:
 
 
 # The first controller runs the 1 kHz workload that keeps every bound (core option
-# tracking_map = false, scripts/bench_offline.py) with limits far away on both sides, so
+# tracking_map = false, studies/bench_offline.py) with limits far away on both sides, so
 # that successive commands differ and the simulator's held command shows as a run of
 # equal efforts.
 SMOOTH = {"tracking_map": False, "torque_limit": [1e4, 1e4]}

@@ -2,7 +2,7 @@
 
 Lockstep runs make the counts exact (each state waits for its answer); realtime
 runs only assert generous timing (the machine is shared: speed goals are
-benchmarks, arm_sim.bench).
+benchmarks, studies.bench.simulator).
 """
 
 import math

@@ -134,15 +134,3 @@ def test_delay_line_returns_zeros_first_then_the_torques_in_order():
     assert passthrough(x) is x
     with pytest.raises(ValueError, match="delay_steps"):
         offline.DelayLine(-1, zero)
-
-
-def test_computed_torque_pd_baseline_tracks_on_the_nominal_plant_and_suffers_from_delay():
-    # the baseline of scripts/robustness.py (core.baselines): with the controller's own model,
-    # no disturbance and no delay, computed torque cancels the dynamics and the PD error decays
-    from ftc_controller.core.baselines import simulate_pd
-
-    calm = offline.Batch(size=1, disturbance_scale=0.0)
-    ideal = simulate_pd(PAPER, calm, duration=0.5)[0]
-    late = simulate_pd(PAPER, offline.Batch(size=1, disturbance_scale=0.0, delay_steps=5), duration=0.5)[0]
-    disturbed = simulate_pd(PAPER, offline.Batch(size=1), duration=0.5)[0]
-    assert ideal["completed"] and ideal["IAE"] < disturbed["IAE"] and ideal["IAE"] < late["IAE"]

@@ -30,7 +30,7 @@ def test_robust_preset_keeps_every_bound_and_beats_the_targets_at_1khz(lc):
     m = _metrics(simulate(SCENARIO, lc=lc, preset="robust_1khz"))
     assert m["completed"] and m["steps"] == 20000
     assert m["violations"] == {"position": 0, "velocity": 0, "tracking": 0}
-    # measured 0.0747 / 0.0743 (python scripts/ablation.py --only robust_1khz); target 0.10
+    # measured 0.0747 / 0.0743 (python -m studies.ablation --only robust_1khz); target 0.10
     assert m["IAE"] <= 0.10
     # measured 0.00715 / 0.00712; target 0.012
     assert m["ISE"] <= 0.012

@@ -79,7 +79,7 @@ def latest_profile(topic: str):
 
     A controller starved for a few milliseconds must answer the newest
     JointState, not work through a backlog of old ones. Measured with
-    ``python -m ftc_tools.bench.queue_depth --repeats 3`` (docs/benchmarks.md):
+    ``python -m studies.bench.queue_depth --repeats 3`` (docs/benchmarks.md):
     depth 10 gave a standing backlog, paired latency p99 11-14 ms and bounds
     violated in 57-89 % of the steps; depth 1 gave p99 2-4 ms.
     """

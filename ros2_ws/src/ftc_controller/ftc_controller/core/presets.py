@@ -86,7 +86,7 @@ PRESETS = {
                   "k7": 1.0, "omega": 0.01, "gamma": 10.0, "p": 3.0 / 5.0, "eta": 10.0},
         "options": dict(OPTION_DEFAULTS),
     },
-    # issue 7, docs/robust_preset.md (scripts/ablation.py measures every change)
+    # issue 7, docs/robust_preset.md (studies/ablation.py measures every change)
     "robust_1khz": {
         "description": "the paper's law run at 1 kHz: every printed gain but the observer's (gamma "
                        "10 -> 100); rate-aware command filter (omega_rate 0.15), 1/Je capped at 3, torque "

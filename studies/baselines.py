@@ -1,4 +1,4 @@
-"""A computed-torque PD baseline for the robustness study (issue 7; ``scripts/robustness.py``).
+"""A computed-torque PD baseline for the robustness study (issue 7; ``studies/robustness.py``).
 
 Not the paper's: a textbook controller to compare the constrained laws with::
 
@@ -25,9 +25,9 @@ import dataclasses
 import numpy as np
 
 from arm_scenario import metrics as _metrics
-from .mapping import invert
+from ftc_controller.core.mapping import invert
 from arm_scenario.model import ArmModel, coriolis_matrix, gravity, mass_matrix
-from .offline import DelayLine, plant_params, plant_period
+from ftc_controller.core.offline import DelayLine, plant_params, plant_period
 from arm_scenario.signals import VectorSignal
 
 __all__ = ["computed_torque_pd", "simulate_pd"]

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Soak run: simulator, controller and recorder in realtime for minutes; memory and rate each second.
 
-    python scripts/soak.py [--minutes 10] [--out DIR] [--warmup 30] [--preset NAME] [-p NAME:=VALUE]
+    python -m studies.soak [--minutes 10] [--out DIR] [--warmup 30] [--preset NAME] [-p NAME:=VALUE]
 
 A fallen arm (the controller disengaged for ``--reset-after`` s) is reset, as
 an operator would, and counted. Pass: after the warm-up every process's
@@ -11,14 +11,15 @@ first minute's. Prints progress every 30 s and the verdict at the end;
 writes ``soak.csv`` (one row per second), ``soak.png`` (memory and rate
 against time), ``soak.json`` (verdict and final statistics) and the bag into
 ``--out`` (default ``runs/soak-<timestamp>/``). Exit 0 on pass, 1 on fail,
-2 on bad arguments. Not part of CI. The logic is ``ftc_tools.bench.soak``.
+2 on bad arguments. Not part of CI. The logic is ``studies.bench.soak``.
 """
 
 import sys
 
-import _bootstrap
+from studies._entry import enter_venv
 
-_bootstrap.ensure()
+if __name__ == "__main__":
+    enter_venv()
 
 import argparse  # noqa: E402
 import json  # noqa: E402
@@ -43,7 +44,7 @@ def main(argv: list[str]) -> int:
                          f"{a.warmup:g} s warm-up\n")
         return 2
     from ftc_msgs_py.paths import repo_root
-    from ftc_tools.bench import measure, report, soak
+    from studies.bench import measure, report, soak
 
     try:
         params = measure.workload_params(a.preset, a.p)
@@ -68,7 +69,7 @@ def main(argv: list[str]) -> int:
                          title=f"soak {a.minutes:g} min: {'PASS' if v['passed'] else 'FAIL'}")
     result["machine"] = machine
     result["load_average_at_end"] = [round(x, 2) for x in __import__("os").getloadavg()]
-    result["command"] = "python scripts/soak.py " + " ".join(argv)
+    result["command"] = "python -m studies.soak " + " ".join(argv)
     (out / "soak.json").write_text(json.dumps(result, indent=2, default=str) + "\n")
 
     table = []

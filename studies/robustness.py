@@ -1,8 +1,8 @@
 #!/usr/bin/env python3
 """Monte-Carlo robustness of the presets on the paper's scenario, offline (issue 7).
 
-    python scripts/robustness.py                          # 240 runs per controller, 20 s, lc = 0.5
-    python scripts/robustness.py --runs 400 --lc 1.0 --figure docs/figures/robustness_lc1.png
+    python -m studies.robustness                          # 240 runs per controller, 20 s, lc = 0.5
+    python -m studies.robustness --runs 400 --lc 1.0 --figure docs/figures/robustness_lc1.png
 
 Every controller sees the same draws (common random numbers, ``--seed``). Per run:
 
@@ -17,16 +17,17 @@ Every controller sees the same draws (common random numbers, ``--seed``). Per ru
 
 Controllers: ``robust_1khz``, ``paper`` (NPFTCSC as printed), ``npcsc`` (control_law.md
 section 6, gains of ``paper``) through ``core.offline.simulate`` (batched), and a computed-
-torque PD (``core.baselines``: nominal M, C and G, Kp = 100, Kd = 20; more model than
+torque PD (``studies.baselines``: nominal M, C and G, Kp = 100, Kd = 20; more model than
 Assumption 3 allows, and no knowledge of the bounds). Prints a markdown table (violation rate
 with a 95 % Wilson interval, per bound; IAE quantiles) and draws a figure.
 """
 
 import sys
 
-import _bootstrap
+from studies._entry import enter_venv
 
-_bootstrap.ensure()
+if __name__ == "__main__":
+    enter_venv()
 
 import argparse  # noqa: E402
 import json  # noqa: E402
@@ -109,7 +110,7 @@ def _progress(label):
 
 def run_controller(name, scenario, D, *, lc, duration, seed, gains=None):
     """Metrics (list of dicts, in draw order) of one controller over every draw."""
-    from ftc_controller.core.baselines import simulate_pd
+    from studies.baselines import simulate_pd
     from ftc_controller.core.offline import Batch, simulate
 
     n = len(D["q0"])
@@ -236,7 +237,7 @@ def main(argv: list[str]) -> int:
     results = {nm: run_controller(nm, scenario, D, lc=args.lc, duration=args.duration, seed=args.seed, gains=gains)
                for nm in names}
     dur = args.duration if args.duration is not None else scenario.duration
-    head = (f"<!-- python scripts/robustness.py {' '.join(argv)} : {args.runs} runs per controller, {dur:g} s, "
+    head = (f"<!-- python -m studies.robustness {' '.join(argv)} : {args.runs} runs per controller, {dur:g} s, "
             f"nominal lc = {args.lc:g} m, seed {args.seed}, {time.perf_counter() - started:.0f} s wall -->")
     print(head)
     print(table(results, D))

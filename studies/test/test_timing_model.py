@@ -1,4 +1,4 @@
-"""core.timing_model: the realtime loop's timing on the offline plant.
+"""studies.timing_model: the realtime loop's timing on the offline plant.
 
 References: ``core.offline.simulate`` / ``Batch(delay_steps=d)`` (the same plant, RK4 and
 disturbance; the model must reproduce them where the timing is theirs, to 1e-12: the law's
@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from ftc_controller.core import offline
-from ftc_controller.core import timing_model as tm
+from studies import timing_model as tm
 from arm_scenario.scenario import default_scenario_path, load_scenario
 
 DT = 1e-3

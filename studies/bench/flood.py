@@ -1,6 +1,6 @@
 """The load of the recorder throughput measurement: the system's messages at rising rates.
 
-``python -m ftc_tools.bench.flood --rates 1000,2000,4000 --seconds 2 [--gap 1]``
+``python -m studies.bench.flood --rates 1000,2000,4000 --seconds 2 [--gap 1]``
 
 Per tick it publishes what the running system publishes per control step,
 with the system's types and QoS: ``/clock``, ``/joint_states``,
@@ -54,7 +54,7 @@ def _wait(deadline: float) -> None:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m ftc_tools.bench.flood",
+    ap = argparse.ArgumentParser(prog="python -m studies.bench.flood",
                                  description=__doc__.split("\n\n")[0])
     ap.add_argument("--rates", default="1000,2000,4000", help="ticks per second of each phase")
     ap.add_argument("--seconds", type=float, default=2.0, help="length of each phase")

@@ -1,6 +1,6 @@
 """Experiment: the controller's ``/joint_states`` queue depth against the loop's latency.
 
-    python -m ftc_tools.bench.queue_depth [--depths 1,10] [--repeats 3] [--seconds 10]
+    python -m studies.bench.queue_depth [--depths 1,10] [--repeats 3] [--seconds 10]
                                           [--json FILE]
 
 Runs the recorded closed loop (:func:`.measure.closed_loop_recorded`) per
@@ -27,7 +27,7 @@ __all__ = ["main"]
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m ftc_tools.bench.queue_depth",
+    ap = argparse.ArgumentParser(prog="python -m studies.bench.queue_depth",
                                  description=__doc__.split("\n\n")[0])
     ap.add_argument("--depths", default="1,10")
     ap.add_argument("--seconds", type=float, default=10.0)

@@ -1,4 +1,4 @@
-"""Benchmarks of the simulator node: ``python -m arm_sim.bench {realtime,lockstep} ...``.
+"""Benchmarks of the simulator node: ``python -m studies.bench.simulator {realtime,lockstep} ...``.
 
 ``realtime``: the node (alone, or with ``--echo`` the echo controller below attached)
 for ``--duration`` s at 1 kHz; prints the achieved rate, late steps (> 0.5 ms past the
@@ -6,7 +6,7 @@ deadline) and the CPU of each process (psutil, sampled over the run, start-up
 excluded) as JSON. ``--priority`` is the node's ``realtime_priority`` (default 50).
 
 ``lockstep``: the node in lockstep against a minimal echo controller process
-(``python -m arm_sim.bench echo``: answers every JointState with a PD torque from
+(``python -m studies.bench.simulator echo``: answers every JointState with a PD torque from
 its callback), or with ``--controller ftc`` the real ``ftc_controller`` node
 (preset ``robust_1khz``), for
 ``--duration`` s of sim time; prints steps per wall second and the real-time
@@ -25,6 +25,8 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+from .procs import ProcessMeter
 
 __all__ = ["main", "run_realtime", "run_lockstep", "echo_main"]
 
@@ -45,32 +47,6 @@ def _wait_for_text(path: Path, text: str, timeout: float) -> None:
     raise TimeoutError(f"{text!r} not in {path} after {timeout} s")
 
 
-class _CpuMeter:
-    """CPU share of one process over an interval, sampled (survives the process exiting)."""
-
-    def __init__(self, pid: int):
-        import psutil
-
-        self._p = psutil.Process(pid)
-        self.first = self.last = None
-
-    def sample(self) -> None:
-        try:
-            t = self._p.cpu_times()
-        except Exception:  # noqa: BLE001 - the process has exited: keep the last sample
-            return
-        s = (time.monotonic(), t.user + t.system)
-        if self.first is None:
-            self.first = s
-        self.last = s
-
-    @property
-    def pct(self) -> float | None:
-        if self.first is None or self.last is None or self.last[0] <= self.first[0]:
-            return None
-        return round(100.0 * (self.last[1] - self.first[1]) / (self.last[0] - self.first[0]), 1)
-
-
 def _env() -> dict:
     from ftc_msgs_py.dds import claim_free_domain
 
@@ -89,7 +65,7 @@ def _sim_args(params: dict) -> list[str]:
 
 
 def _run_measured(procs: dict, tmp: Path, stats_path: Path, duration: float) -> dict:
-    meters = {name: _CpuMeter(p.pid) for name, (p, _) in procs.items()}
+    meters = {name: ProcessMeter(p.pid) for name, (p, _) in procs.items()}
     sim = procs["arm_sim"][0]
     deadline = time.monotonic() + duration + 60.0
     while sim.poll() is None and time.monotonic() < deadline:
@@ -100,7 +76,8 @@ def _run_measured(procs: dict, tmp: Path, stats_path: Path, duration: float) -> 
         sim.terminate()
     sim.wait(timeout=15)
     stats = json.loads(stats_path.read_text())
-    return {"stats": stats, "cpu_pct": {name: m.pct for name, m in meters.items()}}
+    cpu = {name: m.cpu_pct() for name, m in meters.items()}
+    return {"stats": stats, "cpu_pct": {name: None if v is None else round(v, 1) for name, v in cpu.items()}}
 
 
 def run_realtime(duration: float = 20.0, *, priority: int = 50, echo: bool = False) -> dict:
@@ -112,7 +89,7 @@ def run_realtime(duration: float = 20.0, *, priority: int = 50, echo: bool = Fal
         log_path = tmp / "sim.log"
         procs = {}
         if echo:
-            procs["echo"] = _start([sys.executable, "-m", "arm_sim.bench", "echo"], env,
+            procs["echo"] = _start([sys.executable, "-m", "studies.bench.simulator", "echo"], env,
                                    tmp / "echo.log")
         params = {"clock": "realtime", "duration": float(duration),
                   "wait_for_controller": 30.0 if echo else 0.0,
@@ -146,7 +123,7 @@ def _stop_all(procs: dict) -> None:
 
 #: Controllers the lockstep benchmark can run against.
 CONTROLLERS = {
-    "echo": ["-m", "arm_sim.bench", "echo"],
+    "echo": ["-m", "studies.bench.simulator", "echo"],
     # the real controller node with the preset that tracks at 1 kHz: under the printed
     # 'paper' preset the arm leaves its bounds, the controller stops answering and every
     # step then waits lockstep_timeout

@@ -1,6 +1,6 @@
 """Benchmark of the controller step: the node's whole callback minus DDS, in process.
 
-``python -m ftc_controller.bench [--steps N] [--json FILE] [--profile] [--paced]``
+``python -m studies.bench.controller_step [--steps N] [--json FILE] [--profile] [--paced]``
 
 Times the node's ``/joint_states`` callback on the serialised message, as
 the running node takes it (``ControllerNode._on_joint_state_raw``: read the
@@ -24,7 +24,7 @@ the machine's load average (the numbers are only as quiet as the machine).
 ``--paced``: one step per 1 ms deadline, as in the running system, instead of
 back to back. The same code then costs about three times as much on this
 machine (caches and the CPU go cold in the idle time between messages: the
-measurement of ``ftc_tools.bench.callback_cost``); the goal of issue 5 is on
+measurement of ``studies.bench.callback_cost``); the goal of issue 5 is on
 the back-to-back figure.
 :func:`controller_step_us` is the function ``scripts/bench.py`` can call.
 """
@@ -70,9 +70,9 @@ def controller_step_us(steps: int = 20000, warmup: int = 1000, *, profile: bool 
 
     from ftc_msgs_py.convert import joint_state_arrays, make_joint_state, sec_to_stamp
 
-    from .core.law import init_state, step
-    from .loop import STEPPED
-    from .node import ControllerNode
+    from ftc_controller.core.law import init_state, step
+    from ftc_controller.loop import STEPPED
+    from ftc_controller.node import ControllerNode
 
     ctx = Context()
     args = ["--ros-args"]
@@ -166,7 +166,7 @@ def controller_step_us(steps: int = 20000, warmup: int = 1000, *, profile: bool 
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m ftc_controller.bench", description=__doc__.split("\n")[0])
+    ap = argparse.ArgumentParser(prog="python -m studies.bench.controller_step", description=__doc__.split("\n")[0])
     ap.add_argument("--steps", type=int, default=20000)
     ap.add_argument("--warmup", type=int, default=1000)
     ap.add_argument("--json", default=None, help="also write the result to this file")

@@ -1,6 +1,6 @@
 """Micro-benchmark: the controller node's whole per-message CPU, DDS included, in one process.
 
-    python -m ftc_tools.bench.callback_cost [--cycles N] [--repeats R] [--spin until|once]
+    python -m studies.bench.callback_cost [--cycles N] [--repeats R] [--spin until|once]
                                             [--diag-reader] [--json FILE]
 
 The real :class:`ftc_controller.node.ControllerNode` (``use_sim_time``, the
@@ -185,7 +185,7 @@ def measure(cycles: int = 5000, repeats: int = 5, spin: str = "until",
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m ftc_tools.bench.callback_cost",
+    ap = argparse.ArgumentParser(prog="python -m studies.bench.callback_cost",
                                  description=__doc__.split("\n\n")[0])
     ap.add_argument("--cycles", type=int, default=5000)
     ap.add_argument("--repeats", type=int, default=5)

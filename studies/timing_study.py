@@ -1,14 +1,14 @@
 #!/usr/bin/env python3
-"""What robust_1khz needs to keep its bounds under the realtime loop's timing (core.timing_model).
+"""What robust_1khz needs to keep its bounds under the realtime loop's timing (studies.timing_model).
 
-    python scripts/timing_study.py                          # the study: table + JSON + figure in runs/timing_study
-    python scripts/timing_study.py --seeds 4 --lc 1.0 --levels loaded
-    python scripts/timing_study.py --config 'g50=gamma:50'
-    python scripts/timing_study.py --stall-sweep 0.02,0.05,0.1 --levels loaded
-    python scripts/timing_study.py --calibrate              # fit the timing model to the realtime bags in runs/
-    python scripts/timing_study.py --replay runs/20261213-181745/bag --lc 1.0   # a bag's own timing
+    python -m studies.timing_study                          # the study: table + JSON + figure in runs/timing_study
+    python -m studies.timing_study --seeds 4 --lc 1.0 --levels loaded
+    python -m studies.timing_study --config 'g50=gamma:50'
+    python -m studies.timing_study --stall-sweep 0.02,0.05,0.1 --levels loaded
+    python -m studies.timing_study --calibrate              # fit the timing model to the realtime bags in runs/
+    python -m studies.timing_study --replay runs/20261213-181745/bag --lc 1.0   # a bag's own timing
 
-The study runs, for each centroid offset ``--lc``, load level (``core.timing_model.LEVELS``) and
+The study runs, for each centroid offset ``--lc``, load level (``studies.timing_model.LEVELS``) and
 candidate configuration, ``--seeds`` seeded runs of the paper scenario (20 s at 1 kHz, RK4 plant,
 actuator limit [60, 30] N m, command_timeout 0.1 s as arm_sim) and tabulates the runs that violated a bound,
 the violating steps per run, IAE / ISE (median and worst) and CE. ``--stall-sweep`` instead forces a
@@ -17,18 +17,19 @@ at which a configuration breaks.
 
 ``--calibrate`` reads every realtime bag under ``runs/`` (or ``--bags``): which states the controller
 answered (the diagnostics) and which answer acted over each step (the JointState effort matched to
-the answers' clipped torques, ``scripts/replay_timing.py``), and fits the timing model's latency
+the answers' clipped torques, ``studies/replay_timing.py``), and fits the timing model's latency
 distribution (lognormal p50 / p99, stall probability and mean length) to each bag's answered fraction
 and delay histogram by a grid search of the timing alone. ``--replay BAG ...`` runs the configurations on
-those bags' own timing instead of a drawn one (as ``scripts/replay_timing.py``, with the model's
+those bags' own timing instead of a drawn one (as ``studies/replay_timing.py``, with the model's
 command_timeout and ``applied``).
 """
 
 import sys
 
-import _bootstrap
+from studies._entry import enter_venv
 
-_bootstrap.ensure()
+if __name__ == "__main__":
+    enter_venv()
 
 import argparse  # noqa: E402
 import json  # noqa: E402
@@ -87,7 +88,7 @@ def _scenario():
 
 def _one(job):
     """One seeded run: job = (config name, overrides, lc, level name, TimingParams, seed, duration)."""
-    from ftc_controller.core import timing_model as tm
+    from studies import timing_model as tm
 
     name, overrides, lc, lvl, params, seed, duration, timeout = job
     gains, options = _split(dict(overrides))
@@ -244,11 +245,11 @@ def _bag_timing(bag):
 
 
 def _bag_schedule(bag):
-    """The bag's own timing as a ``core.timing_model.Schedule``: the states answered and the step from
+    """The bag's own timing as a ``studies.timing_model.Schedule``: the states answered and the step from
     which each answer acted (``replay_timing.timing``); an answer that never acted (superseded in the
     same step) gets the step of the next one that did."""
     import replay_timing
-    from ftc_controller.core import timing_model as tm
+    from studies import timing_model as tm
 
     ans, applied = replay_timing.timing(str(bag))
     N = len(applied)
@@ -287,7 +288,7 @@ def replay(args) -> int:
     print(md)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    (out / f"{args.name}.md").write_text(f"<!-- python scripts/timing_study.py {' '.join(sys.argv[1:])} -->\n{md}\n")
+    (out / f"{args.name}.md").write_text(f"<!-- python -m studies.timing_study {' '.join(sys.argv[1:])} -->\n{md}\n")
     print(f"wrote {out / f'{args.name}.md'}")
     return 0
 
@@ -307,7 +308,7 @@ _GRID = {
 
 
 def _model_vec(params, seeds=(0, 1), T=20000):
-    from ftc_controller.core import timing_model as tm
+    from studies import timing_model as tm
 
     vs = []
     for s in seeds:
@@ -318,7 +319,7 @@ def _model_vec(params, seeds=(0, 1), T=20000):
 
 
 def _fit_one(target):
-    from ftc_controller.core.timing_model import TimingParams
+    from studies.timing_model import TimingParams
 
     best = None
     for p50 in _GRID["lat_p50"]:
@@ -407,7 +408,7 @@ def _configs(args):
 
 
 def study(args) -> int:
-    from ftc_controller.core import timing_model as tm
+    from studies import timing_model as tm
 
     configs = _configs(args)
     lcs = [float(x) for x in args.lc.split(",")]
@@ -439,7 +440,7 @@ def study(args) -> int:
     rows = _map(jobs, args.workers)
     cells = _summarize(rows)
     md = _markdown(cells, list(configs))
-    cmd = "python scripts/timing_study.py " + " ".join(sys.argv[1:])
+    cmd = "python -m studies.timing_study " + " ".join(sys.argv[1:])
     print(md)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -466,7 +467,7 @@ def _parser():
                    help="instead: run the configurations on these bags' own timing (answered states, acting steps)")
     p.add_argument("--seeds", type=int, default=10, help="seeded runs per cell (default 10)")
     p.add_argument("--lc", default="0.5,1.0", help="centroid offsets lc1 = lc2 [m], comma-separated")
-    p.add_argument("--levels", default="quiet,loaded,late,stressed", help="load levels of core.timing_model.LEVELS")
+    p.add_argument("--levels", default="quiet,loaded,late,stressed", help="load levels of studies.timing_model.LEVELS")
     p.add_argument("--config", action="append", default=[], metavar="NAME=k:v,...",
                    help="an extra candidate over robust_1khz (gains and options by name; repeatable)")
     p.add_argument("--only", default=None, help="comma-separated configurations to run (default: all)")
@@ -476,7 +477,7 @@ def _parser():
     p.add_argument("--stall-every", type=float, default=2.0, help="mean seconds between forced stalls (default 2)")
     p.add_argument("--command-timeout", type=float, default=None,
                    help="the simulator's command_timeout [s] (default: arm_sim's, "
-                        "core.timing_model.COMMAND_TIMEOUT_S; 0 holds the last command)")
+                        "studies.timing_model.COMMAND_TIMEOUT_S; 0 holds the last command)")
     p.add_argument("--workers", type=int, default=2, help="processes (at most 2; default 2)")
     p.add_argument("--out", default=str(ROOT / "runs" / "timing_study"), help="output directory")
     p.add_argument("--name", default="study", help="file stem of the outputs (default 'study')")
@@ -486,7 +487,7 @@ def _parser():
 def main(argv) -> int:
     args = _parser().parse_args(argv)
     if args.command_timeout is None:
-        from ftc_controller.core.timing_model import COMMAND_TIMEOUT_S
+        from studies.timing_model import COMMAND_TIMEOUT_S
 
         args.command_timeout = COMMAND_TIMEOUT_S
     if not 1 <= args.workers <= 2:

@@ -1,4 +1,4 @@
-"""ftc_tools.bench.thread_cpu: per-thread CPU from /proc, and one real closed loop."""
+"""studies.bench.thread_cpu: per-thread CPU from /proc, and one real closed loop."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ import time
 
 import pytest
 
-from ftc_tools.bench import thread_cpu
+from studies.bench import thread_cpu
 
 
 def test_thread_ticks_sees_a_busy_thread_of_this_process():
@@ -49,7 +49,7 @@ def test_shares_group_fast_dds_threads_by_kind_and_name_the_main_thread():
 @pytest.mark.ros
 def test_one_closed_loop_reports_both_nodes_per_thread(ros_env, tmp_path):
     out = tmp_path / "cpu.json"
-    proc = subprocess.run([sys.executable, "-m", "ftc_tools.bench.thread_cpu", "--runs", "1",
+    proc = subprocess.run([sys.executable, "-m", "studies.bench.thread_cpu", "--runs", "1",
                            "--seconds", "2", "--json", str(out)],
                           env=ros_env, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr[-3000:]

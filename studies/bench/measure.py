@@ -3,7 +3,7 @@
 =========================  ==========================================  =========================
 figure                     how                                         baseline beside it
 =========================  ==========================================  =========================
-controller step            ``ftc_controller.bench.controller_step_us``  ``core.law.step``,
+controller step            ``studies.bench.controller_step``           ``core.law.step``,
                            (``ControllerNode.compute`` in process,      ``TimeSignals.sample``,
                            nothing spun or published)                   message conversion alone
 offline run                ``core.offline.simulate`` of the 20 s        the 20 s it simulates
@@ -152,7 +152,7 @@ def machine_info() -> dict:
 def controller_step(steps: int = 20000, warmup: int = 1000, *, params: dict | None = None,
                     say=_noop) -> dict:
     """Step time of the controller node's real per-message path, and of its parts."""
-    from ftc_controller.bench import controller_step_us
+    from .controller_step import controller_step_us
 
     params = dict(WORKLOAD if params is None else params)
     say(f"controller step: {steps} steps of ControllerNode.compute in process ({params})")
@@ -425,7 +425,7 @@ def lockstep(seconds: float = 10.0, *, params: dict | None = None, env=None, bas
     if baseline:
         say(f"lockstep baseline: the same against a minimal echo controller, {seconds:g} s")
         try:
-            from arm_sim.bench import run_lockstep
+            from .simulator import run_lockstep
 
             b = run_lockstep(seconds)
             out["echo_baseline"] = {"realtime_factor": b.get("realtime_factor"),
@@ -458,7 +458,7 @@ def recorder_throughput(rates=(1000, 2000, 4000, 8000), phase_s: float = 2.0, *,
                     f" ticks/s, {phase_s:g} s each")
                 total = len(rates) * (phase_s + 1.0)
                 flood = subprocess.Popen(
-                    [sys.executable, "-m", "ftc_tools.bench.flood", "--rates",
+                    [sys.executable, "-m", "studies.bench.flood", "--rates",
                      ",".join(str(r) for r in rates), "--seconds", str(phase_s), "--gap", "1.0"],
                     env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
                 marks = []

@@ -1,11 +1,11 @@
-"""ftc_tools.bench.procs: the queue-depth experiment really changes the controller's depth."""
+"""studies.bench.procs: the queue-depth experiment really changes the controller's depth."""
 
 from __future__ import annotations
 
 import subprocess
 import sys
 
-from ftc_tools.bench import procs
+from studies.bench import procs
 
 
 def test_depth_patch_deepens_only_the_joint_states_subscription():

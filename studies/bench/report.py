@@ -1,4 +1,4 @@
-"""The tables printed at the end of ``scripts/bench.py`` and ``scripts/soak.py``, and the JSON of the benchmarks."""
+"""The tables printed at the end of ``scripts/bench.py`` and ``studies/soak.py``, and the JSON of the benchmarks."""
 
 from __future__ import annotations
 

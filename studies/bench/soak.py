@@ -1,4 +1,4 @@
-"""The soak run of ``scripts/soak.py``: the recorded realtime system for minutes, sampled each second.
+"""The soak run of ``studies/soak.py``: the recorded realtime system for minutes, sampled each second.
 
 Simulator (realtime, 1 kHz), controller and recorder run as processes, as
 ``start_system.py`` runs them. Each second the run samples every process's

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Wall and CPU time of the offline simulator: one 20 s run at 1 kHz and 256 batched runs.
 
-    python scripts/bench_offline.py [--repeats 3] [--batch 256] [--json FILE]
+    python -m studies.bench_offline [--repeats 3] [--batch 256] [--json FILE]
 
 Workload: the paper scenario (``scenarios/paper.yaml``, 81 neurons, RK4 with
 2 sub-steps) with the paper's gains. With the printed law at 1 kHz the run
@@ -16,9 +16,10 @@ per-step work. The batch draws per-run initial states around ``q(0)``,
 
 import sys
 
-import _bootstrap
+from studies._entry import enter_venv
 
-_bootstrap.ensure()
+if __name__ == "__main__":
+    enter_venv()
 
 import argparse  # noqa: E402
 import os  # noqa: E402
@@ -44,7 +45,7 @@ def main(argv: list[str]) -> int:
 
     from ftc_controller.core.offline import Batch, simulate
     from arm_scenario.scenario import default_scenario_path, load_scenario
-    from ftc_tools.bench import report
+    from studies.bench import report
 
     sc = load_scenario(default_scenario_path())
     opts = {"tracking_map": False}

@@ -1,6 +1,6 @@
 """CPU of the controller and the simulator per thread, in a realtime closed loop.
 
-    python -m ftc_tools.bench.thread_cpu [--runs N] [--seconds S] [--json FILE]
+    python -m studies.bench.thread_cpu [--runs N] [--seconds S] [--json FILE]
                                          [-p NAME:=VALUE ...] [--alternate NAME:=VALUE]
 
 Starts ``arm_sim`` (realtime, 1 kHz) and ``ftc_controller`` (preset
@@ -115,7 +115,7 @@ def main(argv: list[str] | None = None) -> int:
     from . import measure
     from .report import emit_json
 
-    ap = argparse.ArgumentParser(prog="python -m ftc_tools.bench.thread_cpu",
+    ap = argparse.ArgumentParser(prog="python -m studies.bench.thread_cpu",
                                  description=__doc__.split("\n")[0])
     ap.add_argument("--runs", type=int, default=3, help="runs (of each arm with --alternate)")
     ap.add_argument("--seconds", type=float, default=10.0, help="measured wall time per run")

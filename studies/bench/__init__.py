@@ -11,7 +11,7 @@
   the bare ping-pong floor) and :func:`~.measure.machine_info`;
 - :mod:`.flood`: the publisher process of the recorder throughput test;
 - :mod:`.report`: the table printed at the end of a bench or soak run;
-- :mod:`.soak`: the long realtime run of ``scripts/soak.py``;
+- :mod:`.soak`: the long realtime run of ``studies/soak.py``;
 - :mod:`.queue_depth`: an experiment, the controller's JointState queue depth
   against the loop's latency.
 

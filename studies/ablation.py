@@ -1,10 +1,10 @@
 #!/usr/bin/env python3
 """Ablation of the ``robust_1khz`` preset on the paper's scenario, offline (issue 7).
 
-    python scripts/ablation.py                      # the ablation table, lc = 0.5 and 1.0, 20 s
-    python scripts/ablation.py --table envelope     # where the presets hold: rates, delay, disturbance
-    python scripts/ablation.py --table facts        # control_law.md section 8, re-measured
-    python scripts/ablation.py --only robust_1khz,paper --duration 3 --json out.json
+    python -m studies.ablation                      # the ablation table, lc = 0.5 and 1.0, 20 s
+    python -m studies.ablation --table envelope     # where the presets hold: rates, delay, disturbance
+    python -m studies.ablation --table facts        # control_law.md section 8, re-measured
+    python -m studies.ablation --only robust_1khz,paper --duration 3 --json out.json
 
 Every row is one run of ``core.offline.simulate`` (numpy model plant, RK4
 with 2 sub-steps, torque held over each control period, the law once per
@@ -18,9 +18,10 @@ crossing. Prints a markdown table (``docs/robust_preset.md`` quotes it).
 
 import sys
 
-import _bootstrap
+from studies._entry import enter_venv
 
-_bootstrap.ensure()
+if __name__ == "__main__":
+    enter_venv()
 
 import argparse  # noqa: E402
 import json  # noqa: E402
@@ -192,7 +193,7 @@ def main(argv: list[str]) -> int:
     from arm_scenario.scenario import default_scenario_path, load_scenario
 
     if args.table == "poles":
-        print(f"<!-- python scripts/ablation.py {' '.join(argv)} -->")
+        print(f"<!-- python -m studies.ablation {' '.join(argv)} -->")
         print(poles_table())
         return 0
     scenario = load_scenario(args.scenario or str(default_scenario_path()))
@@ -207,7 +208,7 @@ def main(argv: list[str]) -> int:
         rows = [r for r in rows if r[0] in want]
     lcs = [float(x) for x in args.lc.split(",")]
     dur = args.duration if args.duration is not None else scenario.duration
-    print(f"<!-- python scripts/ablation.py {' '.join(argv)} : {scenario.rate_hz:g} Hz control rate unless the "
+    print(f"<!-- python -m studies.ablation {' '.join(argv)} : {scenario.rate_hz:g} Hz control rate unless the "
           f"row says, {dur:g} s, RK4 2 sub-steps, delay {args.delay} -->")
     print(HEADER)
     results = []

@@ -1,8 +1,8 @@
 #!/usr/bin/env python3
 """Replay the timing of a realtime ROS run on the offline model plant (issue 7).
 
-    python scripts/replay_timing.py runs/.../bag --lc 1.0
-    python scripts/replay_timing.py runs/.../bag --lc 1.0 --gains gamma=200 --options elapsed_dt=false
+    python -m studies.replay_timing runs/.../bag --lc 1.0
+    python -m studies.replay_timing runs/.../bag --lc 1.0 --gains gamma=200 --options elapsed_dt=false
 
 From the bag: which JointStates the controller answered (the diagnostics' stamps) and, for every
 simulator step, which answer it applied (the JointState ``effort`` of the next state, matched to
@@ -14,9 +14,10 @@ deterministic and free of the machine's load. Prints the delay histogram and the
 
 import sys
 
-import _bootstrap
+from studies._entry import enter_venv
 
-_bootstrap.ensure()
+if __name__ == "__main__":
+    enter_venv()
 
 import dataclasses  # noqa: E402
 import math  # noqa: E402

@@ -35,7 +35,7 @@ With no latency (``fixed_delay_steps=0``) it computes what
 ``offline.Batch(delay_steps=d)`` does (tests check both).
 
 Named load levels (:data:`LEVELS`) are calibrated on the realtime bags in
-``runs/`` (``scripts/timing_study.py --calibrate``; ``docs/timing_model.md``).
+``runs/`` (``studies/timing_study.py --calibrate``; ``docs/timing_model.md``).
 
 References
 ----------
@@ -51,10 +51,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from arm_scenario import metrics as _metrics
-from .law import DIAG_JOINT_FIELDS, SampleRow, init_state, make_config, step
-from .mapping import phi_inv
-from .offline import _sample_block, plant_params, plant_period_floats
-from .rbf import grid_layout
+from ftc_controller.core.law import DIAG_JOINT_FIELDS, SampleRow, init_state, make_config, step
+from ftc_controller.core.mapping import phi_inv
+from ftc_controller.core.offline import _sample_block, plant_params, plant_period_floats
+from ftc_controller.core.rbf import grid_layout
 
 __all__ = ["TimingParams", "Schedule", "LEVELS", "level", "schedule", "acting", "timing_stats", "run", "run_config",
            "Z99"]
@@ -120,7 +120,7 @@ class TimingParams:
         return math.log(self.lat_p99 / self.lat_p50) / Z99
 
 
-#: Load levels, fitted to the realtime bags (``scripts/timing_study.py --calibrate``; docs/timing_model.md):
+#: Load levels, fitted to the realtime bags (``studies/timing_study.py --calibrate``; docs/timing_model.md):
 #: each matches a bag's answered fraction and delay histogram at the acting step.
 #: quiet: the quietest realtime run (runs/20261213-172118: 94 % answered, 89 % in time);
 #: loaded: the 18:17 run that diverged once (runs/20261213-181745: 72 % answered, 38 / 34 / 15 % delay 0 / 1 / 2);

@@ -1,9 +1,9 @@
 #!/usr/bin/env python3
 """The presets through ROS: simulator (pybullet), controller and recorder, one run per row.
 
-    python scripts/robust_ros.py                                # robust_1khz, lc 0.5 and 1.0, realtime
-    python scripts/robust_ros.py --presets robust_1khz,paper --clock realtime,lockstep
-    python scripts/robust_ros.py --option tau_limit=inf         # e.g. the preset without its torque limit
+    python -m studies.robust_ros                                # robust_1khz, lc 0.5 and 1.0, realtime
+    python -m studies.robust_ros --presets robust_1khz,paper --clock realtime,lockstep
+    python -m studies.robust_ros --option tau_limit=inf         # e.g. the preset without its torque limit
 
 Each row is one ``scripts/start_system.py --preset P --params FILE --summary-json ...``
 (20 s of the paper's scenario; ``FILE`` sets ``model.lc1 = model.lc2 = lc`` for the
@@ -15,9 +15,10 @@ rate, late and stale steps, latency). Runs go to ``runs/robust_ros/<stamp>/``.
 
 import sys
 
-import _bootstrap
+from studies._entry import enter_venv
 
-_bootstrap.ensure()
+if __name__ == "__main__":
+    enter_venv()
 
 import argparse  # noqa: E402
 import json  # noqa: E402
@@ -143,7 +144,7 @@ def main(argv: list[str]) -> int:
     sim = _overrides(args.sim, "sim")
     base = Path(args.out) if args.out else (HERE.parent / "runs" / "robust_ros" / time.strftime("%Y%m%d-%H%M%S"))
     base.mkdir(parents=True, exist_ok=True)
-    print(f"<!-- python scripts/robust_ros.py {' '.join(argv)} ; runs in {base} -->")
+    print(f"<!-- python -m studies.robust_ros {' '.join(argv)} ; runs in {base} -->")
     print(HEADER, flush=True)
     rows = []
     for preset in args.presets.split(","):

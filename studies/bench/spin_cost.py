@@ -1,6 +1,6 @@
 """Micro-benchmark: what each way of spinning rclpy 7.1's ``EventsExecutor`` costs per message.
 
-    python -m ftc_tools.bench.spin_cost [--modes once_0.25,until_1.0] [--seconds 5] [--json FILE]
+    python -m studies.bench.spin_cost [--modes once_0.25,until_1.0] [--seconds 5] [--json FILE]
 
 The measured side is a child process shaped like the controller node with no
 law: a ``/joint_states``-like subscription (depth 1, ``qos.latest_profile``)
@@ -148,7 +148,7 @@ def measure_mode(mode: str, seconds: float, env: dict) -> dict:
 
     with tempfile.TemporaryDirectory(prefix="ftc_spin_cost_") as d:
         out = os.path.join(d, "pong.json")
-        child = subprocess.Popen([sys.executable, "-m", "ftc_tools.bench.spin_cost", "--role", "pong",
+        child = subprocess.Popen([sys.executable, "-m", "studies.bench.spin_cost", "--role", "pong",
                                   "--mode", mode, "--seconds", str(seconds + 30), "--out", out],
                                  env=env)
         try:
@@ -170,7 +170,7 @@ def measure_mode(mode: str, seconds: float, env: dict) -> dict:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m ftc_tools.bench.spin_cost",
+    ap = argparse.ArgumentParser(prog="python -m studies.bench.spin_cost",
                                  description=__doc__.split("\n\n")[0])
     ap.add_argument("--role", choices=("driver", "pong"), default="driver")
     ap.add_argument("--modes", default=",".join(_MODES),
