@@ -147,3 +147,27 @@ def test_stamp_tracks_requirements_and_workspace_inputs(tmp_path):
     (root / "requirements.txt").write_text("numpy==2.4.5\n")
     third = boot._stamp_text()
     assert len({first, second, third}) == 3
+
+
+def test_a_module_started_with_dash_m_is_reexecuted_as_that_module(tmp_path):
+    # ``python -m studies.<name>`` from the repository root: the re-exec into .venv must run
+    # ``-m studies.<name>`` again (the module's package and relative imports), not its file
+    boot = _load_bootstrap(SCRIPTS / "_bootstrap.py")
+    ready = boot._venv_python().exists() and boot.STAMP.exists() and boot.STAMP.read_text() == boot._stamp_text()
+    if not ready:
+        pytest.skip(".venv is not stamped for the current inputs: running ensure() would reinstall it")
+    pkg = tmp_path / "somestudies"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    (pkg / "entry.py").write_text(textwrap.dedent(f"""\
+        import os, sys
+        sys.path.insert(0, {str(SCRIPTS)!r})
+        import _bootstrap
+        _bootstrap.ensure()
+        print("in", sys.prefix, "as", __spec__.name, "args", sys.argv[1:],
+              "DDS range", os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE"))
+    """))
+    proc = subprocess.run([BASE_PYTHON, "-m", "somestudies.entry", "--x", "1"], env=_clean_env(),
+                          cwd=tmp_path, capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == f"in {boot.VENV} as somestudies.entry args ['--x', '1'] DDS range LOCALHOST"

@@ -124,4 +124,7 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
+    from studies._entry import enter_venv
+
+    enter_venv()
     sys.exit(main())

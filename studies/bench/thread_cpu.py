@@ -144,4 +144,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
+    from studies._entry import enter_venv
+
+    enter_venv()
     sys.exit(main())
