@@ -80,6 +80,10 @@ def test_colcon_build_of_the_workspace_installs_every_package(tmp_path):
     # package data: the Fast DDS profile every entry point points at (ftc_msgs_py.dds)
     profile = list((install / "ftc_msgs_py").glob("lib/python3*/site-packages/ftc_msgs_py/fastdds_profiles.xml"))
     assert profile, "ftc_msgs_py/fastdds_profiles.xml was not installed (setup.py package_data)"
+    # the benchmarks and studies are not installed with any package (they live in studies/)
+    shipped = sorted(str(p.relative_to(install)) for p in install.rglob("*")
+                     if p.name in ("studies", "bench", "bench.py", "timing_model.py", "baselines.py"))
+    assert shipped == [], f"studies installed with a package: {shipped}"
     # the build leaves the workspace alone: nothing new in ros2_ws/{build,install,log} or src/
     for leftover in (SRC.parent / "build", SRC.parent / "install", SRC.parent / "log", SRC / "build",
                      SRC / "install", SRC / "log"):
