@@ -1,4 +1,3 @@
-#!/usr/bin/env python3
 """Benchmarks of the system, each beside its baseline, in one run.
 
     python scripts/bench.py [--json FILE] [--seconds S] [--parts step,offline,pingpong,loop,...]
@@ -18,19 +17,18 @@ a table at the end; ``--json`` writes system.md's keys (``controller_step_us``,
 ``bare_pingpong_us``, ``latency_ratio_p50``) plus ``machine``,
 ``recorder_msgs_per_s``, ``latency_ratio_p50_paired`` (the bag-paired latency
 over the floor) and every detail. The ping-pong runs before and after the
-loops (the machine's load drifts); the lower p50 of the two is the floor. The logic is ``studies.bench``.
+loops (the machine's load drifts); the lower p50 of the two is the floor.
+
+``python scripts/bench.py`` (system.md's command) is a thin CLI over this
+module; the figures themselves are :mod:`studies.bench.measure`.
 """
 
+import argparse
+import json
 import sys
+import time
 
-import _bootstrap
-
-_bootstrap.ensure()
-sys.path.insert(0, str(_bootstrap.ROOT))  # the studies package: not installed
-
-import argparse  # noqa: E402
-import json  # noqa: E402
-import time  # noqa: E402
+__all__ = ["PARTS", "main"]
 
 PARTS = ("step", "offline", "pingpong", "loop", "loop_recorded", "lockstep", "recorder")
 
@@ -166,4 +164,7 @@ def _contract(res: dict, a) -> dict:
 
 
 if __name__ == "__main__":
+    from studies._entry import enter_venv
+
+    enter_venv()
     sys.exit(main(sys.argv[1:]))
