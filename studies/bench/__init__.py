@@ -15,6 +15,7 @@
 - :mod:`.simulator`: the simulator node alone and in lockstep against an
   echo controller;
 - :mod:`.thread_cpu`: CPU per thread of both nodes (``/proc``);
+- :mod:`.pingpong`: the bare rclpy ping-pong between two processes (the floor);
 - :mod:`.spin_cost`, :mod:`.callback_cost`: executor and callback costs;
 - :mod:`.flood`: the publisher process of the recorder throughput test;
 - :mod:`.report`: the table printed at the end of a bench or soak run;
@@ -26,4 +27,4 @@ Nothing under ``ros2_ws/src`` imports this (``studies/test/test_layering.py``).
 """
 
 __all__ = ["procs", "probe", "run", "measure", "controller_step", "simulator", "thread_cpu",
-           "spin_cost", "callback_cost", "flood", "report", "soak", "queue_depth"]
+           "pingpong", "spin_cost", "callback_cost", "flood", "report", "soak", "queue_depth"]

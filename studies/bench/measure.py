@@ -9,7 +9,7 @@ controller step            ``studies.bench.controller_step``           ``core.la
 offline run                ``core.offline.simulate`` of the 20 s        the 20 s it simulates
                            scenario; 256 batched runs (``Batch``)       (real-time factor)
 closed loop                simulator + controller processes, realtime,  bare rclpy ping-pong
-                           for S s; the simulator's own statistics      (``ftc_tools.pingpong``)
+                           for S s; the simulator's own statistics      (``studies.bench.pingpong``)
                            (``stats_file``); psutil CPU per process     in the same run
 lockstep                   simulator in lockstep against the real       the same against a
                            controller node, S sim seconds               minimal echo controller
@@ -504,8 +504,8 @@ def recorder_throughput(rates=(1000, 2000, 4000, 8000), phase_s: float = 2.0, *,
 
 
 def bare_pingpong(seconds: float = 10.0, *, env=None, say=_noop) -> dict:
-    """The physical floor: ``ftc_tools.pingpong.measure`` between two processes."""
-    from ftc_tools.pingpong import measure
+    """The physical floor: ``studies.bench.pingpong.measure`` between two processes."""
+    from .pingpong import measure
 
     own = env is None
     env = procs.system_env() if own else env

@@ -7,7 +7,7 @@ law: a ``/joint_states``-like subscription (depth 1, ``qos.latest_profile``)
 whose callback publishes two pre-serialised ``Float64MultiArray`` messages
 (2 and 70 doubles, the command and the diagnostics), and a 10 Hz
 steady-clock timer (the controller's watch timer). The driver is
-``ftc_tools.pingpong.run_ping`` in this process (1 kHz on absolute
+``studies.bench.pingpong.run_ping`` in this process (1 kHz on absolute
 deadlines, round trip timed). Per mode the child reports its own CPU time
 (every thread: ``time.process_time``) between its first and last message,
 the messages handled, the timer ticks (must be ~10 per second: a mode that
@@ -64,7 +64,7 @@ def run_pong(mode: str, seconds: float, out_path: str) -> None:
     from ftc_msgs_py import names, qos
     from ftc_msgs_py.layouts import DIAGNOSTICS
 
-    from ftc_tools import pingpong
+    from . import pingpong
 
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node("ftc_spin_cost")
@@ -144,7 +144,7 @@ def run_pong(mode: str, seconds: float, out_path: str) -> None:
 
 def measure_mode(mode: str, seconds: float, env: dict) -> dict:
     """Start the measured child in ``mode``, drive it for ``seconds`` at 1 kHz, stop it by SIGTERM."""
-    from ftc_tools import pingpong
+    from . import pingpong
 
     with tempfile.TemporaryDirectory(prefix="ftc_spin_cost_") as d:
         out = os.path.join(d, "pong.json")

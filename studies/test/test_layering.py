@@ -44,7 +44,7 @@ def test_importing_every_product_module_loads_no_studies_module():
 
 
 def test_the_moved_benchmarks_are_not_in_any_product_package():
-    for moved in ("ftc_tools/ftc_tools/bench", "arm_sim/arm_sim/bench.py",
+    for moved in ("ftc_tools/ftc_tools/bench", "ftc_tools/ftc_tools/pingpong.py", "arm_sim/arm_sim/bench.py",
                   "ftc_controller/ftc_controller/bench.py",
                   "ftc_controller/ftc_controller/core/timing_model.py",
                   "ftc_controller/ftc_controller/core/baselines.py"):

@@ -7,7 +7,7 @@ the ``std_msgs/Float64MultiArray`` that the ``pong`` side sends back at once.
 ``scripts/bench.py`` divides the system's JointState -> command latency by
 this round trip (goal <= 1.3).
 
-    python -m ftc_tools.pingpong --seconds 10          # starts the pong side itself
+    python -m studies.bench.pingpong --seconds 10          # starts the pong side itself
 """
 
 from __future__ import annotations
@@ -162,7 +162,7 @@ def measure(seconds: float = 10.0, env: dict | None = None) -> dict:
     env = dict(os.environ if env is None else env)
     dds.ensure_local_dds(env)
     dds.adopt(env)
-    pong = subprocess.Popen([sys.executable, "-m", "ftc_tools.pingpong", "--role", "pong",
+    pong = subprocess.Popen([sys.executable, "-m", "studies.bench.pingpong", "--role", "pong",
                              "--seconds", str(seconds + 15)], env=env)
     try:
         return run_ping(seconds)
@@ -189,4 +189,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
+    from studies._entry import enter_venv
+
+    enter_venv()
     sys.exit(main())
