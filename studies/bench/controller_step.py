@@ -38,7 +38,12 @@ import os
 import sys
 import time
 
-import numpy as np
+from studies._entry import enter_venv
+
+if __name__ == "__main__":  # before numpy and the packages: inside .venv
+    enter_venv()
+
+import numpy as np  # noqa: E402
 
 __all__ = ["controller_step_us", "main"]
 
@@ -190,7 +195,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    from studies._entry import enter_venv
-
-    enter_venv()
     sys.exit(main())

@@ -20,10 +20,15 @@ import sys
 import threading
 import time
 
-import numpy as np
+from studies._entry import enter_venv
 
-from ftc_msgs_py import dds, names, qos
-from ftc_msgs_py.convert import fill_command, fill_joint_state, make_command, make_joint_state
+if __name__ == "__main__":  # before numpy and the packages: inside .venv
+    enter_venv()
+
+import numpy as np  # noqa: E402
+
+from ftc_msgs_py import dds, names, qos  # noqa: E402
+from ftc_msgs_py.convert import fill_command, fill_joint_state, make_command, make_joint_state  # noqa: E402
 
 __all__ = ["run_ping", "run_pong", "measure", "main"]
 
@@ -189,7 +194,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    from studies._entry import enter_venv
-
-    enter_venv()
     sys.exit(main())
