@@ -44,15 +44,6 @@ def phase_of(topic: str, data) -> "tuple":
     return d[:, 0].astype(int), d[:, 1].astype(int)
 
 
-def _wait(deadline: float) -> None:
-    while True:
-        left = deadline - time.perf_counter()
-        if left <= 0:
-            return
-        if left > 0.0003:
-            time.sleep(left - 0.0002)
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m studies.bench.flood",
                                  description=__doc__.split("\n\n")[0])
@@ -67,6 +58,7 @@ def main(argv=None) -> int:
     from ftc_msgs_py import dds, names, qos
     from ftc_msgs_py.convert import fill_joint_state, make_joint_state
     from ftc_msgs_py.layouts import DIAGNOSTICS
+    from .pingpong import wait_until
 
     dds.ensure_local_dds()
     import rclpy
@@ -101,7 +93,7 @@ def main(argv=None) -> int:
         period = 1.0 / rate
         start = time.perf_counter()
         for k in range(n):
-            _wait(start + k * period)
+            wait_until(start + k * period)
             clock.clock.sec, clock.clock.nanosec = i, k
             p_clock.publish(clock)
             fill_joint_state(js, float(i), [float(i), float(k)], [0.0, 0.0], [0.0, 0.0])

@@ -30,10 +30,20 @@ import numpy as np  # noqa: E402
 from ftc_msgs_py import dds, names, qos  # noqa: E402
 from ftc_msgs_py.convert import fill_command, fill_joint_state, make_command, make_joint_state  # noqa: E402
 
-__all__ = ["run_ping", "run_pong", "measure", "main"]
+__all__ = ["run_ping", "run_pong", "measure", "wait_until", "main"]
 
 _PING_TOPIC = "/ftc_pingpong/joint_states"
 _PONG_TOPIC = "/ftc_pingpong/commands"
+
+
+def wait_until(deadline: float) -> None:
+    """Sleep, then spin the last 0.2 ms, until ``time.perf_counter()`` reaches ``deadline``."""
+    while True:
+        left = deadline - time.perf_counter()
+        if left <= 0:
+            return
+        if left > 0.0003:
+            time.sleep(left - 0.0002)
 
 
 def run_pong(seconds: float) -> None:
@@ -125,13 +135,7 @@ def run_ping(seconds: float, rate_hz: float = 1000.0, match_timeout: float = 10.
             period = 1.0 / rate_hz
             start = time.perf_counter()
             for k in range(steps):
-                deadline = start + k * period
-                while True:
-                    left = deadline - time.perf_counter()
-                    if left <= 0:
-                        break
-                    if left > 0.0003:
-                        time.sleep(left - 0.0002)
+                wait_until(start + k * period)
                 fill_joint_state(msg, k * period, [float(k), 0.0], [0.0, 0.0], [0.0, 0.0])
                 with lock:
                     sent[k] = time.perf_counter()
