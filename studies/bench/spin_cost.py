@@ -1,13 +1,13 @@
 """Micro-benchmark: what each way of spinning rclpy 7.1's ``EventsExecutor`` costs per message.
 
-    python -m ftc_tools.bench.spin_cost [--modes once_0.25,until_1.0] [--seconds 5] [--json FILE]
+    python -m studies.bench.spin_cost [--modes once_0.25,until_1.0] [--seconds 5] [--json FILE]
 
 The measured side is a child process shaped like the controller node with no
 law: a ``/joint_states``-like subscription (depth 1, ``qos.latest_profile``)
 whose callback publishes two pre-serialised ``Float64MultiArray`` messages
 (2 and 70 doubles, the command and the diagnostics), and a 10 Hz
 steady-clock timer (the controller's watch timer). The driver is
-``ftc_tools.pingpong.run_ping`` in this process (1 kHz on absolute
+``studies.bench.pingpong.run_ping`` in this process (1 kHz on absolute
 deadlines, round trip timed). Per mode the child reports its own CPU time
 (every thread: ``time.process_time``) between its first and last message,
 the messages handled, the timer ticks (must be ~10 per second: a mode that
@@ -64,7 +64,7 @@ def run_pong(mode: str, seconds: float, out_path: str) -> None:
     from ftc_msgs_py import names, qos
     from ftc_msgs_py.layouts import DIAGNOSTICS
 
-    from ftc_tools import pingpong
+    from . import pingpong
 
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node("ftc_spin_cost")
@@ -144,11 +144,11 @@ def run_pong(mode: str, seconds: float, out_path: str) -> None:
 
 def measure_mode(mode: str, seconds: float, env: dict) -> dict:
     """Start the measured child in ``mode``, drive it for ``seconds`` at 1 kHz, stop it by SIGTERM."""
-    from ftc_tools import pingpong
+    from . import pingpong
 
     with tempfile.TemporaryDirectory(prefix="ftc_spin_cost_") as d:
         out = os.path.join(d, "pong.json")
-        child = subprocess.Popen([sys.executable, "-m", "ftc_tools.bench.spin_cost", "--role", "pong",
+        child = subprocess.Popen([sys.executable, "-m", "studies.bench.spin_cost", "--role", "pong",
                                   "--mode", mode, "--seconds", str(seconds + 30), "--out", out],
                                  env=env)
         try:
@@ -170,7 +170,7 @@ def measure_mode(mode: str, seconds: float, env: dict) -> dict:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m ftc_tools.bench.spin_cost",
+    ap = argparse.ArgumentParser(prog="python -m studies.bench.spin_cost",
                                  description=__doc__.split("\n\n")[0])
     ap.add_argument("--role", choices=("driver", "pong"), default="driver")
     ap.add_argument("--modes", default=",".join(_MODES),
@@ -211,4 +211,7 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
+    from studies._entry import enter_venv
+
+    enter_venv()
     sys.exit(main())

@@ -7,7 +7,7 @@ the ``std_msgs/Float64MultiArray`` that the ``pong`` side sends back at once.
 ``scripts/bench.py`` divides the system's JointState -> command latency by
 this round trip (goal <= 1.3).
 
-    python -m ftc_tools.pingpong --seconds 10          # starts the pong side itself
+    python -m studies.bench.pingpong --seconds 10          # starts the pong side itself
 """
 
 from __future__ import annotations
@@ -20,15 +20,30 @@ import sys
 import threading
 import time
 
-import numpy as np
+from studies._entry import enter_venv
 
-from ftc_msgs_py import dds, names, qos
-from ftc_msgs_py.convert import fill_command, fill_joint_state, make_command, make_joint_state
+if __name__ == "__main__":  # before numpy and the packages: inside .venv
+    enter_venv()
 
-__all__ = ["run_ping", "run_pong", "measure", "main"]
+import numpy as np  # noqa: E402
+
+from ftc_msgs_py import dds, names, qos  # noqa: E402
+from ftc_msgs_py.convert import fill_command, fill_joint_state, make_command, make_joint_state  # noqa: E402
+
+__all__ = ["run_ping", "run_pong", "measure", "wait_until", "main"]
 
 _PING_TOPIC = "/ftc_pingpong/joint_states"
 _PONG_TOPIC = "/ftc_pingpong/commands"
+
+
+def wait_until(deadline: float) -> None:
+    """Sleep, then spin the last 0.2 ms, until ``time.perf_counter()`` reaches ``deadline``."""
+    while True:
+        left = deadline - time.perf_counter()
+        if left <= 0:
+            return
+        if left > 0.0003:
+            time.sleep(left - 0.0002)
 
 
 def run_pong(seconds: float) -> None:
@@ -120,13 +135,7 @@ def run_ping(seconds: float, rate_hz: float = 1000.0, match_timeout: float = 10.
             period = 1.0 / rate_hz
             start = time.perf_counter()
             for k in range(steps):
-                deadline = start + k * period
-                while True:
-                    left = deadline - time.perf_counter()
-                    if left <= 0:
-                        break
-                    if left > 0.0003:
-                        time.sleep(left - 0.0002)
+                wait_until(start + k * period)
                 fill_joint_state(msg, k * period, [float(k), 0.0], [0.0, 0.0], [0.0, 0.0])
                 with lock:
                     sent[k] = time.perf_counter()
@@ -162,7 +171,7 @@ def measure(seconds: float = 10.0, env: dict | None = None) -> dict:
     env = dict(os.environ if env is None else env)
     dds.ensure_local_dds(env)
     dds.adopt(env)
-    pong = subprocess.Popen([sys.executable, "-m", "ftc_tools.pingpong", "--role", "pong",
+    pong = subprocess.Popen([sys.executable, "-m", "studies.bench.pingpong", "--role", "pong",
                              "--seconds", str(seconds + 15)], env=env)
     try:
         return run_ping(seconds)
