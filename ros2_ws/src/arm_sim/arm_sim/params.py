@@ -1,4 +1,9 @@
-"""The simulator's parameters: one schema drives declarations, validation and docs.
+"""The simulator's parameters: one schema file drives declarations, validation and docs.
+
+The schema is ``parameters.yaml`` beside this module (data, read by
+:func:`arm_scenario.spec.load_specs`); the entries with a ``scenario:`` key
+(rate, disturbance, initial state, model) default to the paper's scenario,
+``scenarios/paper.yaml``, where its numbers are written.
 
 Every parameter is read-only (fixed at start-up; ``~/reset`` restarts a run
 with them). Names that tools rely on are system.md's: ``joints``,
@@ -28,15 +33,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from pathlib import Path
 
 from arm_scenario.model import ArmModel
-from ftc_msgs_py import names
+from arm_scenario.spec import ParamSpec, load_specs
 
-__all__ = ["PARAMETERS", "Param", "SimConfig", "ConfigError", "load_config", "defaults",
+__all__ = ["PARAMETERS", "SCHEMA_FILE", "SimConfig", "ConfigError", "load_config", "defaults",
            "PAPER_DISTURBANCE", "CLOCKS", "parameters_markdown", "doc_text", "doc_path"]
 
-#: d(t) of Section 4 of the paper.
-PAPER_DISTURBANCE = ("0.5*sin(t) + 0.7*cos(t)", "0.5*cos(t) + 0.4*sin(t)")
 CLOCKS = ("realtime", "lockstep")
 
 
@@ -48,88 +52,15 @@ class ConfigError(ValueError):
         super().__init__("; ".join(self.errors))
 
 
-@dataclass(frozen=True)
-class Param:
-    """One parameter: name, kind, default, unit and description."""
+#: The schema file (data): type, default, unit, description of every parameter.
+SCHEMA_FILE = Path(__file__).resolve().parent / "parameters.yaml"
 
-    name: str
-    kind: str          # "double", "int", "bool", "string", "double[]", "string[]"
-    default: object
-    unit: str
-    description: str
-
-
-_M = ArmModel()
-PARAMETERS: tuple[Param, ...] = (
-    Param("joints", "string[]", list(names.JOINTS), "",
-          "joint names, base joint first: order of /joint_states and of command data"),
-    Param("rate_hz", "double", 1000.0, "Hz",
-          "physics and publishing rate; one pybullet step of 1/rate_hz per JointState "
-          "(0 < r <= 10000)"),
-    Param("clock", "string", "realtime", "",
-          "'realtime': steps paced by the wall clock, latest command held; 'lockstep': each "
-          "step waits for the command answering the previous state (deterministic)"),
-    Param("command_timeout", "double", 0.1, "s",
-          "zero torque once no valid command came for this long, counted in sim steps in both "
-          "clocks; 0 disables. 0.1 s: a controller stall of 50-80 ms on this loaded 2-core "
-          "machine turned into zero torque at 0.05 s and lost the arm (docs/timing_model.md)"),
-    Param("lockstep_timeout", "double", 0.5, "s",
-          "lockstep only: wall time to wait for the answer to a state before stepping with the "
-          "held command (counted); 0 waits forever"),
-    Param("wait_for_controller", "double", 10.0, "s",
-          "before state 0, wait up to this long for a controller (a node publishing commands "
-          "and reading JointStates) with every JointState and /clock reader and command "
-          "writer in the graph matched (counted from ~/start with wait_for_start); then "
-          "start anyway. 0 starts at once"),
-    Param("wait_for_start", "bool", False, "",
-          "do not start by itself: wait (without limit) for a call of ~/start "
-          "(std_srvs/Trigger), the launcher's start signal; the run then starts as soon as "
-          "the controller has matched (wait_for_controller)"),
-    Param("wait_for_readers", "int", 1, "",
-          "before state 0, wait (as wait_for_controller) for at least this many matched "
-          "/joint_states readers: the launcher passes 2 with its recorder, whose reader this "
-          "node's graph may not show yet when the controller's does (>= 1)"),
-    Param("first_answer_timeout", "double", 0.25, "s",
-          "realtime: the clock starts at the controller's answer to state 0, or after this "
-          "long without one; keep it below the controller's stale_timeout. 0 starts the "
-          "clock at once"),
-    Param("disturbance", "string[]", list(PAPER_DISTURBANCE), "N m",
-          "d(t) added to the commanded torque, one expression per joint or one for all "
-          "(whitelist grammar); [] for none. Default: Section 4 of the paper"),
-    Param("initial.q", "double[]", [0.2, 0.1], "rad",
-          "initial joint positions (paper: [0.2, 0.1])"),
-    Param("initial.dq", "double[]", [0.4, 0.5], "rad/s",
-          "initial joint velocities (paper: [0.4, 0.5])"),
-    Param("torque_limit", "double[]", [60.0, 30.0], "N m",
-          "actuator limit per joint: commands are clipped to +-limit (counted). Above the "
-          "paper's rated [20, 5], which only scale CE; does not bind in the paper's scenario "
-          "under a tracking controller"),
-    Param("model.m1", "double", _M.m1, "kg", "link 1 mass"),
-    Param("model.m2", "double", _M.m2, "kg", "link 2 mass"),
-    Param("model.l1", "double", _M.l1, "m", "link 1 length"),
-    Param("model.l2", "double", _M.l2, "m", "link 2 length"),
-    Param("model.lc1", "double", _M.lc1, "m", "joint 1 to link 1 centroid"),
-    Param("model.lc2", "double", _M.lc2, "m", "joint 2 to link 2 centroid"),
-    Param("model.I1", "double", 0.0, "kg m^2",
-          "link 1 inertia about its centroid (axis parallel to the joints); 0 = m1 l1^2 / 4"),
-    Param("model.I2", "double", 0.0, "kg m^2",
-          "link 2 inertia about its centroid; 0 = m2 l2^2 / 4"),
-    Param("model.g", "double", _M.g, "m/s^2", "gravity (acts along -z; q = 0 is horizontal)"),
-    Param("joint_damping", "double[]", [0.0, 0.0], "N m s/rad",
-          "viscous joint damping (pybullet jointDamping); the paper's plant has none"),
-    Param("joint_friction", "double[]", [0.0, 0.0], "N m",
-          "Coulomb joint friction (pybullet velocity motor, target 0); the paper's plant has none"),
-    Param("duration", "double", 0.0, "s",
-          "stop and exit cleanly after this much sim time; 0 runs until shut down"),
-    Param("gui", "bool", False, "", "open the pybullet GUI (needs a display)"),
-    Param("stats_file", "string", "", "",
-          "write the final run statistics as JSON to this path at shutdown; '' = none"),
-    Param("realtime_priority", "int", 50, "",
-          "realtime clock: SCHED_FIFO priority (1-99) of the stepping thread when the OS "
-          "permits (else normal scheduling, logged); 50 as ros2_control's controller_manager; "
-          "0 keeps the normal scheduler"),
-)
+#: Every parameter, in file order (``scenario:`` entries default to the paper's scenario).
+PARAMETERS: tuple[ParamSpec, ...] = load_specs(SCHEMA_FILE)
 _BY_NAME = {p.name: p for p in PARAMETERS}
+
+#: d(t) of Section 4 of the paper (the ``disturbance`` default, from the scenario file).
+PAPER_DISTURBANCE = tuple(_BY_NAME["disturbance"].default)
 
 
 @dataclass(frozen=True)
@@ -178,7 +109,7 @@ def defaults() -> dict:
             for p in PARAMETERS}
 
 
-def _coerce(p: Param, value, errors: list[str]):
+def _coerce(p: ParamSpec, value, errors: list[str]):
     """``value`` as the kind of ``p``, or None after appending an error."""
     def bad(reason):
         errors.append(f"{p.name}: {reason} (got {value!r})")
@@ -186,39 +117,39 @@ def _coerce(p: Param, value, errors: list[str]):
     def is_num(v):
         return isinstance(v, (int, float)) and not isinstance(v, bool)
 
-    if p.kind == "double":
+    if p.type == "double":
         if not is_num(value) or not math.isfinite(value):
             return bad("expected a finite number")
         return float(value)
-    if p.kind == "int":
+    if p.type == "integer":
         if not isinstance(value, int) or isinstance(value, bool):
             return bad("expected an integer")
         return int(value)
-    if p.kind == "bool":
+    if p.type == "bool":
         if not isinstance(value, bool):
             return bad("expected true or false")
         return value
-    if p.kind == "string":
+    if p.type == "string":
         if not isinstance(value, str):
             return bad("expected a string")
         return value
-    if value is None and p.kind.endswith("[]"):
+    if value is None and p.is_array:
         return ()  # an empty array on the command line arrives as "not set"
-    if p.kind == "double[]":
+    if p.type == "double array":
         if isinstance(value, (str, bytes)) or not hasattr(value, "__iter__"):
             return bad("expected a list of numbers")
         vals = list(value)
         if not all(is_num(v) and math.isfinite(v) for v in vals):
             return bad("expected a list of finite numbers")
         return tuple(float(v) for v in vals)
-    if p.kind == "string[]":
+    if p.type == "string array":
         if isinstance(value, (str, bytes)) or not hasattr(value, "__iter__"):
             return bad("expected a list of strings")
         vals = list(value)
         if not all(isinstance(v, str) for v in vals):
             return bad("expected a list of strings")
         return tuple(vals)
-    raise AssertionError(p.kind)
+    raise AssertionError(p.type)
 
 
 def load_config(values: dict) -> SimConfig:
@@ -288,7 +219,7 @@ def parameters_markdown() -> str:
     """A markdown table of :data:`PARAMETERS` (for docs)."""
     rows = ["| parameter | type | default | unit | description |", "|---|---|---|---|---|"]
     for p in PARAMETERS:
-        rows.append(f"| `{p.name}` | {p.kind} | `{p.default!r}` | {p.unit} | {p.description} |")
+        rows.append(f"| `{p.name}` | {p.type} | `{p.default!r}` | {p.unit} | {p.description} |")
     return "\n".join(rows) + "\n"
 
 
@@ -302,7 +233,7 @@ def doc_path():
 def doc_text() -> str:
     """The generated parameters page."""
     return ("# arm_sim parameters\n\n"
-            "Generated from `arm_sim/params.py` by `python -m arm_sim.params`; do not edit.\n"
+            "Generated from `arm_sim/parameters.yaml` by `python -m arm_sim.params`; do not edit.\n"
             "All are read-only (set at start-up: `--ros-args -p name:=value` or "
             "`--params-file config/arm_sim.yaml`).\n\n" + parameters_markdown())
 

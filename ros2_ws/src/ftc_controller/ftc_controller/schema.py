@@ -1,10 +1,11 @@
-"""The controller's parameters, defined once (the generate_parameter_library idea, in Python).
+"""The controller's parameters, defined once (the generate_parameter_library idea).
 
-Every ROS parameter of the ``ftc_controller`` node is one :class:`ParamSpec`
-in :data:`PARAMETERS`: name, type, default, unit, range, description, the
-paper's equation, ``read_only``. Cross-field rules are the named functions of
-:data:`RULES`, each returning an error string or ``None``. From this one
-table come
+Every ROS parameter of the ``ftc_controller`` node is one entry of the schema
+file ``parameters.yaml`` beside this module (data: name, type, default, unit,
+range, description, the paper's equation, ``read_only``), read by
+:func:`arm_scenario.spec.load_specs` into :data:`PARAMETERS`. Cross-field
+rules are the named functions of :data:`RULES`, each returning an error
+string or ``None``. From this one table come
 
 - the declarations (``ParameterDescriptor``: description, range, read_only;
   ``ftc_controller.params``),
@@ -15,9 +16,11 @@ table come
   with ``python -m ftc_controller.schema --write-docs``; a test fails when
   either is stale.
 
-Defaults: the gains and discretisation options are those of the preset
-:data:`DEFAULT_PRESET` (``ftc_controller.core.presets``); everything else is
-the paper's scenario (``scenarios/paper.yaml``; a test checks they agree).
+Defaults: the gains and discretisation options (``preset: true`` in the
+file) are those of the preset :data:`DEFAULT_PRESET`
+(``ftc_controller.core.presets``); the entries with a ``scenario:`` key take
+the paper's scenario's value (``scenarios/paper.yaml``, the one place its
+numbers are written); the rest are the file's ``default``.
 
 The preset rule
     A request that contains ``preset`` sets every gain and option of
@@ -38,9 +41,11 @@ from __future__ import annotations
 import argparse
 import math
 import sys
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Callable
+
+from arm_scenario.spec import ParamSpec, load_specs
 
 from .core import presets as _presets
 
@@ -51,346 +56,49 @@ __all__ = [
     "config_path", "doc_path", "main",
 ]
 
-#: The preset the node (and so start_system.py) starts from when none is given:
-#: the one designed for the 1 kHz loop (issue 7, docs/robust_preset.md). The
-#: paper's law as printed stays available as ``preset: paper``.
-DEFAULT_PRESET = "robust_1khz"
-
 #: The laws the node runs (control_law.md sections 5 and 6).
 LAWS = ("npftcsc", "npcsc")
 
 #: The node's name: the section of the parameters file.
 NODE_NAME = "ftc_controller"
 
-#: Types, by their ``ros2 param describe`` names.
-_TYPES = ("bool", "integer", "double", "string", "integer array", "double array",
-          "string array")
-
-
-@dataclass(frozen=True)
-class ParamSpec:
-    """One ROS parameter of the controller.
-
-    ``range`` is ``(lo, hi)`` for numbers (or every item of a numeric array);
-    ``lo_open``/``hi_open`` make an end exclusive (ROS ranges are inclusive,
-    so an open end is checked here and stated in the descriptor's
-    additional constraints). ``length`` of an array: an int, ``"joints"``
-    (one per joint), ``"joints|1"`` (one per joint or one for all) or
-    ``"state"`` (``2 n``, the RBF input ``Z = [q, q']``). ``expression``:
-    every item is parsed by the core's whitelist grammar. ``rclpy`` marks
-    a parameter rclpy declares itself (``use_sim_time``).
-    """
-
-    name: str
-    type: str
-    default: object
-    description: str
-    unit: str = ""
-    eq: str = ""
-    range: tuple | None = None
-    lo_open: bool = False
-    hi_open: bool = False
-    read_only: bool = False
-    choices: tuple | None = None
-    length: object = None
-    expression: bool = False
-    group: str = ""
-    rclpy: bool = False
-    notes: str = ""
-
-    def __post_init__(self):
-        if self.type not in _TYPES:
-            raise ValueError(f"{self.name}: unknown type {self.type!r}")
-
-    @property
-    def is_array(self) -> bool:
-        return self.type.endswith("array")
-
-    def range_text(self) -> str:
-        """``0 < p < 1``-style text of the range (empty without one)."""
-        if self.range is None:
-            return ""
-        lo, hi = self.range
-        x = f"{self.name}[i]" if self.is_array else self.name
-        left = "" if lo == -math.inf else f"{_num(lo)} {'<' if self.lo_open else '<='} "
-        right = "" if hi == math.inf else f" {'<' if self.hi_open else '<='} {_num(hi)}"
-        return f"{left}{x}{right}" if (left or right) else ""
-
-    def constraints_text(self) -> str:
-        """The descriptor's ``additional_constraints``: what the ROS range cannot say."""
-        parts = []
-        if self.choices:
-            parts.append("one of: " + ", ".join(self.choices))
-        if self.length is not None:
-            parts.append({"joints": "one item per joint",
-                          "joints|1": "one item per joint, or one for all joints",
-                          "state": "one item per entry of Z = [q, q'] (2 x joints)"}
-                         .get(self.length, f"{self.length} items"))
-        if self.range is not None and (self.is_array or self.lo_open or self.hi_open):
-            parts.append(self.range_text())
-        if self.expression:
-            parts.append("expressions of t: numbers, t, + - * / **, ( ), sin cos exp tanh sqrt")
-        if self.notes:
-            parts.append(self.notes)
-        return "; ".join(parts)
-
-    def ros_description(self) -> str:
-        """The descriptor's ``description``: text, unit, equation."""
-        text = self.description
-        if self.unit:
-            text += f" [{self.unit}]"
-        if self.eq:
-            text += f" ({self.eq})"
-        return text
-
-    def check(self, value) -> str | None:
-        """Type, length-free shape, range and choices of one value; error text or ``None``."""
-        err = _check_type(self.type, value)
-        if err:
-            return f"{self.name}: {err}"
-        items = list(value) if self.is_array else [value]
-        if self.range is not None:
-            lo, hi = self.range
-            for i, v in enumerate(items):
-                bad = (not math.isfinite(v) and not (v == math.inf and hi == math.inf)) \
-                    if isinstance(v, float) else False
-                below = v < lo or (self.lo_open and v == lo)
-                above = v > hi or (self.hi_open and v == hi)
-                if bad or below or above:
-                    where = f"{self.name}[{i}]" if self.is_array else self.name
-                    return f"{where}: {_num(v)} is out of range, must satisfy {self.range_text()}"
-        if self.choices is not None and value not in self.choices:
-            return f"{self.name}: {value!r} is not one of {', '.join(self.choices)}"
-        if self.expression:
-            from arm_scenario.expr import ExprError, parse
-
-            for i, text in enumerate(items):
-                try:
-                    parse(text)
-                except ExprError as exc:
-                    return f"{self.name}[{i}]: {exc}"
-                except Exception as exc:  # the parser must never let text crash the node
-                    return f"{self.name}[{i}]: cannot parse {text!r}: {exc}"
-        return None
-
-
-def _num(v) -> str:
-    if isinstance(v, float) and v.is_integer() and abs(v) < 1e15:
-        return f"{v:.1f}"
-    return repr(v) if isinstance(v, float) else str(v)
-
-
-def _check_type(type_: str, value) -> str | None:
-    scalar = {"bool": (bool,), "integer": (int,), "double": (float,), "string": (str,)}
-    base = type_.replace(" array", "")
-    ok_types = scalar[base]
-
-    def fits(v) -> bool:
-        if isinstance(v, bool) and base != "bool":
-            return False
-        return isinstance(v, ok_types)
-
-    if type_.endswith("array"):
-        if isinstance(value, (str, bytes)) or not hasattr(value, "__iter__"):
-            return f"expected {'an' if base == 'integer' else 'a'} {type_}, got {_describe(value)}"
-        bad = [v for v in value if not fits(v)]
-        if bad:
-            return f"expected {'an' if base == 'integer' else 'a'} {type_}, got an item {_describe(bad[0])}"
-        return None
-    if not fits(value):
-        hint = ""
-        if base == "double" and isinstance(value, int) and not isinstance(value, bool):
-            hint = f" (write {value}.0 for a double)"
-        return f"expected {'an' if base == 'integer' else 'a'} {type_}, got {_describe(value)}{hint}"
-    if base == "double" and math.isnan(value):
-        return "NaN is not a value"
-    return None
-
-
-def _describe(value) -> str:
-    kind = {bool: "bool", int: "integer", float: "double", str: "string"}.get(type(value))
-    if kind:
-        return f"{kind} {value!r}"
-    if isinstance(value, (list, tuple)):
-        return f"array {list(value)!r}"
-    return f"{type(value).__name__} {value!r}"
-
-
-# --- the table -------------------------------------------------------------------------------
-
-def _gain_specs() -> list[ParamSpec]:
-    gains = preset_values(DEFAULT_PRESET)
-    inf = math.inf
-    table = [
-        ("k1", "observer finite-time gain: (k1/gamma) sig(D_hat)^p in xi'", "1/s", "eq. 6",
-         (0.0, 1e4, False, False)),
-        ("k2", "virtual control gain: a = -k2 eps_e - eps_e' + eps2; zeta1' = -k2 zeta1 + ...",
-         "1/s", "eqs. 13, 16", (0.0, 1e4, True, False)),
-        ("k3", "finite-time gain of zeta1: + k3 sig(v1)^p", "1/s", "eq. 13",
-         (0.0, 1e4, False, False)),
-        ("k4", "torque gain on e2, and zeta2' = -k4 zeta2 + ...", "1/s", "eqs. 14, 17",
-         (0.0, 1e4, True, False)),
-        ("k5", "finite-time gain of zeta2: + k5 sig(v2)^p", "1/s", "eq. 14",
-         (0.0, 1e4, False, False)),
-        ("k6", "weight leakage: - k6 w_hat_i", "1/s", "eq. 18", (0.0, 1e4, False, False)),
-        ("k7", "finite-time weight leakage: - k7 sig(w_hat_i)^p (printed as a second 'k5')",
-         "1/s", "eq. 18", (0.0, 1e4, False, False)),
-        ("omega", "command filter time constant: omega a_d' = -(a_d - a)", "s", "eq. 15",
-         (0.0, 10.0, True, False)),
-        ("gamma", "disturbance observer gain: D_hat = gamma (x2 - xi)", "1/s", "eq. 6",
-         (0.0, 1e6, True, False)),
-        ("p", "finite-time exponent of sig(x)^p = sign(x) |x|^p", "", "eqs. 6, 13, 14, 18",
-         (0.0, 1.0, True, True)),
-        ("eta", "learning rate of the RBF weights", "", "eq. 18", (0.0, 1e4, False, False)),
-    ]
-    specs = []
-    for name, text, unit, eq, (lo, hi, lo_open, hi_open) in table:
-        notes = ""
-        if name == "p":
-            notes = ("p need not be a ratio of odd integers: the law uses the real odd root "
-                     "sig(x)^p = sign(x)|x|^p; p < 1 is what makes the convergence finite-time")
-        specs.append(ParamSpec(name, "double", gains[name], text, unit=unit, eq=eq,
-                               range=(lo, hi), lo_open=lo_open, hi_open=hi_open,
-                               group="gains", notes=notes))
-    missing = set(_presets.GAIN_NAMES) - {s.name for s in specs}
-    if missing:
-        raise RuntimeError(f"schema: gains {sorted(missing)} of core.presets have no ParamSpec")
-    return specs
-
-
-#: Known discretisation options of core.presets: type, unit, range (items for arrays).
-_OPTION_SPECS = {
-    "filter": dict(type="string", choices=("euler", "exact")),
-    "inv_je_max": dict(type="double", unit="", eq="section 4 (eps_e')",
-                       range=(0.0, math.inf), lo_open=True),
-    "tracking_map": dict(type="bool", eq="Remark 10"),
-    "d_hat0": dict(type="double array", unit="rad/s^2", eq="eq. 6", length="joints|1",
-                   range=(-1e6, 1e6)),
-    "margin_floor": dict(type="double", unit="", eq="eq. 7", range=(0.0, 0.01), lo_open=True,
-                         hi_open=True),
-    # issue 7 (core.discrete): the robust_1khz preset's options
-    "omega_rate": dict(type="double", unit="", eq="eq. 15", range=(0.0, 10.0)),
-    "tau_limit": dict(type="double array", unit="N m", eq="eqs. 6, 17", length="joints|1",
-                      range=(0.0, math.inf), lo_open=True),
-    "elapsed_dt": dict(type="bool", eq="eq. 6"),
-    "applied_torque": dict(type="bool", eq="eq. 6"),
-}
+#: The schema file (data): every parameter's type, default, range, unit, equation.
+SCHEMA_FILE = Path(__file__).resolve().parent / "parameters.yaml"
 
 #: Options whose core value is one number or one per joint (a double array parameter).
 _ARRAY_OPTIONS = ("d_hat0", "tau_limit")
 
 
-def _option_specs() -> list[ParamSpec]:
-    values = preset_values(DEFAULT_PRESET)
-    specs = []
-    for key, (_, meaning) in _presets.OPTIONS.items():
-        extra = dict(_OPTION_SPECS.get(key, {}))
-        if "type" not in extra:  # an option the core added since: typed from its default
-            extra["type"] = {bool: "bool", int: "integer", float: "double",
-                             str: "string"}.get(type(values[key]), "double")
-        specs.append(ParamSpec(key, extra.pop("type"), values[key], meaning, group="options",
-                               **extra))
-    return specs
-
-
-def _scenario_specs() -> list[ParamSpec]:
-    # The paper's scenario (scenarios/paper.yaml; test_params_schema checks they agree).
-    pos = "position"
-    vel = "velocity"
-    trk = "tracking"
-    specs = [
-        ParamSpec("joints", "string array", ["joint1", "joint2"],
-                  "joint names, in the order of the model (joint 1 at the base); "
-                  "data[i] of a command is the torque of joints[i]",
-                  read_only=True, group="robot"),
-        ParamSpec("law", "string", "npftcsc",
-                  "npftcsc: the paper's law; npcsc: the baseline (k1 = k3 = k5 = k7 = 0, "
-                  "no observer, identity tracking map)", eq="sections 5-6 of control_law.md",
-                  choices=LAWS, group="law"),
-        ParamSpec("preset", "string", DEFAULT_PRESET,
-                  "named gain set; setting it sets its gains and options except those given "
-                  "in the same request", choices=tuple(sorted(_presets.PRESETS)), group="law"),
-        ParamSpec("rate_hz", "double", 1000.0,
-                  "control rate the law discretises with (dt = 1/rate_hz): the rate of "
-                  "/joint_states", unit="Hz", range=(1.0, 1e5), group="law"),
-        ParamSpec("reference", "string array", ["0.5*sin(t)", "0.5*sin(t)"],
-                  "reference y_d(t), one expression per joint or one for all", unit="rad",
-                  eq="section 4", length="joints|1", expression=True, group="reference"),
-    ]
-    bounds = {
-        pos: (["-0.55 + 0.1*sin(5*t)"], ["0.45 + 0.1*sin(t)"], "rad", "joint position"),
-        vel: (["-1 + 0.5*cos(0.5*t)"], ["1 - 0.5*sin(0.5*t)"], "rad/s", "joint velocity"),
-        trk: (["-(2.4*exp(-5*t) + 0.1)"], ["2.4*exp(-5*t) + 0.1"], "",
-              "tracking error e1 (mapped coordinates, Remark 10)"),
-    }
-    for kind, (lo, hi, unit, what) in bounds.items():
-        for side, default in (("lo", lo), ("hi", hi)):
-            specs.append(ParamSpec(
-                f"constraints.{kind}.{side}", "string array", default,
-                f"{'lower' if side == 'lo' else 'upper'} bound of the {what}, "
-                "one expression per joint or one for all",
-                unit=unit, eq="eq. 3", length="joints|1", expression=True, group="constraints"))
-    specs.append(ParamSpec(
-        "check_horizon", "double", 60.0,
-        "horizon of the up-front check of the reference and the bounds: on [t, t + check_horizon] "
-        "(t the latest state's stamp, 0 at start-up; a 1 ms grid) every value and time derivative "
-        "must be finite, without a pole (of odd or even order) between grid points, lo < hi for "
-        "every pair and the reference strictly inside the position bounds, or the set is "
-        "refused; 0 disables",
-        unit="s", eq="control_law.md sections 2, 4", range=(0.0, 600.0), group="constraints",
-        notes="a 60 s horizon takes about 15 ms per request or start-up for the paper's "
-              "signals (measured; it grows linearly with the horizon, and with the number of "
-              "steps in which a signal's derivative changes sign: several times that for "
-              "sin(3000*t))"))
-    specs += [
-        ParamSpec("rbf.grid", "integer array", [3, 3, 3, 3],
-                  "RBF centres per input dimension of Z = [q, q'] (a full grid: 81 neurons)",
-                  eq="eq. 4", length="state", range=(1, 15), group="rbf"),
-        ParamSpec("rbf.lo", "double array", [-1.0, -1.0, -1.5, -1.5],
-                  "lower corner of the box the RBF grid spans", unit="rad, rad/s",
-                  eq="eq. 4", length="state", group="rbf"),
-        ParamSpec("rbf.hi", "double array", [1.0, 1.0, 1.5, 1.5],
-                  "upper corner of the box the RBF grid spans", unit="rad, rad/s",
-                  eq="eq. 4", length="state", group="rbf"),
-        ParamSpec("rbf.width", "double", 1.0, "common width b_j of every Gaussian",
-                  eq="eq. 4", range=(0.0, 1e3), lo_open=True, group="rbf"),
-        ParamSpec("torque_limit", "double array", [60.0, 30.0],
-                  "saturation of the published torque, per joint (counted and flagged when hit); "
-                  "the default is the simulator's actuator limit (arm_sim torque_limit), which "
-                  "the robust_1khz preset also gives the law as tau_limit",
-                  unit="N m", length="joints", range=(0.0, 1e4), lo_open=True, group="robot"),
-        ParamSpec("stale_timeout", "double", 0.5,
-                  "wall-clock gap of /joint_states after which the controller disengages; the "
-                  "next state re-initialises the estimates", unit="s", range=(0.0, 3600.0),
-                  lo_open=True, group="robot"),
-        ParamSpec("use_sim_time", "bool", True,
-                  "the node's ROS clock reads sim time, taken where sim_time_source says "
-                  "(declared by rclpy; the node makes true its default)",
-                  group="robot", rclpy=True),
-        ParamSpec("sim_time_source", "string", "joint_states",
-                  "where the ROS clock takes sim time from when use_sim_time is true. "
-                  "joint_states: the header stamp of the latest /joint_states state, set on the "
-                  "10 Hz watch and just before each parameter request (so a ParameterEvent is "
-                  "stamped with the sim time of the last state); no /clock subscription, so no "
-                  "second wake-up per step at 1 kHz. clock: subscribe /clock (rclpy's "
-                  "TimeSource, read from the serialised message). The law steps on the state "
-                  "stamps either way", choices=("joint_states", "clock"), group="robot"),
-    ]
-    model = {"m1": (2.3, "kg", "mass of link 1"), "m2": (0.8, "kg", "mass of link 2"),
-             "l1": (1.0, "m", "length of link 1"), "l2": (1.0, "m", "length of link 2"),
-             "lc1": (0.5, "m", "centre of mass of link 1 from joint 1 (not printed; l/2)"),
-             "lc2": (0.5, "m", "centre of mass of link 2 from joint 2 (not printed; l/2)"),
-             "I1": (0.0, "kg m^2", "inertia of link 1; 0 = m1 l1^2 / 4 as printed"),
-             "I2": (0.0, "kg m^2", "inertia of link 2; 0 = m2 l2^2 / 4 as printed"),
-             "g": (9.81, "m/s^2", "gravity")}
-    for key, (default, unit, text) in model.items():
-        specs.append(ParamSpec(f"model.{key}", "double", default,
-                               f"{text}: the model of M(q) the law uses (Assumption 3)",
-                               unit=unit, eq="eqs. 1-2, section 4",
-                               range=(0.0, 1e3) if key != "g" else (-100.0, 100.0),
-                               lo_open=key not in ("g", "I1", "I2"),
-                               read_only=True, group="model"))
-    return specs
+def _specs() -> tuple[ParamSpec, ...]:
+    """The schema file's specs, completed from the core: a ``preset: true`` entry defaults
+    to :data:`DEFAULT_PRESET`'s value (its description, if none, is the core's meaning of the
+    option), ``preset`` lists the core's presets, and an option the core added since the
+    schema was written gets an entry typed from its default."""
+    loaded = load_specs(SCHEMA_FILE)
+    default_preset = next(s.default for s in loaded if s.name == "preset")
+    values = preset_values(default_preset)
+    meaning = {k: m for k, (_, m) in _presets.OPTIONS.items()}
+    out = []
+    for s in loaded:
+        if s.preset:
+            s = replace(s, default=values[s.name], description=s.description or meaning[s.name])
+        elif s.name == "preset":
+            s = replace(s, choices=tuple(sorted(_presets.PRESETS)))
+        out.append(s)
+    names = {s.name for s in out}
+    missing = set(_presets.GAIN_NAMES) - names
+    if missing:
+        raise RuntimeError(f"schema: gains {sorted(missing)} of core.presets have no entry in "
+                           f"{SCHEMA_FILE.name}")
+    at = max(i for i, s in enumerate(out) if s.group == "options") + 1
+    for key in _presets.OPTIONS:
+        if key not in names:  # an option the core added since: typed from its default
+            kind = {bool: "bool", int: "integer", float: "double",
+                    str: "string"}.get(type(values[key]), "double")
+            out.insert(at, ParamSpec(key, kind, values[key], meaning[key], group="options",
+                                     preset=True))
+            at += 1
+    return tuple(out)
 
 
 def preset_values(name: str) -> dict:
@@ -417,13 +125,18 @@ def from_param_value(key: str, value):
     return value
 
 
-PARAMETERS: tuple[ParamSpec, ...] = tuple(_gain_specs() + _option_specs() + _scenario_specs())
+PARAMETERS: tuple[ParamSpec, ...] = _specs()
 SPECS: dict[str, ParamSpec] = {s.name: s for s in PARAMETERS}
 if len(SPECS) != len(PARAMETERS):
     raise RuntimeError("schema: a parameter is defined twice")
 
 #: What a preset sets: every gain and option.
-PRESET_KEYS: tuple[str, ...] = tuple(s.name for s in PARAMETERS if s.group in ("gains", "options"))
+PRESET_KEYS: tuple[str, ...] = tuple(s.name for s in PARAMETERS if s.preset)
+
+#: The preset the node (and so start_system.py) starts from when none is given:
+#: the one designed for the 1 kHz loop (issue 7, docs/robust_preset.md). The
+#: paper's law as printed stays available as ``preset: paper``.
+DEFAULT_PRESET: str = SPECS["preset"].default
 
 _BOUND_KINDS = ("position", "velocity", "tracking")
 

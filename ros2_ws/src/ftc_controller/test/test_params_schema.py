@@ -59,8 +59,11 @@ def test_gain_and_option_defaults_are_the_default_preset():
 def test_every_core_gain_and_option_has_a_typed_spec():
     for name in presets.GAIN_NAMES:
         assert schema.SPECS[name].type == "double" and schema.SPECS[name].range is not None
+    import yaml
+
+    entries = yaml.safe_load(schema.SCHEMA_FILE.read_text())["parameters"]
     for key in presets.OPTIONS:  # a new option of the core must get its range here
-        assert key in schema._OPTION_SPECS, f"add a ParamSpec entry for option {key!r}"
+        assert key in entries, f"add an entry for option {key!r} to {schema.SCHEMA_FILE.name}"
     assert set(schema.PRESET_KEYS) == set(presets.GAIN_NAMES) | set(presets.OPTIONS)
 
 
