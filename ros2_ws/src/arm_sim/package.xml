@@ -14,12 +14,13 @@
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>ftc_msgs_py</exec_depend>
   <exec_depend>arm_scenario</exec_depend>
+  <exec_depend>ftc_runtime</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-pybullet</exec_depend>
   <exec_depend>python3-psutil</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
-  <test_depend>python3-yaml</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

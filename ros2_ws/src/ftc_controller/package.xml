@@ -13,6 +13,7 @@
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>ftc_msgs_py</exec_depend>
   <exec_depend>arm_scenario</exec_depend>
+  <exec_depend>ftc_runtime</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
 

@@ -37,7 +37,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 __all__ = ["TYPES", "ParamSpec", "SpecError", "load_specs", "scenario_values", "lookup",
-           "describe_value", "num_text"]
+           "describe_value", "num_text", "yaml_scalar", "parameters_file_text", "spec_comment",
+           "defaults_file_text"]
 
 #: Types, by their ``ros2 param describe`` names.
 TYPES = ("bool", "integer", "double", "string", "integer array", "double array",
@@ -311,3 +312,64 @@ def load_specs(path, *, scenario: dict | None = None) -> tuple[ParamSpec, ...]:
         except (TypeError, ValueError) as exc:
             raise SpecError(f"{path}: parameters.{name}: {exc}") from None
     return tuple(specs)
+
+
+# --- parameter files --------------------------------------------------------------------------
+
+def yaml_scalar(value) -> str:
+    """Flow-style YAML of a value; strings always double-quoted (so that an expression such
+    as ``"1"`` stays a string for rcl's parameter parser too)."""
+    import json
+
+    import yaml
+
+    if isinstance(value, str):
+        return json.dumps(value)
+    if isinstance(value, (list, tuple)) and value and all(isinstance(v, str) for v in value):
+        return "[" + ", ".join(json.dumps(v) for v in value) + "]"
+    text = yaml.safe_dump(value, default_flow_style=True, width=1000).strip()
+    if text.endswith("\n..."):
+        text = text[:-4].strip()
+    if text.endswith("..."):
+        text = text[:-3].strip()
+    return text
+
+
+def spec_comment(spec: ParamSpec) -> str:
+    """The comment a defaults file gives a parameter: description, unit, equation, range."""
+    text = spec.ros_description()
+    if spec.range_text():
+        text += f"; {spec.range_text()}"
+    if spec.read_only:
+        text += "; read-only"
+    return text
+
+
+def parameters_file_text(nodes: dict, header: str = "", comments: dict | None = None) -> str:
+    """A standard ROS parameters file: ``{node: {name: value}}`` as ``node: ros__parameters:``
+    YAML, dotted names nested (``initial.q`` under ``initial:``); ``comments``: name -> a
+    comment line above the value (the defaults files, :func:`spec_comment`)."""
+    lines = [f"# {line}" for line in header.splitlines()]
+    for node, values in nodes.items():
+        lines += [f"{node}:", "  ros__parameters:"]
+        opened: list[str] = []
+        for name, value in values.items():
+            parts = name.split(".")
+            common = 0
+            while common < min(len(opened), len(parts) - 1) and opened[common] == parts[common]:
+                common += 1
+            opened = opened[:common]
+            for depth in range(common, len(parts) - 1):
+                lines.append("    " + "  " * depth + f"{parts[depth]}:")
+                opened.append(parts[depth])
+            indent = "    " + "  " * (len(parts) - 1)
+            if comments and name in comments:
+                lines.append(f"{indent}# {comments[name]}")
+            lines.append(f"{indent}{parts[-1]}: {yaml_scalar(value)}")
+    return "\n".join(lines) + "\n"
+
+
+def defaults_file_text(node: str, specs, header: str) -> str:
+    """The defaults file of a node (``config/<node>.yaml``): every spec's default, commented."""
+    return parameters_file_text({node: {s.name: s.default for s in specs}}, header,
+                                {s.name: spec_comment(s) for s in specs})

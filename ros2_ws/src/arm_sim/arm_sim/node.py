@@ -103,7 +103,6 @@ import time
 from pathlib import Path
 
 import rclpy
-from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
@@ -116,6 +115,7 @@ from std_srvs.srv import Trigger
 from arm_scenario.signals import VectorSignal
 from ftc_msgs_py import convert, dds, names, qos
 from ftc_msgs_py.startup import init_or_exit
+from ftc_runtime.parameters import declare_specs
 
 from .pacing import Pacer, tighten_timer_slack
 from .params import PARAMETERS, ConfigError, SimConfig, load_config
@@ -130,12 +130,6 @@ _STATS_PERIOD_S = 1.0
 _SWITCH_INTERVAL_S = 2e-4
 _SPIN_SLICE_S = 0.05      # executor slice: how soon a signal or the end of a run is seen
 _WARN_THROTTLE_S = 1.0
-_TYPES = {
-    "double": ParameterType.PARAMETER_DOUBLE, "int": ParameterType.PARAMETER_INTEGER,
-    "bool": ParameterType.PARAMETER_BOOL, "string": ParameterType.PARAMETER_STRING,
-    "double[]": ParameterType.PARAMETER_DOUBLE_ARRAY,
-    "string[]": ParameterType.PARAMETER_STRING_ARRAY,
-}
 
 
 def _disturbance(spec: tuple[str, ...], n: int):
@@ -153,12 +147,7 @@ class ArmSimNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__(names.NODE_SIM, **kwargs)
-        values = {}
-        for p in PARAMETERS:
-            desc = ParameterDescriptor(
-                name=p.name, type=_TYPES[p.kind], read_only=True, dynamic_typing=True,
-                description=p.description + (f" [{p.unit}]" if p.unit else ""))
-            values[p.name] = self.declare_parameter(p.name, p.default, desc).value
+        values = declare_specs(self, PARAMETERS, read_only=True, dynamic_typing=True)
         cfg = load_config(values)
         self.cfg: SimConfig = cfg
         self._disturbance = _disturbance(cfg.disturbance, cfg.n)

@@ -50,12 +50,12 @@ parameters:
   initial.q:
     type: double array
     scenario: initial.q
-    description: "initial joint positions (paper: [0.2, 0.1])"
+    description: "initial joint positions (default: the scenario's)"
     unit: "rad"
   initial.dq:
     type: double array
     scenario: initial.dq
-    description: "initial joint velocities (paper: [0.4, 0.5])"
+    description: "initial joint velocities (default: the scenario's)"
     unit: "rad/s"
   torque_limit:
     type: double array

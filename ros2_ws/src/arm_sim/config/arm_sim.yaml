@@ -1,35 +1,64 @@
-# Defaults of the arm_sim node (the schema is arm_sim/params.py; a test keeps this file equal
-# to it). Use: python -m arm_sim.node --ros-args --params-file arm_sim.yaml
+# Defaults of the arm_sim node: generated from arm_sim/parameters.yaml by
+#   python -m arm_sim.params
+# (do not edit; a test fails when this file is stale). Use:
+#   python -m arm_sim.node --ros-args --params-file arm_sim.yaml
 arm_sim:
   ros__parameters:
+    # joint names, base joint first: order of /joint_states and of command data
     joints: ["joint1", "joint2"]
-    rate_hz: 1000.0              # physics and JointState rate [Hz]
-    clock: "realtime"            # realtime | lockstep
-    command_timeout: 0.1         # [s] zero torque after this long without a valid command (sim steps); 0 disables
-    lockstep_timeout: 0.5        # [s] lockstep: step with the held command after this; 0 = wait forever
-    wait_for_controller: 10.0    # [s] wait for a matched controller before state 0; 0 = start at once
-    wait_for_start: false        # true: start only on a call of /arm_sim/start (the launcher's signal)
-    wait_for_readers: 1          # matched /joint_states readers needed before state 0 (2: + a recorder)
-    first_answer_timeout: 0.25   # [s] realtime: clock starts at the answer to state 0 or after this
-    # d(t) of Section 4 of the paper [N m], added to the commanded torque (not in `effort`)
+    # physics and publishing rate; one pybullet step of 1/rate_hz per JointState (0 < r <= 10000) [Hz]
+    rate_hz: 1000.0
+    # 'realtime': steps paced by the wall clock, latest command held; 'lockstep': each step waits for the command answering the previous state (deterministic)
+    clock: "realtime"
+    # zero torque once no valid command came for this long, counted in sim steps in both clocks; 0 disables. 0.1 s: a controller stall of 50-80 ms on this loaded 2-core machine turned into zero torque at 0.05 s and lost the arm (docs/timing_model.md) [s]
+    command_timeout: 0.1
+    # lockstep only: wall time to wait for the answer to a state before stepping with the held command (counted); 0 waits forever [s]
+    lockstep_timeout: 0.5
+    # before state 0, wait up to this long for a controller (a node publishing commands and reading JointStates) with every JointState and /clock reader and command writer in the graph matched (counted from ~/start with wait_for_start); then start anyway. 0 starts at once [s]
+    wait_for_controller: 10.0
+    # do not start by itself: wait (without limit) for a call of ~/start (std_srvs/Trigger), the launcher's start signal; the run then starts as soon as the controller has matched (wait_for_controller)
+    wait_for_start: false
+    # before state 0, wait (as wait_for_controller) for at least this many matched /joint_states readers: the launcher passes 2 with its recorder, whose reader this node's graph may not show yet when the controller's does (>= 1)
+    wait_for_readers: 1
+    # realtime: the clock starts at the controller's answer to state 0, or after this long without one; keep it below the controller's stale_timeout. 0 starts the clock at once [s]
+    first_answer_timeout: 0.25
+    # d(t) added to the commanded torque, one expression per joint or one for all (whitelist grammar); [] for none. Default: Section 4 of the paper [N m]
     disturbance: ["0.5*sin(t) + 0.7*cos(t)", "0.5*cos(t) + 0.4*sin(t)"]
     initial:
-      q: [0.2, 0.1]              # [rad]
-      dq: [0.4, 0.5]             # [rad/s]
-    torque_limit: [60.0, 30.0]   # [N m] actuator clip; does not bind in the paper's scenario when tracked
-    model:                       # Section 4 of the paper; I1 = I2 = 0 means m l^2 / 4
+      # initial joint positions (default: the scenario's) [rad]
+      q: [0.2, 0.1]
+      # initial joint velocities (default: the scenario's) [rad/s]
+      dq: [0.4, 0.5]
+    # actuator limit per joint: commands are clipped to +-limit (counted). Above the paper's rated [20, 5], which only scale CE; does not bind in the paper's scenario under a tracking controller [N m]
+    torque_limit: [60.0, 30.0]
+    model:
+      # link 1 mass [kg]
       m1: 2.3
+      # link 2 mass [kg]
       m2: 0.8
+      # link 1 length [m]
       l1: 1.0
+      # link 2 length [m]
       l2: 1.0
+      # joint 1 to link 1 centroid [m]
       lc1: 0.5
+      # joint 2 to link 2 centroid [m]
       lc2: 0.5
+      # link 1 inertia about its centroid (axis parallel to the joints); 0 = m1 l1^2 / 4 [kg m^2]
       I1: 0.0
+      # link 2 inertia about its centroid; 0 = m2 l2^2 / 4 [kg m^2]
       I2: 0.0
+      # gravity (acts along -z; q = 0 is horizontal) [m/s^2]
       g: 9.81
-    joint_damping: [0.0, 0.0]    # [N m s/rad]
-    joint_friction: [0.0, 0.0]   # [N m]
-    duration: 0.0                # [s] sim time, then exit; 0 = until shut down
+    # viscous joint damping (pybullet jointDamping); the paper's plant has none [N m s/rad]
+    joint_damping: [0.0, 0.0]
+    # Coulomb joint friction (pybullet velocity motor, target 0); the paper's plant has none [N m]
+    joint_friction: [0.0, 0.0]
+    # stop and exit cleanly after this much sim time; 0 runs until shut down [s]
+    duration: 0.0
+    # open the pybullet GUI (needs a display)
     gui: false
-    stats_file: ""               # final run statistics as JSON; "" = none
-    realtime_priority: 50        # SCHED_FIFO priority of the stepping thread if permitted; 0 = normal
+    # write the final run statistics as JSON to this path at shutdown; '' = none
+    stats_file: ""
+    # realtime clock: SCHED_FIFO priority (1-99) of the stepping thread when the OS permits (else normal scheduling, logged); 50 as ros2_control's controller_manager; 0 keeps the normal scheduler
+    realtime_priority: 50

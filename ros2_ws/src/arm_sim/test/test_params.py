@@ -3,6 +3,7 @@
 import pytest
 import yaml
 
+from arm_scenario.scenario import default_scenario_path, load_scenario
 from arm_sim.params import PAPER_DISTURBANCE, ConfigError, defaults, load_config
 from ftc_msgs_py.paths import share_path
 
@@ -18,12 +19,26 @@ def _flatten(d, prefix=""):
 
 
 def test_defaults_are_the_papers_scenario():
+    # the paper's numbers are read from the scenario file, the one place they are written
+    sc = load_scenario(default_scenario_path())
     cfg = load_config({})
-    assert cfg.q0 == (0.2, 0.1) and cfg.dq0 == (0.4, 0.5)
-    assert cfg.disturbance == PAPER_DISTURBANCE
-    assert cfg.dt == pytest.approx(1e-3) and cfg.clock == "realtime"
-    assert cfg.model.I1 == pytest.approx(2.3 / 4) and cfg.model.I2 == pytest.approx(0.8 / 4)
+    assert cfg.q0 == tuple(sc.q0) and cfg.dq0 == tuple(sc.dq0)
+    assert cfg.disturbance == PAPER_DISTURBANCE == tuple(sc.raw["disturbance"])
+    assert cfg.dt == pytest.approx(sc.dt) and cfg.clock == "realtime"
+    assert cfg.model == sc.model
+    assert cfg.model.I1 == pytest.approx(sc.model.m1 * sc.model.l1 ** 2 / 4)
+    assert cfg.model.I2 == pytest.approx(sc.model.m2 * sc.model.l2 ** 2 / 4)
     assert cfg.max_steps == 0
+
+
+def test_the_schema_file_restates_none_of_the_papers_numbers():
+    from arm_sim.params import SCHEMA_FILE
+
+    entries = yaml.safe_load(SCHEMA_FILE.read_text())["parameters"]
+    backed = {k for k, e in entries.items() if "scenario" in e}
+    assert {"rate_hz", "disturbance", "initial.q", "initial.dq", "model.m1", "model.lc2"} <= backed
+    # only the inertias keep a default (0 = m l^2 / 4), for a scenario that gives none
+    assert {k for k in backed if "default" in entries[k]} == {"model.I1", "model.I2"}
 
 
 def test_config_yaml_equals_the_schema_defaults():
@@ -61,3 +76,10 @@ def test_parameters_doc_is_generated_from_the_schema():
 
     # regenerate with: python -m arm_sim.params
     assert doc_path().read_text(encoding="utf-8") == doc_text()
+
+
+def test_config_yaml_is_generated_from_the_schema():
+    from arm_sim.params import config_path, config_text
+
+    # regenerate with: python -m arm_sim.params
+    assert config_path().read_text(encoding="utf-8") == config_text()

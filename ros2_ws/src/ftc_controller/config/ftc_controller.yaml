@@ -1,4 +1,4 @@
-# Defaults of the ftc_controller node: generated from ftc_controller/schema.py by
+# Defaults of the ftc_controller node: generated from ftc_controller/parameters.yaml by
 #   python -m ftc_controller.schema --write-docs
 # (do not edit; a test fails when this file is stale). Start with
 #   ftc_controller --ros-args --params-file <this file or a copy>

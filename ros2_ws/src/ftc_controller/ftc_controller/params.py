@@ -1,9 +1,8 @@
 """The schema on a live rclpy node: declarations, whole-request validation, atomic swap.
 
-- :func:`descriptor` turns a :class:`~ftc_controller.schema.ParamSpec` into
-  a ``ParameterDescriptor`` (description with unit and equation,
-  ``FloatingPointRange``/``IntegerRange`` for numbers, ``read_only``,
-  additional constraints for what a ROS range cannot say).
+- the descriptors come from the shared engine (``ftc_runtime.parameters``:
+  description with unit and equation, ranges, ``read_only``, additional
+  constraints for what a ROS range cannot say).
 - :func:`declare_all` declares every parameter; the gains and options not
   given at start-up come from the start-up ``preset`` (the preset rule).
 - :class:`ParameterGate` holds the accepted values. Its pre-set callback
@@ -22,12 +21,13 @@ from __future__ import annotations
 
 import array
 
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                ParameterType, SetParametersResult)
+from rcl_interfaces.msg import ParameterType, SetParametersResult
 from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
                               ParameterNotDeclaredException)
 from rclpy.parameter import Parameter
 from rclpy.parameter_service import ParameterService
+
+from ftc_runtime.parameters import ROS_TYPES, descriptor, normalize, type_error
 
 from . import schema
 from .settings import Settings, build_settings
@@ -35,63 +35,8 @@ from .settings import Settings, build_settings
 __all__ = ["ROS_TYPES", "descriptor", "declare_all", "StartupError", "ParameterGate",
            "AtomicParameterService", "normalize"]
 
-#: schema type -> ROS ParameterType.
-ROS_TYPES = {
-    "bool": ParameterType.PARAMETER_BOOL,
-    "integer": ParameterType.PARAMETER_INTEGER,
-    "double": ParameterType.PARAMETER_DOUBLE,
-    "string": ParameterType.PARAMETER_STRING,
-    "integer array": ParameterType.PARAMETER_INTEGER_ARRAY,
-    "double array": ParameterType.PARAMETER_DOUBLE_ARRAY,
-    "string array": ParameterType.PARAMETER_STRING_ARRAY,
-}
-_TYPE_WORDS = {
-    ParameterType.PARAMETER_NOT_SET: "no value", ParameterType.PARAMETER_BOOL: "a bool",
-    ParameterType.PARAMETER_INTEGER: "an integer", ParameterType.PARAMETER_DOUBLE: "a double",
-    ParameterType.PARAMETER_STRING: "a string", ParameterType.PARAMETER_BYTE_ARRAY: "a byte array",
-    ParameterType.PARAMETER_BOOL_ARRAY: "a bool array",
-    ParameterType.PARAMETER_INTEGER_ARRAY: "an integer array",
-    ParameterType.PARAMETER_DOUBLE_ARRAY: "a double array",
-    ParameterType.PARAMETER_STRING_ARRAY: "a string array",
-}
-
-
 class StartupError(RuntimeError):
     """The start-up parameters (file or ``-p``) cannot run the controller; says why."""
-
-
-def normalize(spec: schema.ParamSpec, value):
-    """A parameter value as the schema holds it (arrays as lists of Python scalars)."""
-    if spec.is_array and value is not None and not isinstance(value, (str, bytes)):
-        return list(value)
-    return value
-
-
-def descriptor(spec: schema.ParamSpec) -> ParameterDescriptor:
-    """The ``ParameterDescriptor`` of one schema entry."""
-    d = ParameterDescriptor(name=spec.name, type=ROS_TYPES[spec.type],
-                            description=spec.ros_description(), read_only=spec.read_only,
-                            additional_constraints=spec.constraints_text())
-    if spec.range is not None and not spec.is_array:
-        lo, hi = spec.range
-        if spec.type == "double":
-            d.floating_point_range = [FloatingPointRange(from_value=float(lo), to_value=float(hi),
-                                                         step=0.0)]
-        elif spec.type == "integer":
-            d.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=0)]
-    return d
-
-
-def _type_error(spec: schema.ParamSpec, pvalue_type: int, value) -> str:
-    hint = ""
-    if spec.type == "double" and pvalue_type == ParameterType.PARAMETER_INTEGER:
-        hint = f" (write {value}.0 for a double)"
-    elif spec.type == "double array" and pvalue_type == ParameterType.PARAMETER_INTEGER_ARRAY:
-        hint = " (write every item with a decimal point, e.g. [1.0, 2.0])"
-    elif spec.type == "string array" and pvalue_type == ParameterType.PARAMETER_STRING:
-        hint = f" (write a list, e.g. ['{value}'])"
-    return (f"{spec.name}: wrong type: expected {_TYPE_WORDS[ROS_TYPES[spec.type]]}, got "
-            f"{_TYPE_WORDS.get(pvalue_type, str(pvalue_type))} {value!r}{hint}")
 
 
 def declare_all(node) -> dict:
@@ -110,7 +55,7 @@ def declare_all(node) -> dict:
             node.declare_parameter(spec.name, default, descriptor(spec))
         except InvalidParameterTypeException:
             given = overrides.get(spec.name)
-            errors.append(_type_error(spec, given.type_.value, given.value) if given is not None
+            errors.append(type_error(spec, given.type_.value, given.value) if given is not None
                           else f"{spec.name}: wrong type")
         except InvalidParameterValueException as exc:
             errors.append(f"{spec.name}: {exc}")
@@ -264,7 +209,7 @@ class ParameterGate:
                 if p.value.type in (ParameterType.PARAMETER_DOUBLE_ARRAY,
                                     ParameterType.PARAMETER_INTEGER_ARRAY):
                     value = list(value)
-                return _type_error(spec, p.value.type, value)
+                return type_error(spec, p.value.type, value)
             err = spec.check(normalize(spec, Parameter.from_parameter_msg(p).value))
             if err:
                 return err

@@ -45,7 +45,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Callable
 
-from arm_scenario.spec import ParamSpec, load_specs
+from arm_scenario.spec import ParamSpec, defaults_file_text, load_specs, yaml_scalar
 
 from .core import presets as _presets
 
@@ -442,56 +442,14 @@ def doc_path() -> Path:
     return _pkg_dir() / "doc" / "parameters.md"
 
 
-def _yaml_scalar(value) -> str:
-    """Flow-style YAML of a value; strings always double-quoted (so that an expression such
-    as ``"1"`` stays a string for rcl's parameter parser too)."""
-    import json
-
-    import yaml
-
-    if isinstance(value, str):
-        return json.dumps(value)
-    if isinstance(value, (list, tuple)) and value and all(isinstance(v, str) for v in value):
-        return "[" + ", ".join(json.dumps(v) for v in value) + "]"
-    text = yaml.safe_dump(value, default_flow_style=True, width=1000).strip()
-    if text.endswith("\n..."):
-        text = text[:-4].strip()
-    if text.endswith("..."):
-        text = text[:-3].strip()
-    return text
-
-
 def yaml_text() -> str:
     """The defaults file: standard ``ftc_controller: ros__parameters:`` YAML, commented."""
-    lines = [
-        "# Defaults of the ftc_controller node: generated from ftc_controller/schema.py by",
-        "#   python -m ftc_controller.schema --write-docs",
-        "# (do not edit; a test fails when this file is stale). Start with",
-        "#   ftc_controller --ros-args --params-file <this file or a copy>",
-        "# A copy may keep only the parameters it changes. See doc/parameters.md.",
-        f"{NODE_NAME}:",
-        "  ros__parameters:",
-    ]
-    opened: list[str] = []
-    for s in PARAMETERS:
-        parts = s.name.split(".")
-        common = 0
-        while common < min(len(opened), len(parts) - 1) and opened[common] == parts[common]:
-            common += 1
-        opened = opened[:common]
-        for depth in range(common, len(parts) - 1):
-            lines.append("    " + "  " * depth + f"{parts[depth]}:")
-            opened.append(parts[depth])
-        indent = "    " + "  " * (len(parts) - 1)
-        comment = s.ros_description()
-        rng = s.range_text()
-        if rng:
-            comment += f"; {rng}"
-        if s.read_only:
-            comment += "; read-only"
-        lines.append(f"{indent}# {comment}")
-        lines.append(f"{indent}{parts[-1]}: {_yaml_scalar(s.default)}")
-    return "\n".join(lines) + "\n"
+    return defaults_file_text(NODE_NAME, PARAMETERS, "\n".join((
+        "Defaults of the ftc_controller node: generated from ftc_controller/parameters.yaml by",
+        "  python -m ftc_controller.schema --write-docs",
+        "(do not edit; a test fails when this file is stale). Start with",
+        "  ftc_controller --ros-args --params-file <this file or a copy>",
+        "A copy may keep only the parameters it changes. See doc/parameters.md.")))
 
 
 def _md_escape(text: str) -> str:
@@ -506,7 +464,8 @@ def markdown_text() -> str:
     out = [
         "# ftc_controller parameters",
         "",
-        "Generated from `ftc_controller/schema.py` by "
+        "Generated from `ftc_controller/parameters.yaml` (the schema) and the rules of "
+        "`ftc_controller/schema.py` by "
         "`python -m ftc_controller.schema --write-docs`; do not edit (a test fails when "
         "this page is stale). The defaults file is `config/ftc_controller.yaml`.",
         "",
@@ -564,7 +523,7 @@ def markdown_text() -> str:
             if s.read_only:
                 desc += ". **Read-only.**"
             out.append("| " + " | ".join(_md_escape(x) for x in (
-                f"`{s.name}`", s.type, f"`{_yaml_scalar(s.default)}`", s.unit,
+                f"`{s.name}`", s.type, f"`{yaml_scalar(s.default)}`", s.unit,
                 s.range_text() or (", ".join(s.choices) if s.choices else ""), s.eq, desc))
                 + " |")
         out.append("")

@@ -46,6 +46,18 @@ def test_defaults_agree_with_paper_scenario():
     assert v["rate_hz"] == s.rate_hz
 
 
+def test_the_schema_file_restates_none_of_the_papers_numbers():
+    import yaml
+
+    entries = yaml.safe_load(schema.SCHEMA_FILE.read_text())["parameters"]
+    backed = {k for k, e in entries.items() if "scenario" in e}
+    assert {"reference", "rate_hz", "law", "rbf.grid", "constraints.position.lo", "model.m1"} <= backed
+    # only the inertias keep a default (0 = m l^2 / 4), for a scenario that gives none
+    assert {k for k in backed if "default" in entries[k]} == {"model.I1", "model.I2"}
+    # gains and options come from the preset, not the file
+    assert not [k for k, e in entries.items() if e.get("preset") and "default" in e]
+
+
 def test_gain_and_option_defaults_are_the_default_preset():
     p = presets.preset(schema.DEFAULT_PRESET)
     v = schema.defaults()

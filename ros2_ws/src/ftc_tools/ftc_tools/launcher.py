@@ -324,10 +324,17 @@ def parse_args(argv) -> argparse.Namespace:
         prog="start_system.py",
         description="Start simulator, controller and recorder for the paper's scenario, stop them "
                     "cleanly and print the summary.")
-    p.add_argument("--duration", type=float, default=20.0,
-                   help="sim seconds to run (default 20, the paper's scenario); 0 = until Ctrl-C")
+    p.add_argument("--scenario", metavar="FILE",
+                   help="scenario file configuring simulator and controller (model, initial state, "
+                        "rate, reference, disturbance, bounds, RBF, law, gains; default: the paper's, "
+                        "scenarios/paper.yaml). Its controller.preset is the offline runs' (simulate.py): "
+                        "the system starts from the node's default preset unless --preset says")
+    p.add_argument("--duration", type=float, default=None,
+                   help="sim seconds to run (default: the scenario's, 20 s for the paper's); "
+                        "0 = until Ctrl-C")
     p.add_argument("--params", metavar="FILE",
-                   help="ROS parameter file (ftc_controller: ros__parameters: ..., arm_sim: ...)")
+                   help="ROS parameter file (ftc_controller: ros__parameters: ..., arm_sim: ...); "
+                        "overrides the scenario")
     p.add_argument("--preset", metavar="NAME", help="controller gain preset (e.g. paper)")
     p.add_argument("--lockstep", action="store_true",
                    help="simulator waits for each command (deterministic, may run faster than real time)")
@@ -341,11 +348,32 @@ def parse_args(argv) -> argparse.Namespace:
     p.add_argument("--start-timeout", type=float, default=60.0,
                    help="seconds to wait for each node to come up (default 60)")
     args = p.parse_args(argv)
+    try:
+        args.scenario_values = _scenario_parameters(args.scenario)
+    except ValueError as exc:  # ScenarioError: names the key and the value
+        p.error(f"--scenario: {exc}")
+    if args.duration is None:
+        args.duration = args.scenario_values.pop("duration")
+    args.scenario_values.pop("duration", None)
     if not (args.duration >= 0 and np.isfinite(args.duration)):
         p.error(f"--duration must be >= 0 (got {args.duration})")
     if args.params and not Path(args.params).is_file():
         p.error(f"--params: no such file {args.params}")
     return args
+
+
+def _scenario_parameters(path) -> dict:
+    """``{"duration": s, node: {name: value}}`` of a scenario file (``None``: the paper's), from
+    the ``scenario:`` keys of each node's schema (``arm_scenario.spec.scenario_values``)."""
+    from arm_scenario.scenario import default_scenario_path, load_scenario
+    from arm_scenario.spec import scenario_values
+    from arm_sim.params import PARAMETERS as SIM
+    from ftc_controller.core.presets import PRESETS
+    from ftc_controller.schema import PARAMETERS as CTL
+
+    sc = load_scenario(Path(path) if path else default_scenario_path(), presets=PRESETS)
+    ctl = {**scenario_values(CTL, sc.raw), **{k: float(v) for k, v in sc.controller["gains"].items()}}
+    return {"duration": sc.duration, "arm_sim": scenario_values(SIM, sc.raw), "ftc_controller": ctl}
 
 
 def _default_out() -> Path:
@@ -375,7 +403,14 @@ class SystemRun:
         self.bag = None if args.no_record else out / "bag"
         self.sim_stats_file = out / "arm_sim_stats.json"
         py = sys.executable
-        params = ["--params-file", str(Path(args.params).resolve())] if args.params else []
+        from arm_scenario.spec import parameters_file_text
+
+        scenario_file = out / "scenario_params.yaml"  # the scenario as the nodes' parameters
+        out.mkdir(parents=True, exist_ok=True)
+        scenario_file.write_text(parameters_file_text(
+            args.scenario_values, f"scenario {args.scenario or 'paper (default)'}"), encoding="utf-8")
+        params = ["--params-file", str(scenario_file)]  # a later file (--params) wins
+        params += ["--params-file", str(Path(args.params).resolve())] if args.params else []
         self.children: dict[str, Child] = {}
         if not args.no_record:
             self.children["recorder"] = Child("recorder", [
@@ -664,6 +699,7 @@ def main(argv=None) -> int:
     summary["run"] = {
         "out": str(out), "domain_id": domain, "clock": "lockstep" if args.lockstep else "realtime",
         "duration_requested": args.duration, "preset": args.preset, "params": args.params,
+        "scenario": args.scenario,
         "stopped_by": run.stop_requested or ("failure" if run.failed else "start-up"),
         "start_signal": run.start_signal,
         "exit_codes": codes, "logs": {n: str(c.log_path) for n, c in run.children.items()},
