@@ -9,7 +9,7 @@ setup(
     version='0.1.0',
     packages=find_packages(exclude=['test']),
     # the paper's scenario (Section 4 of Lou, Wen, Shavetov 2025), read by every tool
-    package_data={package_name: ['scenarios/*.yaml']},
+    package_data={package_name: ['scenarios/*.yaml', 'schemas/*.yaml']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),

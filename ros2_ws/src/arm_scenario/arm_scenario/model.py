@@ -14,10 +14,19 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
 
 import numpy as np
 
-__all__ = ["ArmModel", "mass_matrix", "coriolis_matrix", "gravity", "forward_dynamics"]
+from .spec import load_specs
+
+__all__ = ["ArmModel", "MODEL_SPECS", "mass_matrix", "coriolis_matrix", "gravity",
+           "forward_dynamics"]
+
+#: The model's parameter specs (``schemas/model.yaml``): unit, range, description per field;
+#: the scenario loader checks its ``model:`` section against them.
+MODEL_SPECS = {s.name: s for s in load_specs(Path(__file__).resolve().parent / "schemas"
+                                              / "model.yaml", scenario={})}
 
 
 @dataclass(frozen=True)
@@ -50,7 +59,7 @@ class ArmModel:
                 continue
             if not isinstance(v, (int, float)) or isinstance(v, bool) or not np.isfinite(v):
                 raise ValueError(f"model.{f.name} must be a finite number, got {v!r}")
-            if f.name != "g" and v <= 0:
+            if MODEL_SPECS[f.name].lo_open and v <= 0:  # masses, lengths, inertias
                 raise ValueError(f"model.{f.name} must be positive, got {v!r}")
         try:
             if self.I1 is None:

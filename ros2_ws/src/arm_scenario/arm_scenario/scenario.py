@@ -51,7 +51,7 @@ import numpy as np
 import yaml
 
 from . import signal_check as _signal_check
-from .model import ArmModel
+from .model import MODEL_SPECS, ArmModel
 from .signals import BoundPair, SignalError, TimeSignals, VectorSignal
 
 __all__ = ["ScenarioError", "Scenario", "load_scenario", "default_scenario_path", "JOINTS", "LAWS"]
@@ -267,12 +267,6 @@ def _signal(value, key: str):
 
 #: Physical plausibility limits of the model block (far beyond any arm; they keep
 #: p1..p5 = products of masses and squared lengths finite in float64).
-_MODEL_LIMITS = {"m1": 1e6, "m2": 1e6, "l1": 1e3, "l2": 1e3, "lc1": 1e3, "lc2": 1e3,
-                 "I1": 1e9, "I2": 1e9, "g": 1e3}
-_MODEL_UNITS = {"m1": "kg", "m2": "kg", "l1": "m", "l2": "m", "lc1": "m", "lc2": "m",
-                "I1": "kg m^2", "I2": "kg m^2", "g": "m/s^2"}
-
-
 def _check_model(raw: dict) -> tuple[ArmModel, dict]:
     m = _mapping(raw, "model", ("m1", "m2", "l1", "l2", "lc1", "lc2", "I1", "I2", "g"))
     vals = {}
@@ -281,11 +275,12 @@ def _check_model(raw: dict) -> tuple[ArmModel, dict]:
             continue
         if k not in m:
             raise ScenarioError(f"model.{k}", reason="missing")
-        vals[k] = _number(m[k], f"model.{k}", positive=(k != "g"))
-        limit = _MODEL_LIMITS[k]
+        spec = MODEL_SPECS[k]
+        vals[k] = _number(m[k], f"model.{k}", positive=spec.lo_open)
+        limit = spec.range[1]
         if abs(vals[k]) > limit:
             raise ScenarioError(f"model.{k}", m[k], f"must be at most {limit:g} in magnitude "
-                                f"({_MODEL_UNITS[k]}; larger values overflow the model terms)")
+                                f"({spec.unit}; larger values overflow the model terms)")
     try:
         model = ArmModel(**vals)
     except ValueError as exc:

@@ -274,7 +274,9 @@ def load_specs(path, *, scenario: dict | None = None) -> tuple[ParamSpec, ...]:
 
     ``scenario`` (default: the paper's, ``scenarios/paper.yaml``) fills the
     defaults of the entries with a ``scenario`` key; an entry whose key the
-    scenario lacks keeps its ``default``. ``SpecError`` names the file and field.
+    scenario lacks keeps its ``default`` (``None`` without one, unless the
+    scenario is the paper's: then it is an error; ``scenario={}`` reads
+    the specs alone). ``SpecError`` names the file and field.
     """
     import yaml
 
@@ -282,7 +284,8 @@ def load_specs(path, *, scenario: dict | None = None) -> tuple[ParamSpec, ...]:
     data = yaml.safe_load(path.read_text(encoding="utf-8"))
     if not isinstance(data, dict) or not isinstance(data.get("parameters"), dict):
         raise SpecError(f"{path}: expected a mapping with a 'parameters' mapping")
-    if scenario is None:
+    paper = scenario is None
+    if paper:
         scenario = _paper_mapping()
     specs = []
     for name, entry in data["parameters"].items():
@@ -294,8 +297,12 @@ def load_specs(path, *, scenario: dict | None = None) -> tuple[ParamSpec, ...]:
         kw = dict(entry)
         kw.setdefault("description", "")
         if "range" in kw:
-            lo, hi = kw["range"]
-            kw["range"] = (lo, hi)
+            rng = kw["range"]
+            if not (isinstance(rng, list) and len(rng) == 2
+                    and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in rng)):
+                raise SpecError(f"{path}: parameters.{name}: range: expected [lo, hi] numbers, "
+                                f"got {rng!r} (YAML reads 1.0e5 as text: write 1.0e+5)")
+            kw["range"] = (rng[0], rng[1])
         if "choices" in kw:
             kw["choices"] = tuple(kw["choices"])
         key = kw.get("scenario", "")
@@ -303,9 +310,10 @@ def load_specs(path, *, scenario: dict | None = None) -> tuple[ParamSpec, ...]:
             value = lookup(scenario, key, _MISSING)
             if value is not _MISSING:
                 kw["default"] = _as_type(kw["type"], value)
-        if "default" not in kw and not kw.get("preset"):
+        if "default" not in kw and not kw.get("preset") and (paper or not key):
             raise SpecError(f"{path}: parameters.{name}: no default (give default, "
-                            "scenario or preset)")
+                            "scenario or preset)" + (f"; the paper's scenario has no {key}"
+                                                     if key else ""))
         kw.setdefault("default", None)
         try:
             specs.append(ParamSpec(name=str(name), **kw))

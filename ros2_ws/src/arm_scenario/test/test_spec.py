@@ -15,7 +15,7 @@ parameters:
     scenario: rate_hz
     description: control rate
     unit: Hz
-    range: [1.0, 1.0e5]
+    range: [1.0, 1.0e+5]
   initial.q:
     type: double array
     scenario: initial.q
@@ -55,6 +55,7 @@ def test_scenario_entries_default_to_the_papers_scenario_file(schema_file):
     assert specs["bounds"].default == [paper["constraints"]["position"]["lo"]]   # one text, listed
     assert specs["model.I1"].default == 0.0          # the paper file has no I1: the file's default
     assert specs["gain"].default == 2.0 and specs["rate_hz"].unit == "Hz"
+    assert specs["rate_hz"].range == (1.0, 1e5)
 
 
 def test_another_scenario_fills_other_defaults_and_scenario_values_follow_it(schema_file):
@@ -84,6 +85,9 @@ def test_a_bad_schema_file_is_refused_naming_file_and_field(tmp_path):
         load_specs(bad)
     bad.write_text("parameters:\n  x: {type: float, default: 1.0}\n")
     with pytest.raises(SpecError, match="parameters.x: x: unknown type 'float'"):
+        load_specs(bad)
+    bad.write_text("parameters:\n  x: {type: double, default: 1.0, range: [0, 1.0e5]}\n")
+    with pytest.raises(SpecError, match=r"parameters.x: range: expected \[lo, hi\] numbers"):
         load_specs(bad)
     bad.write_text("parameters:\n  x: {type: double}\n")
     with pytest.raises(SpecError, match="parameters.x: no default"):
