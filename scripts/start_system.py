@@ -1,8 +1,10 @@
 #!/usr/bin/env python3
 """Start simulator, controller and recorder for the paper's scenario; stop cleanly; print the summary.
 
-``python scripts/start_system.py [--duration S] [--params FILE] [--preset NAME] [--lockstep]
-[--no-record] [--summary-json FILE] [--out DIR]``: ``--duration 0`` runs until Ctrl-C.
+``python scripts/start_system.py [--scenario FILE] [--duration S] [--params FILE] [--preset NAME]
+[--lockstep] [--no-record] [--summary-json FILE] [--out DIR]``: simulator and controller are
+configured from one scenario file (default the paper's; ``--params`` overrides it);
+``--duration`` defaults to the scenario's, ``--duration 0`` runs until Ctrl-C.
 The first run sets up ``.venv`` (scripts/_bootstrap.py). A run goes to
 ``runs/<timestamp>/`` (``bag/``, ``figures/``, ``summary.json``, ``logs/``);
 Ctrl-C at any moment stops everything cleanly and finalises the bag. The
