@@ -38,7 +38,7 @@ from pathlib import Path
 
 __all__ = ["TYPES", "ParamSpec", "SpecError", "load_specs", "scenario_values", "lookup",
            "describe_value", "num_text", "yaml_scalar", "parameters_file_text", "spec_comment",
-           "defaults_file_text"]
+           "defaults_file_text", "markdown_table"]
 
 #: Types, by their ``ros2 param describe`` names.
 TYPES = ("bool", "integer", "double", "string", "integer array", "double array",
@@ -381,3 +381,22 @@ def defaults_file_text(node: str, specs, header: str) -> str:
     """The defaults file of a node (``config/<node>.yaml``): every spec's default, commented."""
     return parameters_file_text({node: {s.name: s.default for s in specs}}, header,
                                 {s.name: spec_comment(s) for s in specs})
+
+
+def markdown_table(specs) -> list[str]:
+    """The lines of a markdown table of ``specs``: name, type, default, unit, range, equation,
+    description (with the constraints and read-only)."""
+    out = ["| name | type | default | unit | range | eq. | description |",
+           "|---|---|---|---|---|---|---|"]
+    for s in specs:
+        desc = s.description
+        extra = s.constraints_text()
+        if extra:
+            desc += f". Constraints: {extra}"
+        if s.read_only:
+            desc += ". **Read-only.**"
+        out.append("| " + " | ".join(str(x).replace("|", "\\|") for x in (
+            f"`{s.name}`", s.type, f"`{yaml_scalar(s.default)}`", s.unit,
+            s.range_text() or (", ".join(s.choices) if s.choices else ""), s.eq, desc))
+            + " |")
+    return out

@@ -36,7 +36,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from arm_scenario.model import ArmModel
-from arm_scenario.spec import ParamSpec, defaults_file_text, load_specs
+from arm_scenario.spec import ParamSpec, defaults_file_text, load_specs, markdown_table
 
 __all__ = ["PARAMETERS", "SCHEMA_FILE", "SimConfig", "ConfigError", "load_config", "defaults",
            "PAPER_DISTURBANCE", "CLOCKS", "parameters_markdown", "doc_text", "doc_path", "config_text", "config_path"]
@@ -217,10 +217,7 @@ def load_config(values: dict) -> SimConfig:
 
 def parameters_markdown() -> str:
     """A markdown table of :data:`PARAMETERS` (for docs)."""
-    rows = ["| parameter | type | default | unit | description |", "|---|---|---|---|---|"]
-    for p in PARAMETERS:
-        rows.append(f"| `{p.name}` | {p.type} | `{p.default!r}` | {p.unit} | {p.description} |")
-    return "\n".join(rows) + "\n"
+    return "\n".join(markdown_table(PARAMETERS)) + "\n"
 
 
 def doc_path():

@@ -45,7 +45,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Callable
 
-from arm_scenario.spec import ParamSpec, defaults_file_text, load_specs, yaml_scalar
+from arm_scenario.spec import ParamSpec, defaults_file_text, load_specs, markdown_table
 
 from .core import presets as _presets
 
@@ -452,10 +452,6 @@ def yaml_text() -> str:
         "A copy may keep only the parameters it changes. See doc/parameters.md.")))
 
 
-def _md_escape(text: str) -> str:
-    return str(text).replace("|", "\\|")
-
-
 def markdown_text() -> str:
     """``doc/parameters.md``: every parameter, the rules, the preset rule."""
     groups = {"gains": "Gains", "options": "Discretisation options (core.presets)",
@@ -512,21 +508,7 @@ def markdown_text() -> str:
         specs = [s for s in PARAMETERS if s.group == group]
         if not specs:
             continue
-        out += [f"## {title}", "",
-                "| name | type | default | unit | range | eq. | description |",
-                "|---|---|---|---|---|---|---|"]
-        for s in specs:
-            desc = s.description
-            extra = s.constraints_text()
-            if extra:
-                desc += f". Constraints: {extra}"
-            if s.read_only:
-                desc += ". **Read-only.**"
-            out.append("| " + " | ".join(_md_escape(x) for x in (
-                f"`{s.name}`", s.type, f"`{yaml_scalar(s.default)}`", s.unit,
-                s.range_text() or (", ".join(s.choices) if s.choices else ""), s.eq, desc))
-                + " |")
-        out.append("")
+        out += [f"## {title}", "", *markdown_table(specs), ""]
     out += ["## Cross-field rules", "",
             "Checked on every request against the whole resulting set of values, in this order "
             "(`ftc_controller.schema.RULES`):", ""]
