@@ -23,7 +23,7 @@ setup(
     version='0.1.0',
     packages=find_packages(exclude=['test']),
     data_files=data_files,
-    package_data={'ftc_controller': ['parameters.yaml']},
+    package_data={'ftc_controller': ['parameters.yaml', 'core/gains.yaml']},
     install_requires=['setuptools'],
     zip_safe=True,
     maintainer='FTC maintainers',

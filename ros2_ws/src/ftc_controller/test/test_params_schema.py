@@ -58,6 +58,20 @@ def test_the_schema_file_restates_none_of_the_papers_numbers():
     assert not [k for k, e in entries.items() if e.get("preset") and "default" in e]
 
 
+def test_every_gain_a_node_accepts_the_law_accepts():
+    # the node's ranges (parameters.yaml) lie inside the law's own specs (core/gains.yaml)
+    from ftc_controller.core.gain_specs import LAW_GAIN_SPECS, checked_gains
+
+    for name, law in LAW_GAIN_SPECS.items():
+        node = schema.SPECS[name]
+        (lo, hi), (law_lo, law_hi) = node.range, law.range
+        assert lo > law_lo or (lo == law_lo and (node.lo_open or not law.lo_open)), name
+        assert hi < law_hi or (hi == law_hi and (node.hi_open or not law.hi_open)), name
+    ends = {n: (s.range[0] if not s.lo_open else s.range[0] + 1e-3) for n, s in schema.SPECS.items()
+            if n in LAW_GAIN_SPECS}
+    assert checked_gains(ends) == ends   # the node's lowest values pass the law's check
+
+
 def test_gain_and_option_defaults_are_the_default_preset():
     p = presets.preset(schema.DEFAULT_PRESET)
     v = schema.defaults()

@@ -1,29 +1,41 @@
 """The law's own check of its gains and discretisation options (``LawConfig``).
 
-What :class:`.law.LawConfig` accepts: wider than the node's parameter schema
-(``ftc_controller/parameters.yaml``, whose ranges are what a live request may
-set), because studies and batches run the core with gains a node would
-refuse (``k2 = 0``, ``p = 1``, arrays of gains). Errors name the field
+What :class:`.law.LawConfig` accepts, the gains through their specs
+(``gains.yaml``, read by :mod:`arm_scenario.spec`): wider than the node's
+parameter schema (``ftc_controller/parameters.yaml``, whose ranges are what a
+live request may set, and which lie inside these), because studies and
+batches run the core with gains a node would refuse (``k2 = 0``, ``p = 1``,
+arrays of gains). Errors name the field
 (``gains.k2``, ``options.tau_limit``) and the value. numpy only.
 """
 
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 
+from arm_scenario.spec import load_specs
+
 from .presets import GAIN_NAMES, OPTION_DEFAULTS, OPTIONS
 
-__all__ = ["checked_gains", "checked_options"]
+__all__ = ["LAW_GAIN_SPECS", "checked_gains", "checked_options"]
 
 _N = 2  # joints of the two-link model of Section 4 (ArmModel)
 
+#: What the law accepts per gain (``gains.yaml`` beside this module): sign and upper end.
+LAW_GAIN_SPECS = {s.name: s for s in load_specs(Path(__file__).resolve().parent / "gains.yaml",
+                                                scenario={})}
+if set(LAW_GAIN_SPECS) != set(GAIN_NAMES):
+    raise RuntimeError(f"gains.yaml: entries {sorted(LAW_GAIN_SPECS)} are not the gains {GAIN_NAMES}")
+
 
 def checked_gains(gains: dict) -> dict:
-    """Every gain of :data:`.presets.GAIN_NAMES`, checked: a finite number (or array, one
-    value per run of a batch), ``omega, gamma, p > 0``, the others ``>= 0``, ``p <= 1``
-    (eqs. 6, 13-18). ``ValueError`` names ``gains.<name>`` and the value."""
+    """Every gain of :data:`.presets.GAIN_NAMES`, checked against :data:`LAW_GAIN_SPECS`: a
+    finite number (or array, one value per run of a batch), ``omega, gamma, p > 0``, the
+    others ``>= 0``, ``p <= 1`` (eqs. 6, 13-18). ``ValueError`` names ``gains.<name>`` and
+    the value."""
     out = {}
     for name in GAIN_NAMES:
         if name not in gains:
@@ -37,11 +49,13 @@ def checked_gains(gains: dict) -> dict:
             raise ValueError(f"gains.{name}: must be a number, got {value!r}") from None
         if not np.all(np.isfinite(arr)):
             raise ValueError(f"gains.{name}: must be finite, got {value!r}")
-        strict = name in ("omega", "gamma", "p")
-        if np.any(arr <= 0.0) if strict else np.any(arr < 0.0):
+        spec = LAW_GAIN_SPECS[name]
+        lo, hi = spec.range
+        strict = spec.lo_open
+        if np.any(arr <= lo) if strict else np.any(arr < lo):
             raise ValueError(f"gains.{name}: must be {'positive' if strict else 'non-negative'}, got {value!r}")
-        if name == "p" and np.any(arr > 1.0):
-            raise ValueError(f"gains.p: the finite-time exponent must be in (0, 1], got {value!r}")
+        if np.any(arr > hi):
+            raise ValueError(f"gains.{name}: the {spec.description} must be in (0, {hi:g}], got {value!r}")
         out[name] = float(arr) if arr.ndim == 0 else arr
     extra = set(gains) - set(GAIN_NAMES)
     if extra:
