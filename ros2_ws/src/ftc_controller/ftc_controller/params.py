@@ -11,7 +11,8 @@
   new :class:`~ftc_controller.settings.Settings`, its post-set callback
   hands that bundle to the node in one call. rclpy commits the values only
   when the on-set callback accepts, so values and settings change together.
-- :class:`AtomicParameterService` replaces rclpy's parameter services so
+- :class:`~ftc_runtime.parameters.AtomicParameterService` (the shared engine)
+  replaces rclpy's parameter services so
   that a multi-parameter ``set_parameters`` request, too, applies all of
   its parameters or none (rclpy applies them one by one), and so that a
   wrong type is refused with a message that says what to write.
@@ -19,15 +20,12 @@
 
 from __future__ import annotations
 
-import array
-
 from rcl_interfaces.msg import ParameterType, SetParametersResult
-from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
-                              ParameterNotDeclaredException)
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.parameter import Parameter
-from rclpy.parameter_service import ParameterService
 
-from ftc_runtime.parameters import ROS_TYPES, descriptor, normalize, type_error
+from ftc_runtime.parameters import (ROS_TYPES, AtomicParameterService, descriptor, normalize,
+                                    type_error)
 
 from . import schema
 from .settings import Settings, build_settings
@@ -214,64 +212,3 @@ class ParameterGate:
             if err:
                 return err
         return None
-
-
-class AtomicParameterService(ParameterService):
-    """rclpy's parameter services, with ``set_parameters`` all-or-nothing per request.
-
-    A multi-parameter ``set_parameters`` request is applied as one
-    ``set_parameters_atomically``: every result then carries the same
-    outcome, and a refusal's reason names the parameter at fault. Setting a
-    read-only parameter to the value it has is accepted as a no-op (so a
-    ``dump`` loads back); any other value is refused.
-    """
-
-    def __init__(self, node, gate: ParameterGate):
-        self._gate = gate
-        super().__init__(node)
-
-    def _read_only_unchanged(self, msg) -> bool:
-        node = self._get_node()
-        if not node.has_parameter(msg.name) or not node.describe_parameter(msg.name).read_only:
-            return False
-        if msg.value.type != node.get_parameter(msg.name).type_.value:
-            return False
-        new = Parameter.from_parameter_msg(msg).value
-        old = node.get_parameter(msg.name).value
-        listy = (list, tuple, array.array)
-        return (list(new) if isinstance(new, listy) else new) == \
-            (list(old) if isinstance(old, listy) else old)
-
-    def _apply(self, msgs) -> SetParametersResult:
-        node = self._get_node()
-        # a read-only parameter "set" to its current value (a dump loaded back) is a no-op
-        msgs = [p for p in msgs if not self._read_only_unchanged(p)]
-        err = self._gate.precheck(msgs)
-        if err:
-            return SetParametersResult(successful=False, reason=err)
-        if not msgs:
-            return SetParametersResult(successful=True)
-        self._gate.note = ""
-        try:
-            result = node.set_parameters_atomically([Parameter.from_parameter_msg(p) for p in msgs])
-            if result.successful and self._gate.note:
-                # shown by ros2 param set as "Set parameter successful: <reason>"
-                result = SetParametersResult(successful=True, reason=self._gate.note)
-            return result
-        except ParameterNotDeclaredException as exc:
-            return SetParametersResult(successful=False, reason=str(exc))
-        except Exception as exc:  # a request never crashes the node
-            return SetParametersResult(successful=False, reason=f"cannot set: {exc!r}")
-
-    def _set_parameters_callback(self, request, response):
-        if not request.parameters:
-            return response
-        result = self._apply(request.parameters)
-        response.results = [SetParametersResult(successful=result.successful, reason=result.reason)
-                            for _ in request.parameters]
-        return response
-
-    def _set_parameters_atomically_callback(self, request, response):
-        response.result = self._apply(request.parameters)
-        return response
-

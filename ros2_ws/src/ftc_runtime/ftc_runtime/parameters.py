@@ -9,7 +9,9 @@ The pure half, the schema files and the checks every layer shares, is
   additional constraints for what a ROS range cannot say);
 - :func:`declare_specs`: every spec of a schema declared on a node;
 - :func:`normalize` and :func:`type_error`: a set request's values as the
-  schema holds them, and the refusal of a wrong type that says what to write.
+  schema holds them, and the refusal of a wrong type that says what to write;
+- :class:`AtomicParameterService`: rclpy's parameter services with a
+  multi-parameter ``set_parameters`` applied all or nothing.
 
 The controller's whole-request validation and atomic swap
 (``ftc_controller.params``) build on these.
@@ -17,9 +19,16 @@ The controller's whole-request validation and atomic swap
 
 from __future__ import annotations
 
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
+import array
 
-__all__ = ["ROS_TYPES", "TYPE_WORDS", "descriptor", "declare_specs", "normalize", "type_error"]
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                ParameterType, SetParametersResult)
+from rclpy.exceptions import ParameterNotDeclaredException
+from rclpy.parameter import Parameter
+from rclpy.parameter_service import ParameterService
+
+__all__ = ["ROS_TYPES", "TYPE_WORDS", "descriptor", "declare_specs", "normalize", "type_error",
+           "AtomicParameterService"]
 
 #: schema type -> ROS ParameterType.
 ROS_TYPES = {
@@ -92,3 +101,68 @@ def type_error(spec, pvalue_type: int, value) -> str:
         hint = f" (write a list, e.g. ['{value}'])"
     return (f"{spec.name}: wrong type: expected {TYPE_WORDS[ROS_TYPES[spec.type]]}, got "
             f"{TYPE_WORDS.get(pvalue_type, str(pvalue_type))} {value!r}{hint}")
+
+
+class AtomicParameterService(ParameterService):
+    """rclpy's parameter services, with ``set_parameters`` all-or-nothing per request.
+
+    ``gate``: the node's request checker, with ``precheck(msgs) -> error | None`` (names,
+    read-only, types of the ``rcl_interfaces/Parameter`` messages, before rclpy sees them)
+    and ``note`` (text an accepted request answers with, set by its callbacks).
+
+    A multi-parameter ``set_parameters`` request is applied as one
+    ``set_parameters_atomically``: every result then carries the same
+    outcome, and a refusal's reason names the parameter at fault. Setting a
+    read-only parameter to the value it has is accepted as a no-op (so a
+    ``dump`` loads back); any other value is refused.
+    """
+
+    def __init__(self, node, gate):
+        self._gate = gate
+        super().__init__(node)
+
+    def _read_only_unchanged(self, msg) -> bool:
+        node = self._get_node()
+        if not node.has_parameter(msg.name) or not node.describe_parameter(msg.name).read_only:
+            return False
+        if msg.value.type != node.get_parameter(msg.name).type_.value:
+            return False
+        new = Parameter.from_parameter_msg(msg).value
+        old = node.get_parameter(msg.name).value
+        listy = (list, tuple, array.array)
+        return (list(new) if isinstance(new, listy) else new) == \
+            (list(old) if isinstance(old, listy) else old)
+
+    def _apply(self, msgs) -> SetParametersResult:
+        node = self._get_node()
+        # a read-only parameter "set" to its current value (a dump loaded back) is a no-op
+        msgs = [p for p in msgs if not self._read_only_unchanged(p)]
+        err = self._gate.precheck(msgs)
+        if err:
+            return SetParametersResult(successful=False, reason=err)
+        if not msgs:
+            return SetParametersResult(successful=True)
+        self._gate.note = ""
+        try:
+            result = node.set_parameters_atomically([Parameter.from_parameter_msg(p) for p in msgs])
+            if result.successful and self._gate.note:
+                # shown by ros2 param set as "Set parameter successful: <reason>"
+                result = SetParametersResult(successful=True, reason=self._gate.note)
+            return result
+        except ParameterNotDeclaredException as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        except Exception as exc:  # a request never crashes the node
+            return SetParametersResult(successful=False, reason=f"cannot set: {exc!r}")
+
+    def _set_parameters_callback(self, request, response):
+        if not request.parameters:
+            return response
+        result = self._apply(request.parameters)
+        response.results = [SetParametersResult(successful=result.successful, reason=result.reason)
+                            for _ in request.parameters]
+        return response
+
+    def _set_parameters_atomically_callback(self, request, response):
+        response.result = self._apply(request.parameters)
+        return response
+
