@@ -78,20 +78,20 @@ def test_checks_name_the_field_and_the_value(schema_file):
     assert specs["initial.q"].check([0.1, "x"]).startswith("initial.q: expected a double array")
 
 
-def test_a_bad_schema_file_is_refused_naming_file_and_field(tmp_path):
+@pytest.mark.parametrize("entry, message", [
+    ("{type: double, default: 1.0, ragne: [0, 1]}", r"bad.yaml: parameters.x: unknown field\(s\) \['ragne'\]"),
+    ("{type: float, default: 1.0}", "parameters.x: x: unknown type 'float'"),
+    ("{type: double, default: 1.0, range: [0, 1.0e5]}", r"parameters.x: range: expected \[lo, hi\] numbers"),
+    ("{type: double}", "parameters.x: no default"),
+])
+def test_a_bad_schema_file_is_refused_naming_file_and_field(tmp_path, entry, message):
     bad = tmp_path / "bad.yaml"
-    bad.write_text("parameters:\n  x: {type: double, default: 1.0, ragne: [0, 1]}\n")
-    with pytest.raises(SpecError, match=r"bad.yaml: parameters.x: unknown field\(s\) \['ragne'\]"):
+    bad.write_text(f"parameters:\n  x: {entry}\n")
+    with pytest.raises(SpecError, match=message):
         load_specs(bad)
-    bad.write_text("parameters:\n  x: {type: float, default: 1.0}\n")
-    with pytest.raises(SpecError, match="parameters.x: x: unknown type 'float'"):
-        load_specs(bad)
-    bad.write_text("parameters:\n  x: {type: double, default: 1.0, range: [0, 1.0e5]}\n")
-    with pytest.raises(SpecError, match=r"parameters.x: range: expected \[lo, hi\] numbers"):
-        load_specs(bad)
-    bad.write_text("parameters:\n  x: {type: double}\n")
-    with pytest.raises(SpecError, match="parameters.x: no default"):
-        load_specs(bad)
+
+
+def test_old_style_type_names_are_refused():
     with pytest.raises(ValueError):
         ParamSpec("y", "double[]", [], "old-style type name")
 
