@@ -46,6 +46,32 @@ def test_defaults_agree_with_paper_scenario():
     assert v["rate_hz"] == s.rate_hz
 
 
+def test_the_schema_file_restates_none_of_the_papers_numbers():
+    import yaml
+
+    entries = yaml.safe_load(schema.SCHEMA_FILE.read_text())["parameters"]
+    backed = {k for k, e in entries.items() if "scenario" in e}
+    assert {"reference", "rate_hz", "law", "rbf.grid", "constraints.position.lo", "model.m1"} <= backed
+    # only the inertias keep a default (0 = m l^2 / 4), for a scenario that gives none
+    assert {k for k in backed if "default" in entries[k]} == {"model.I1", "model.I2"}
+    # gains and options come from the preset, not the file
+    assert not [k for k, e in entries.items() if e.get("preset") and "default" in e]
+
+
+def test_every_gain_a_node_accepts_the_law_accepts():
+    # the node's ranges (parameters.yaml) lie inside the law's own specs (core/gains.yaml)
+    from ftc_controller.core.gain_specs import LAW_GAIN_SPECS, checked_gains
+
+    for name, law in LAW_GAIN_SPECS.items():
+        node = schema.SPECS[name]
+        (lo, hi), (law_lo, law_hi) = node.range, law.range
+        assert lo > law_lo or (lo == law_lo and (node.lo_open or not law.lo_open)), name
+        assert hi < law_hi or (hi == law_hi and (node.hi_open or not law.hi_open)), name
+    ends = {n: (s.range[0] if not s.lo_open else s.range[0] + 1e-3) for n, s in schema.SPECS.items()
+            if n in LAW_GAIN_SPECS}
+    assert checked_gains(ends) == ends   # the node's lowest values pass the law's check
+
+
 def test_gain_and_option_defaults_are_the_default_preset():
     p = presets.preset(schema.DEFAULT_PRESET)
     v = schema.defaults()
@@ -59,8 +85,11 @@ def test_gain_and_option_defaults_are_the_default_preset():
 def test_every_core_gain_and_option_has_a_typed_spec():
     for name in presets.GAIN_NAMES:
         assert schema.SPECS[name].type == "double" and schema.SPECS[name].range is not None
+    import yaml
+
+    entries = yaml.safe_load(schema.SCHEMA_FILE.read_text())["parameters"]
     for key in presets.OPTIONS:  # a new option of the core must get its range here
-        assert key in schema._OPTION_SPECS, f"add a ParamSpec entry for option {key!r}"
+        assert key in entries, f"add an entry for option {key!r} to {schema.SCHEMA_FILE.name}"
     assert set(schema.PRESET_KEYS) == set(presets.GAIN_NAMES) | set(presets.OPTIONS)
 
 
