@@ -40,6 +40,7 @@ ENV PIP_BREAK_SYSTEM_PACKAGES=1 \
     PIP_DISABLE_PIP_VERSION_CHECK=1
 RUN python3 -m pip install --ignore-installed \
       pybullet==3.2.7 \
+      pin==4.1.0 \
       numpy==2.4.6 \
       mcap==1.6.0 \
       mcap-ros2-support==0.6.0 \

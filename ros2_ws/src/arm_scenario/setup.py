@@ -14,7 +14,7 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
     ],
-    install_requires=['setuptools', 'numpy', 'pyyaml'],
+    install_requires=['setuptools', 'numpy', 'pyyaml', 'pin'],
     zip_safe=False,  # the scenario files are read by path
     maintainer='FTC maintainers',
     maintainer_email='ftc-maintainers@example.org',

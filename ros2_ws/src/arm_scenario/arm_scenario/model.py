@@ -3,7 +3,9 @@
 Shared by the controller (which may use ``M``, Assumption 3), the offline
 simulator and the pybullet robot file (arm_sim builds its URDF from the same
 :class:`ArmModel`). Every function takes an optional leading batch axis:
-``q`` of shape ``(..., 2)``.
+``q`` of shape ``(..., 2)``. :class:`ArmModel` also has them as methods
+(``model.mass_matrix(q)`` ...): the :class:`arm_scenario.dynamics.DynamicsModel`
+protocol that :class:`arm_scenario.rigid_body.RigidBodyModel` shares.
 
 References
 ----------
@@ -17,7 +19,10 @@ from dataclasses import asdict, dataclass, field, fields
 
 import numpy as np
 
-__all__ = ["ArmModel", "mass_matrix", "coriolis_matrix", "gravity", "forward_dynamics"]
+__all__ = ["ArmModel", "JOINTS", "mass_matrix", "coriolis_matrix", "gravity", "forward_dynamics"]
+
+#: The two joints' default names (those of ``ftc_msgs_py.names.JOINTS``).
+JOINTS = ("joint1", "joint2")
 
 
 @dataclass(frozen=True)
@@ -83,6 +88,36 @@ class ArmModel:
         d = asdict(self)
         d.pop("_p", None)
         return d
+
+    # -- the DynamicsModel protocol (arm_scenario.dynamics): the functions below as methods --
+
+    @property
+    def n(self) -> int:
+        """Number of joints: 2."""
+        return 2
+
+    @property
+    def joints(self) -> tuple[str, str]:
+        """Joint names of the generated URDF's default: :data:`JOINTS`."""
+        return JOINTS
+
+    def mass_matrix(self, q) -> np.ndarray:
+        """:func:`mass_matrix` of this model."""
+        return mass_matrix(self, np.asarray(q, dtype=float))
+
+    def gravity(self, q) -> np.ndarray:
+        """:func:`gravity` of this model."""
+        return gravity(self, np.asarray(q, dtype=float))
+
+    def nonlinear_effects(self, q, dq) -> np.ndarray:
+        """``C(q, q') q' + G(q)`` (:func:`coriolis_matrix`, :func:`gravity`)."""
+        q, dq = np.asarray(q, dtype=float), np.asarray(dq, dtype=float)
+        return np.einsum("...ij,...j->...i", coriolis_matrix(self, q, dq), dq) + gravity(self, q)
+
+    def forward_dynamics(self, q, dq, tau) -> np.ndarray:
+        """:func:`forward_dynamics` of this model."""
+        return forward_dynamics(self, np.asarray(q, dtype=float), np.asarray(dq, dtype=float),
+                                np.asarray(tau, dtype=float))
 
     def scaled(self, **factors: float) -> "ArmModel":
         """A copy with parameters multiplied, e.g. ``scaled(m1=1.2)`` (model mismatch)."""
