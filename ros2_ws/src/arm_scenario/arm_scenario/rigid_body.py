@@ -168,9 +168,13 @@ class RigidBodyModel:
         # angle joints (nq 1) and continuous ones stored as (cos, sin) (nq 2)
         self._q_one = (iq[nq == 1], np.flatnonzero(nq == 1))
         self._q_two = (iq[nq == 2], np.flatnonzero(nq == 2))
+        # every joint continuous, in order: the configuration is (cos q1, sin q1, cos q2, ...)
+        self._all_continuous = bool(self._identity and model.nq == 2 * self._n and np.all(nq == 2)
+                                    and np.array_equal(iq, 2 * np.arange(self._n)))
         self._neutral = pin.neutral(model)
         self._limits = tuple(table[n] for n in self._joints)
-        self._tril = np.tril_indices(self._n, -1)
+        self._lower = np.tri(self._n, self._n, -1, dtype=bool)
+        self._shape1 = (self._n,)
 
     @classmethod
     def from_file(cls, spec, joints=None, *, g: float = 9.81, search_path=None) -> "RigidBodyModel":
@@ -234,6 +238,11 @@ class RigidBodyModel:
     def _config(self, q: np.ndarray) -> np.ndarray:
         if self._plain_q and self._identity:
             return q
+        if self._all_continuous:
+            c = np.empty(2 * self._n)
+            c[0::2] = np.cos(q)
+            c[1::2] = np.sin(q)
+            return c
         c = self._neutral.copy()
         iq, k = self._q_one
         c[iq] = q[k]
@@ -255,7 +264,7 @@ class RigidBodyModel:
     def _m1(self, q):
         M = pin.crba(self._model, self._data, self._config(q))  # upper triangle filled
         M = M.copy() if self._identity else M[np.ix_(self._iv, self._iv)]
-        M[self._tril] = M.T[self._tril]
+        np.copyto(M, M.T, where=self._lower)
         return M
 
     def _g1(self, q):
@@ -278,6 +287,11 @@ class RigidBodyModel:
         return C.copy() if self._identity else C[np.ix_(self._iv, self._iv)]
 
     def _batch(self, fn, trailing, *arrays):
+        # one state given as float64 arrays of shape (n,): straight to pinocchio
+        shape1 = self._shape1
+        if all(type(a) is np.ndarray and a.shape == shape1 and a.dtype == np.float64
+               and a.flags.c_contiguous for a in arrays):
+            return fn(*arrays)
         arrays = [np.asarray(a, dtype=float) for a in arrays]
         for name, a in zip(("q", "dq", "third"), arrays):
             if a.ndim == 0 or a.shape[-1] != self._n:
