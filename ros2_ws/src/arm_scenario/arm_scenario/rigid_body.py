@@ -118,7 +118,8 @@ class RigidBodyModel:
     ------
     ValueError
         A document that is not a URDF, an unknown, repeated or fixed joint
-        name, or no joint to move (the message names the joint).
+        name, no joint to move (the message names the joint), or inertias
+        that make ``M(0)`` singular.
     """
 
     def __init__(self, urdf: str, joints=None, *, g: float = 9.81):
@@ -175,6 +176,10 @@ class RigidBodyModel:
         self._limits = tuple(table[n] for n in self._joints)
         self._lower = np.tri(self._n, self._n, -1, dtype=bool)
         self._shape1 = (self._n,)
+        eig = np.linalg.eigvalsh(self._m1(np.zeros(self._n)))
+        if not (np.all(np.isfinite(eig)) and eig[0] > 1e-12 * max(1.0, eig[-1])):
+            raise ValueError(f"the URDF's inertias give a singular mass matrix at q = 0 (eigenvalues "
+                             f"{eig.tolist()!r}): a moved link without mass or inertia?")
 
     @classmethod
     def from_file(cls, spec, joints=None, *, g: float = 9.81, search_path=None) -> "RigidBodyModel":

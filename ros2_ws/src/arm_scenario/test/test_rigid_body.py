@@ -133,6 +133,8 @@ def test_fixed_joint_cannot_be_selected():
     ("not xml", "not valid XML"),
     ("<robit/>", "not <robot>"),
     ('<robot name="r"><link name="a"/></robot>', "no revolute or continuous joint"),
+    ('<robot name="r"><link name="a"/><link name="b"/><joint name="j" type="continuous">'
+     '<parent link="a"/><child link="b"/></joint></robot>', "singular mass matrix"),
 ])
 def test_bad_documents_are_refused_with_a_reason(text, match):
     with pytest.raises(ValueError, match=match):
