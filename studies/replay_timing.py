@@ -117,7 +117,7 @@ def main(argv) -> int:
     p = argparse.ArgumentParser(prog="replay_timing.py", description=__doc__.split("\n\n")[0])
     p.add_argument("bag", help="bag directory of a realtime run (scripts/start_system.py)")
     p.add_argument("--lc", type=float, required=True, help="the run's centroid offsets lc1 = lc2 [m]")
-    p.add_argument("--preset", default="robust_1khz")
+    p.add_argument("--preset", default="robust_1khz", help="the run's controller preset (default %(default)s)")
     p.add_argument("--gains", nargs="*", default=[], metavar="K=V", help="gain overrides")
     p.add_argument("--options", nargs="*", default=[], metavar="K=V", help="option overrides")
     a = p.parse_args(argv)

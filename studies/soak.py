@@ -29,7 +29,7 @@ from pathlib import Path  # noqa: E402
 
 def main(argv: list[str]) -> int:
     p = argparse.ArgumentParser(prog="soak.py", description=__doc__.split("\n\n")[0])
-    p.add_argument("--minutes", type=float, default=10.0)
+    p.add_argument("--minutes", type=float, default=10.0, help="length of the run in minutes (default 10)")
     p.add_argument("--warmup", type=float, default=30.0, help="seconds not judged (default 30)")
     p.add_argument("--out", default=None, help="output directory (default runs/soak-<timestamp>)")
     p.add_argument("--preset", default=None, help="controller preset (default robust_1khz)")

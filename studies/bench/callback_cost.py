@@ -187,11 +187,11 @@ def measure(cycles: int = 5000, repeats: int = 5, spin: str = "until",
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m studies.bench.callback_cost",
                                  description=__doc__.split("\n\n")[0])
-    ap.add_argument("--cycles", type=int, default=5000)
-    ap.add_argument("--repeats", type=int, default=5)
-    ap.add_argument("--spin", choices=("until", "once"), default="until")
-    ap.add_argument("--diag-reader", action="store_true")
-    ap.add_argument("--json", default=None)
+    ap.add_argument("--cycles", type=int, default=5000, help="closed-loop cycles per repeat (default %(default)s)")
+    ap.add_argument("--repeats", type=int, default=5, help="repeats; medians are printed (default %(default)s)")
+    ap.add_argument("--spin", choices=("until", "once"), default="until", help="until: one spin_until_future_complete; once: spin_once per event (default %(default)s)")
+    ap.add_argument("--diag-reader", action="store_true", help="add a raw subscriber of the diagnostics (the recorder's place)")
+    ap.add_argument("--json", default=None, help="also write the result to this file")
     a = ap.parse_args(argv)
     from ftc_msgs_py.dds import ensure_local_dds
 

@@ -172,8 +172,8 @@ def controller_step_us(steps: int = 20000, warmup: int = 1000, *, profile: bool 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m studies.bench.controller_step", description=__doc__.split("\n")[0])
-    ap.add_argument("--steps", type=int, default=20000)
-    ap.add_argument("--warmup", type=int, default=1000)
+    ap.add_argument("--steps", type=int, default=20000, help="timed steps (default %(default)s)")
+    ap.add_argument("--warmup", type=int, default=1000, help="untimed steps first (default %(default)s)")
     ap.add_argument("--json", default=None, help="also write the result to this file")
     ap.add_argument("--profile", action="store_true", help="print a cProfile of the timed steps")
     ap.add_argument("--paced", action="store_true",

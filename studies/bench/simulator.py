@@ -205,16 +205,16 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     sub = parser.add_subparsers(dest="mode", required=True)
     rt = sub.add_parser("realtime", help="the node alone at 1 kHz")
-    rt.add_argument("--duration", type=float, default=20.0)
+    rt.add_argument("--duration", type=float, default=20.0, help="wall seconds to run (default %(default)s)")
     rt.add_argument("--priority", type=int, default=50, help="realtime_priority parameter")
     rt.add_argument("--echo", action="store_true", help="with the echo controller attached")
-    rt.add_argument("--json", type=Path, default=None)
+    rt.add_argument("--json", type=Path, default=None, help="also write the result to this file")
     ls = sub.add_parser("lockstep", help="the node against the echo controller")
-    ls.add_argument("--duration", type=float, default=20.0)
+    ls.add_argument("--duration", type=float, default=20.0, help="sim seconds to run (default %(default)s)")
     ls.add_argument("--controller", choices=sorted(CONTROLLERS), default="echo",
                     help="echo (minimal PD answerer) or ftc (python -m ftc_controller.node, "
                          "preset robust_1khz)")
-    ls.add_argument("--json", type=Path, default=None)
+    ls.add_argument("--json", type=Path, default=None, help="also write the result to this file")
     sub.add_parser("echo", help="(internal) the echo controller process")
     args = parser.parse_args(argv)
     if args.mode == "echo":

@@ -172,11 +172,11 @@ def measure_mode(mode: str, seconds: float, env: dict) -> dict:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m studies.bench.spin_cost",
                                  description=__doc__.split("\n\n")[0])
-    ap.add_argument("--role", choices=("driver", "pong"), default="driver")
+    ap.add_argument("--role", choices=("driver", "pong"), default="driver", help="driver (default) measures; pong is the child process it starts")
     ap.add_argument("--modes", default=",".join(_MODES),
                     help=f"comma-separated modes (default {','.join(_MODES)})")
     ap.add_argument("--mode", help="(pong role) the one mode")
-    ap.add_argument("--seconds", type=float, default=5.0)
+    ap.add_argument("--seconds", type=float, default=5.0, help="length of each run (default %(default)s)")
     ap.add_argument("--repeats", type=int, default=1, help="runs per mode, interleaved")
     ap.add_argument("--out", help="(pong role) where to write its JSON")
     ap.add_argument("--json", help="write the results here too")

@@ -30,8 +30,13 @@ def main(argv=None) -> int:
                                      "(paper) model, or of one with changed parameters.")
     parser.add_argument("--out", type=Path, default=None,
                         help="output file (default: the package's urdf/two_link.urdf)")
-    for key in ("m1", "m2", "l1", "l2", "lc1", "lc2", "I1", "I2", "g"):
-        parser.add_argument(f"--{key}", type=float, default=None)
+    for key, what in (("m1", "mass of link 1 [kg]"), ("m2", "mass of link 2 [kg]"),
+                      ("l1", "length of link 1 [m]"), ("l2", "length of link 2 [m]"),
+                      ("lc1", "centroid offset of link 1 [m]"), ("lc2", "centroid offset of link 2 [m]"),
+                      ("I1", "inertia of link 1 about its centroid [kg m^2]"),
+                      ("I2", "inertia of link 2 about its centroid [kg m^2]"),
+                      ("g", "gravity [m/s^2]")):
+        parser.add_argument(f"--{key}", type=float, default=None, help=f"{what} (default: the paper's)")
     args = parser.parse_args(argv)
     overrides = {k: v for k, v in vars(args).items() if k != "out" and v is not None}
     try:

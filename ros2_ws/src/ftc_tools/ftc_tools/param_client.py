@@ -397,31 +397,37 @@ def _parser() -> argparse.ArgumentParser:
                    help="seconds to wait for each service answer (default %(default)s)")
     verbs = p.add_subparsers(dest="verb", required=True, metavar="VERB")
     v = verbs.add_parser("list", help="Output a list of available parameters")
-    v.add_argument("node_name", nargs="?")
-    v.add_argument("--param-prefixes", nargs="+", default=[])
-    v.add_argument("--param-type", action="store_true")
+    v.add_argument("node_name", nargs="?", help="node to list (default: every node with parameter services)")
+    v.add_argument("--param-prefixes", nargs="+", default=[], metavar="PREFIX",
+                   help="only the parameters whose names start with one of these prefixes")
+    v.add_argument("--param-type", action="store_true", help="print each parameter's type beside its name")
     v = verbs.add_parser("get", help="Get parameter")
-    v.add_argument("node_name")
-    v.add_argument("parameter_name")
-    v.add_argument("--hide-type", action="store_true")
+    v.add_argument("node_name", help="the node, e.g. /ftc_controller")
+    v.add_argument("parameter_name", help="the parameter to read, e.g. k2")
+    v.add_argument("--hide-type", action="store_true", help="print the value only, without its type")
     v = verbs.add_parser("set", help="Set parameter")
-    v.add_argument("node_name")
-    v.add_argument("params_and_values", nargs="+", metavar="name value")
-    v.add_argument("--atomic", action="store_true")
+    v.add_argument("node_name", help="the node, e.g. /ftc_controller")
+    v.add_argument("params_and_values", nargs="+", metavar="name value",
+                   help="one or more NAME VALUE pairs; VALUE is YAML (7.0, true, [1, 2])")
+    v.add_argument("--atomic", action="store_true",
+                   help="set all pairs in one request: all or none take effect")
     v = verbs.add_parser("describe", help="Show descriptive information about declared parameters")
-    v.add_argument("node_name")
-    v.add_argument("parameter_names", nargs="+")
+    v.add_argument("node_name", help="the node, e.g. /ftc_controller")
+    v.add_argument("parameter_names", nargs="+", help="the parameters to describe")
     v = verbs.add_parser("dump", help="Show all of the parameters of a node in a YAML file format")
-    v.add_argument("node_name")
+    v.add_argument("node_name", help="the node, e.g. /ftc_controller")
     v.add_argument("--output-dir", default=None,
                    help="write <dir>/<node>.yaml instead of printing")
     v = verbs.add_parser("load", help="Load parameter file for a node (atomically)")
-    v.add_argument("node_name")
-    v.add_argument("parameter_file")
-    v.add_argument("--use-wildcard", action="store_true")
+    v.add_argument("node_name", help="the node, e.g. /ftc_controller")
+    v.add_argument("parameter_file", help="YAML file in the ros__parameters layout (as dump writes it)")
+    v.add_argument("--use-wildcard", action="store_true",
+                   help="also load the file's /** section (the values for every node)")
     for sub in verbs.choices.values():  # ros2cli accepts the options after the verb too
-        sub.add_argument("--timeout", type=float, default=argparse.SUPPRESS)
-        sub.add_argument("--service-timeout", type=float, default=argparse.SUPPRESS)
+        sub.add_argument("--timeout", type=float, default=argparse.SUPPRESS,
+                         help="seconds to wait for the node and its services (default 5.0)")
+        sub.add_argument("--service-timeout", type=float, default=argparse.SUPPRESS,
+                         help="seconds to wait for each service answer (default 10.0)")
     return p
 
 
