@@ -118,6 +118,7 @@ def main(argv: list[str]) -> int:
     from ftc_controller.core.offline import simulate
     from arm_scenario.scenario import ScenarioError, default_scenario_path, load_scenario
     from ftc_tools.figures import paper_figures
+    from ftc_tools.progress import step_reporter
 
     path = args.scenario or str(default_scenario_path())
     try:
@@ -129,25 +130,17 @@ def main(argv: list[str]) -> int:
     results, traces, settings = {}, {}, None
     for key, (label, law, preset) in RUNS.items():
         started = time.monotonic()
-        last = [-1]
-
-        def progress(k, T, label=label, started=started, last=last):
-            pct = int(100 * k / T)
-            if pct >= last[0] + 5 or k == T:
-                last[0] = pct
-                sys.stderr.write(f"\r[reproduce_paper] {label}: {pct:3d} % of {T} steps, "
-                                 f"{time.monotonic() - started:6.1f} s")
-                sys.stderr.flush()
-
+        progress = step_reporter(f"[reproduce_paper] {label}")  # a bar on a terminal only
         try:
             run = simulate(scenario, substeps=args.substeps, lc=args.lc, law=law, preset=preset,
                            duration=args.duration, rate_hz=args.rate_hz, progress=progress)
         except ValueError as exc:
-            sys.stderr.write(f"\nreproduce_paper.py: {exc}\n")
+            progress(1, 1)
+            sys.stderr.write(f"reproduce_paper.py: {exc}\n")
             return 2
         m = run.metrics
         state = "completed" if m["completed"] else f"ended at t = {m['steps'] * run.settings['dt']:.4g} s (non-finite)"
-        sys.stderr.write(f"\r[reproduce_paper] {label}: {state}, IAE={_num(m['IAE'])} ISE={_num(m['ISE'])} "
+        sys.stderr.write(f"[reproduce_paper] {label}: {state}, IAE={_num(m['IAE'])} ISE={_num(m['ISE'])} "
                          f"CE={_num(m['CE'])}, first crossing: {_crossing(m)} "
                          f"({time.monotonic() - started:.1f} s)\n")
         results[key] = m

@@ -96,16 +96,10 @@ def draws(scenario, n: int, lc: float, seed: int) -> dict:
 
 
 def _progress(label):
-    start = time.perf_counter()
+    """``progress(k, T)``: a tqdm bar on a terminal, nothing in a log (``ftc_tools.progress``)."""
+    from ftc_tools.progress import step_reporter
 
-    def report(k, T):
-        frac = k / T if T else 1.0
-        bar = "#" * int(30 * frac)
-        sys.stderr.write(f"\r{label:34s} [{bar:30s}] {100 * frac:5.1f} %  {time.perf_counter() - start:6.1f} s")
-        if k >= T:
-            sys.stderr.write("\n")
-        sys.stderr.flush()
-    return report
+    return step_reporter(f"{label:34s}")
 
 
 def run_controller(name, scenario, D, *, lc, duration, seed, gains=None):

@@ -110,29 +110,27 @@ def _finite(x):
     return x is not None and isinstance(x, float) and math.isfinite(x)
 
 
-def _progress(done, total, t0, label="runs"):
-    el = time.time() - t0
-    eta = el / done * (total - done) if done else float("nan")
-    sys.stderr.write(f"\r{label} {done}/{total}  {el:6.0f} s elapsed, ~{eta:4.0f} s left ")
-    sys.stderr.flush()
-    if done == total:
-        sys.stderr.write("\n")
+def _progress(total, unit="run"):
+    """A tqdm bar of ``total`` runs or bags on a terminal, nothing in a log (``ftc_tools.progress``)."""
+    from ftc_tools.progress import bar
+
+    return bar(total, f"{unit}s", unit=unit, leave=True)
 
 
 def _map(jobs, workers):
-    t0 = time.time()
     out = []
-    if workers <= 1:
-        for i, j in enumerate(jobs):
-            out.append(_one(j))
-            _progress(i + 1, len(jobs), t0)
-        return out
-    import multiprocessing as mp
+    with _progress(len(jobs)) as shown:
+        if workers <= 1:
+            for j in jobs:
+                out.append(_one(j))
+                shown.update()
+            return out
+        import multiprocessing as mp
 
-    with mp.get_context("fork").Pool(workers) as pool:
-        for i, r in enumerate(pool.imap_unordered(_one, jobs)):
-            out.append(r)
-            _progress(i + 1, len(jobs), t0)
+        with mp.get_context("fork").Pool(workers) as pool:
+            for r in pool.imap_unordered(_one, jobs):
+                out.append(r)
+                shown.update()
     return out
 
 
@@ -354,19 +352,19 @@ def calibrate(args) -> int:
         return 2
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    t0 = time.time()
     rows = []
-    if args.workers > 1:
-        import multiprocessing as mp
+    with _progress(len(bags), "bag") as shown:
+        if args.workers > 1:
+            import multiprocessing as mp
 
-        with mp.get_context("fork").Pool(args.workers) as pool:
-            for i, r in enumerate(pool.imap_unordered(_fit_job, [str(b) for b in bags])):
-                rows.append(r)
-                _progress(i + 1, len(bags), t0, "bags")
-    else:
-        for i, b in enumerate(bags):
-            rows.append(_fit_job(str(b)))
-            _progress(i + 1, len(bags), t0, "bags")
+            with mp.get_context("fork").Pool(args.workers) as pool:
+                for r in pool.imap_unordered(_fit_job, [str(b) for b in bags]):
+                    rows.append(r)
+                    shown.update()
+        else:
+            for b in bags:
+                rows.append(_fit_job(str(b)))
+                shown.update()
     rows.sort(key=lambda r: r["bag"])
     for r in rows:
         if "error" in r:
