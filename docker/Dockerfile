@@ -50,6 +50,9 @@ RUN python3 -m pip install --ignore-installed \
       pytest-timeout==2.4.0 \
       hypothesis==6.173.2 \
       rosbags==0.11.9 \
+      tqdm==4.70.1 \
+      zstandard==0.26.0 \
+      lz4==4.4.5 \
       wheel==0.48.0
 
 WORKDIR /ftc

@@ -23,7 +23,7 @@ setup(
     version='0.1.0',
     packages=find_packages(exclude=['test']),
     data_files=data_files,
-    install_requires=['setuptools'],
+    install_requires=['setuptools', 'numpy', 'pybullet', 'psutil'],
     zip_safe=True,
     maintainer='FTC maintainers',
     maintainer_email='ftc-maintainers@example.org',
@@ -31,6 +31,6 @@ setup(
     license='Apache-2.0',
     tests_require=['pytest'],
     entry_points={
-        'console_scripts': ['arm_sim = arm_sim.node:main'],
+        'console_scripts': ['arm_sim = arm_sim.node:main', 'robot_file = arm_sim.robot_file:main'],
     },
 )

@@ -25,7 +25,7 @@ setup(
     # the Fast DDS defaults ftc_msgs_py.dds points every process at
     package_data={package_name: ['fastdds_profiles.xml']},
     data_files=data_files,
-    install_requires=['setuptools'],
+    install_requires=['setuptools', 'numpy'],
     zip_safe=False,  # fastdds_profiles.xml is read by path
     maintainer='FTC maintainers',
     maintainer_email='ftc-maintainers@example.org',
