@@ -35,9 +35,11 @@ def _timed(fn):
 
 def main(argv: list[str]) -> int:
     p = argparse.ArgumentParser(prog="bench_offline.py", description=__doc__.split("\n\n")[0])
-    p.add_argument("--repeats", type=int, default=3, help="runs of each workload; the medians are printed (default %(default)s)")
+    p.add_argument("--repeats", type=int, default=3,
+                   help="runs of each workload; the medians are printed (default %(default)s)")
     p.add_argument("--batch", type=int, default=256, help="runs in the batched workload (default %(default)s)")
-    p.add_argument("--batch-repeats", type=int, default=1, help="repeats of the batched workload (default %(default)s)")
+    p.add_argument("--batch-repeats", type=int, default=1,
+                   help="repeats of the batched workload (default %(default)s)")
     p.add_argument("--json", default=None, help="also write the numbers to this file")
     args = p.parse_args(argv)
 

@@ -189,8 +189,10 @@ def main(argv=None) -> int:
                                  description=__doc__.split("\n\n")[0])
     ap.add_argument("--cycles", type=int, default=5000, help="closed-loop cycles per repeat (default %(default)s)")
     ap.add_argument("--repeats", type=int, default=5, help="repeats; medians are printed (default %(default)s)")
-    ap.add_argument("--spin", choices=("until", "once"), default="until", help="until: one spin_until_future_complete; once: spin_once per event (default %(default)s)")
-    ap.add_argument("--diag-reader", action="store_true", help="add a raw subscriber of the diagnostics (the recorder's place)")
+    ap.add_argument("--spin", choices=("until", "once"), default="until",
+                    help="until: one spin_until_future_complete; once: spin_once per event (default %(default)s)")
+    ap.add_argument("--diag-reader", action="store_true",
+                    help="add a raw subscriber of the diagnostics (the recorder's place)")
     ap.add_argument("--json", default=None, help="also write the result to this file")
     a = ap.parse_args(argv)
     from ftc_msgs_py.dds import ensure_local_dds

@@ -50,8 +50,10 @@ def main(argv=None) -> int:
     ap.add_argument("--rates", default="1000,2000,4000", help="ticks per second of each phase")
     ap.add_argument("--seconds", type=float, default=2.0, help="length of each phase")
     ap.add_argument("--gap", type=float, default=1.0, help="rest between phases [s]")
-    ap.add_argument("--subscribers", type=int, default=1, help="matched subscriptions each publisher waits for first (default %(default)s)")
-    ap.add_argument("--match-timeout", type=float, default=60.0, help="seconds to wait for them (default %(default)s)")
+    ap.add_argument("--subscribers", type=int, default=1,
+                    help="matched subscriptions each publisher waits for first (default %(default)s)")
+    ap.add_argument("--match-timeout", type=float, default=60.0,
+                    help="seconds to wait for them (default %(default)s)")
     a = ap.parse_args(argv)
     rates = [float(r) for r in a.rates.split(",") if r.strip()]
 

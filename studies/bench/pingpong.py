@@ -186,7 +186,8 @@ def measure(seconds: float = 10.0, env: dict | None = None) -> dict:
 def main(argv: list[str] | None = None) -> int:
     dds.ensure_local_dds()
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--role", choices=("both", "ping", "pong"), default="both", help="both: ping here, pong in a child process (default); ping or pong: one side only")
+    ap.add_argument("--role", choices=("both", "ping", "pong"), default="both",
+                    help="both: ping here, pong in a child process (default); ping or pong: one side only")
     ap.add_argument("--seconds", type=float, default=10.0, help="length of the ping-pong (default %(default)s)")
     args = ap.parse_args(argv)
     if args.role == "pong":

@@ -29,8 +29,10 @@ __all__ = ["main"]
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m studies.bench.queue_depth",
                                  description=__doc__.split("\n\n")[0])
-    ap.add_argument("--depths", default="1,10", help="comma-separated queue depths to compare (default %(default)s)")
-    ap.add_argument("--seconds", type=float, default=10.0, help="length of each closed-loop run (default %(default)s)")
+    ap.add_argument("--depths", default="1,10",
+                    help="comma-separated queue depths to compare (default %(default)s)")
+    ap.add_argument("--seconds", type=float, default=10.0,
+                    help="length of each closed-loop run (default %(default)s)")
     ap.add_argument("--repeats", type=int, default=3, help="runs per depth, interleaved (default %(default)s)")
     ap.add_argument("--preset", default=measure.WORKLOAD["preset"], help="controller preset (default %(default)s)")
     ap.add_argument("--json", default=None, help="also write the result to this file")

@@ -172,7 +172,8 @@ def measure_mode(mode: str, seconds: float, env: dict) -> dict:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m studies.bench.spin_cost",
                                  description=__doc__.split("\n\n")[0])
-    ap.add_argument("--role", choices=("driver", "pong"), default="driver", help="driver (default) measures; pong is the child process it starts")
+    ap.add_argument("--role", choices=("driver", "pong"), default="driver",
+                    help="driver (default) measures; pong is the child process it starts")
     ap.add_argument("--modes", default=",".join(_MODES),
                     help=f"comma-separated modes (default {','.join(_MODES)})")
     ap.add_argument("--mode", help="(pong role) the one mode")
