@@ -24,7 +24,7 @@ setup(
     packages=find_packages(exclude=['test']),
     data_files=data_files,
     package_data={'ftc_controller': ['parameters.yaml', 'core/gains.yaml']},
-    install_requires=['setuptools'],
+    install_requires=['setuptools', 'numpy', 'pyyaml'],
     zip_safe=True,
     maintainer='FTC maintainers',
     maintainer_email='ftc-maintainers@example.org',
