@@ -42,6 +42,7 @@ NAME_MAP = {
     "rosbags": ("python3-rosbags", "rosbags"),
     "pytest": ("python3-pytest", "pytest"),
     "hypothesis": ("python3-hypothesis", "hypothesis"),
+    "pinocchio": ("pinocchio", "pin"),
 }
 
 #: package modules run with ``python -m`` that are maintainer tools writing into the source tree,
