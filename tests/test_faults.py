@@ -283,20 +283,28 @@ def test_a_recorder_frozen_as_the_run_ends_still_gets_every_state_and_command(sy
     # behind). SIGSTOP stands in for the starved recorder; it is let go 1.2 s after the run's
     # end, past the 1 s the simulator used to wait (for its final stats alone); its repair
     # then waits for the writers' next heartbeat (every 100 ms under the project's Fast DDS
-    # profile, ftc_msgs_py/fastdds_profiles.xml; 3 s without it: qos.FINAL_ACK_TIMEOUT_S)
+    # profile, ftc_msgs_py/fastdds_profiles.xml; 3 s without it: qos.FINAL_ACK_TIMEOUT_S).
+    # What a writer can repair is its KEEP_LAST history (qos.PUBLISHER_HISTORY_DEPTH = 1000
+    # samples): the run must fit in it, since a recorder starved before it took state 0 is
+    # then frozen for the whole run. A 1 s run has 1001 states and /clock ticks: a recorder
+    # that had taken none when frozen lost tick 0 to the 1001st (1 run in a fresh-clone suite).
+    from ftc_msgs_py import qos
     from ftc_tools import bag_reader
+
+    steps_in_run = 800
+    assert steps_in_run + 1 < qos.PUBLISHER_HISTORY_DEPTH
 
     bag = tmp_path / "bag"
     rec = system.recorder(bag)
     ctl = system.controller()
     stats_file = tmp_path / "frozen_sim_stats.json"
-    sim = system.sim(clock="lockstep", duration=1.0, wait_for_controller=START, wait_for_readers=2,
-                     stats_file=str(stats_file))
+    sim = system.sim(clock="lockstep", duration=steps_in_run / 1000.0, wait_for_controller=START,
+                     wait_for_readers=2, stats_file=str(stats_file))
     assert sim.wait_for_log("run started", START), sim.log()
     time.sleep(0.2)
     rec.send(signal.SIGSTOP)
     try:
-        assert sim.wait_for_log("duration 1 s reached", 30.0), sim.log()
+        assert sim.wait_for_log(f"duration {steps_in_run / 1000.0:g} s reached", 30.0), sim.log()
         time.sleep(1.2)
     finally:
         rec.send(signal.SIGCONT)
@@ -309,10 +317,10 @@ def test_a_recorder_frozen_as_the_run_ends_still_gets_every_state_and_command(sy
     final = json.loads(procs.log_records(ctl.log(), "final stats: ")[-1][2].split(": ", 1)[1])
     b = bag_reader.open_bag(bag)
     js = b.topic(names.TOPIC_JOINT_STATES)
-    # every state 0 .. 1000 once, in order; every /clock tick; every command the controller sent
-    assert steps["steps"] == 1000
-    np.testing.assert_array_equal(np.round(js.fields["stamp"] * 1000), np.arange(1001))
-    assert b.counts()[names.TOPIC_CLOCK] == 1001
+    # every state 0 .. 800 once, in order; every /clock tick; every command the controller sent
+    assert steps["steps"] == steps_in_run
+    np.testing.assert_array_equal(np.round(js.fields["stamp"] * 1000), np.arange(steps_in_run + 1))
+    assert b.counts()[names.TOPIC_CLOCK] == steps_in_run + 1
     assert b.counts()[names.TOPIC_COMMANDS] == final["stepped"] > 0
 
 
