@@ -17,7 +17,7 @@ from dataclasses import asdict, dataclass, field, fields
 
 import numpy as np
 
-__all__ = ["ArmModel", "mass_matrix", "coriolis_matrix", "gravity", "forward_dynamics"]
+__all__ = ["ArmModel", "mass_matrix", "mass_times", "mass_solve", "coriolis_matrix", "gravity", "forward_dynamics"]
 
 
 @dataclass(frozen=True)
@@ -103,6 +103,45 @@ def mass_matrix(model: ArmModel, q: np.ndarray) -> np.ndarray:
     out[..., 0, 1] = m12
     out[..., 1, 0] = m12
     out[..., 1, 1] = p2
+    return out
+
+
+def mass_times(M, x):
+    """``M x`` for ``M`` ``(..., n, n)`` and ``x`` ``(..., n)`` (eq. 17's ``tau = M(q) u``).
+
+    Row ``i`` is ``M_i0 x_0 + M_i1 x_1 + ...`` summed in index order; two
+    joints in closed form (cheaper than a reduction on small arrays).
+
+    >>> M = mass_matrix(ArmModel(), np.array([0.0, 0.0]))
+    >>> np.allclose(mass_times(M, np.array([1.0, 0.0])), M[:, 0])
+    True
+    """
+    x = np.asarray(x, dtype=float)
+    if M.shape[-1] == 2:
+        return M[..., :, 0] * x[..., 0, None] + M[..., :, 1] * x[..., 1, None]
+    return np.add.reduce(M * x[..., None, :], axis=-1)
+
+
+def mass_solve(M, x):
+    """``M^-1 x`` for the symmetric ``M`` ``(..., n, n)`` and ``x`` ``(..., n)``.
+
+    Two joints in closed form (``det = m11 m22 - m12^2``; cheaper than a
+    LAPACK call on small arrays), any other ``n`` by ``numpy.linalg.solve``.
+
+    >>> M = mass_matrix(ArmModel(), np.array([0.3, -0.2]))
+    >>> np.allclose(mass_solve(M, mass_times(M, np.array([1.0, 2.0]))), [1.0, 2.0])
+    True
+    """
+    x = np.asarray(x, dtype=float)
+    if M.shape[-1] != 2:
+        return np.linalg.solve(M, x[..., None])[..., 0]
+    m11, m12, m22 = M[..., 0, 0], M[..., 0, 1], M[..., 1, 1]
+    t1, t2 = x[..., 0], x[..., 1]
+    det = m11 * m22 - m12 * m12
+    r1 = (m22 * t1 - m12 * t2) / det
+    out = np.empty(np.shape(r1) + (2,))
+    out[..., 0] = r1
+    out[..., 1] = (m11 * t2 - m12 * t1) / det
     return out
 
 

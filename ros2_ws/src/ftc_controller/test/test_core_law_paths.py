@@ -1,11 +1,14 @@
-"""The law's two paths agree: the single-run float path (the node's) against the array path.
+"""The law's one step path gives the same numbers however its element-wise part is evaluated.
 
-``core.law.step`` takes ``_step_single`` for one run with float gains and
-``_step_array`` for batches; a batch of one (``q`` of shape ``(1, 2)``)
-forces the array path on the same numbers. Both must give the same
-torques, next states and diagnostics (to 1e-12: the paths differ only in
-rounding, e.g. ``|x|**p`` against ``exp(p ln|x|)``) for every preset and
-option that changes the step, over many steps along a busy trajectory.
+``core.law.step`` evaluates :func:`~ftc_controller.core.law.joint_law`
+(eqs. 6-17 per joint) joint by joint in Python floats for one run with
+float gains (the node's path) and once on ``(..., n)`` arrays otherwise;
+a batch of one (``q`` of shape ``(1, 2)``) forces the arrays on the same
+numbers, and a batch of ``B`` runs with per-run gains must equal ``B``
+single runs. Torques, next states and diagnostics must agree (to 1e-12:
+the evaluations differ only in rounding, e.g. ``|x|**p`` against
+``exp(p ln|x|)`` on large arrays) for every preset and option that changes
+the step, over many steps along a busy trajectory.
 """
 
 import math
@@ -70,7 +73,8 @@ def test_single_path_equals_array_path_over_a_trajectory(case):
                                         applied=None if applied is None else applied.tolist())
         tau_b, batch_n, d_b = law.step(t, q[None], dq[None], batch, cfg, sample=SIGNALS.sample(t),
                                        applied=None if applied is None else applied[None])
-        assert type(d_s) is law.StepDiag and not isinstance(d_b, law.StepDiag)  # both paths ran
+        # both evaluations ran: per joint in floats (a bool), on the arrays (one per run)
+        assert type(d_s["floored"]) is bool and isinstance(d_b["floored"], np.ndarray)
         _close(tau_s, tau_b[0], f"tau at step {k}")
         for name in ("W_hat", "xi", "zeta1", "zeta2", "a_d"):
             _close(getattr(single_n, name), getattr(batch_n, name)[0], f"{name} at step {k}")
@@ -98,7 +102,44 @@ def test_non_finite_measurement_takes_the_array_path():
     st = law.init_state(0.1, np.array([0.1, 0.0]), np.array([0.0, 0.0]), cfg)
     tau, _, d = law.step(0.101, [math.nan, 0.0], [0.0, 0.0], st, cfg, sample=SIGNALS.sample_row(0.101))
     assert not np.all(np.isfinite(tau))
-    assert not isinstance(d, law.StepDiag)
+    assert type(d["floored"]) is not bool          # numpy made inf/nan of it, no float exception
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_a_batch_with_per_run_gains_equals_single_runs_over_a_trajectory(case):
+    k2 = np.array([4.0, 5.0, 6.5])
+    eta = np.array([10.0, 3.0, 20.0])
+    B = k2.shape[0]
+    cfg_b = law.make_config(law=CASES[case].get("law", "npftcsc"), model=ARM, rbf=LAYOUT, signals=SIGNALS,
+                            dt=1e-3, preset=CASES[case]["preset"], options=CASES[case].get("options"),
+                            gains={"k2": k2, "eta": eta})
+    cfg_s = [law.make_config(law=CASES[case].get("law", "npftcsc"), model=ARM, rbf=LAYOUT, signals=SIGNALS,
+                             dt=1e-3, preset=CASES[case]["preset"], options=CASES[case].get("options"),
+                             gains={"k2": float(k2[b]), "eta": float(eta[b])}) for b in range(B)]
+    rng = np.random.default_rng(5)
+    t = 0.3
+    q = np.array([[0.1, 0.05], [0.12, 0.02], [0.09, 0.07]])
+    dq = np.array([[0.2, -0.1], [0.1, 0.0], [0.25, -0.2]])
+    batch = law.init_state(t, q, dq, cfg_b)
+    singles = [law.init_state(t, q[b], dq[b], cfg_s[b]) for b in range(B)]
+    for k in range(100):
+        t += 1e-3 * (1.0 + (0.5 if k % 5 == 2 else 0.0))
+        q = np.clip(q + rng.normal(0, 2e-3, q.shape), -0.3, 0.3)
+        dq = np.clip(dq + rng.normal(0, 2e-2, dq.shape), -0.4, 0.4)
+        applied = None if batch.tau_prev is None else batch.tau_prev + rng.normal(0, 0.5, q.shape)
+        tau_b, batch, d_b = law.step(t, q, dq, batch, cfg_b, applied=applied)
+        for b in range(B):
+            tau_s, singles[b], d_s = law.step(t, q[b].tolist(), dq[b].tolist(), singles[b], cfg_s[b],
+                                              sample=SIGNALS.sample_row(t),
+                                              applied=None if applied is None else applied[b].tolist())
+            assert type(d_s["floored"]) is bool
+            _close(tau_s, tau_b[b], f"tau of run {b} at step {k}")
+            for name in ("W_hat", "xi", "zeta1", "zeta2", "a_d"):
+                _close(getattr(singles[b], name), getattr(batch, name)[b], f"{name} of run {b} at step {k}")
+            for name in law.DIAG_JOINT_FIELDS:
+                _close(d_s[name], np.broadcast_to(d_b[name], (B, 2))[b], f"diag {name} of run {b} at step {k}")
+            _close(d_s["w_norm"], d_b["w_norm"][b], f"w_norm of run {b} at step {k}")
+            assert d_s["floored"] == bool(d_b["floored"][b])
 
 
 def test_step_diag_is_a_read_only_mapping_of_the_block():
@@ -152,7 +193,7 @@ def test_applied_torque_moves_the_observer_by_h_minv_of_the_difference():
     delta = [-4.0, 1.5]                      # N m: e.g. the actuator clipped, or the old command acted
     st1, st2_same, d_same, _ = _two_steps(cfg, lambda tau: list(tau))
     _, st2, d, _ = _two_steps(cfg, lambda tau: [tau[0] + delta[0], tau[1] + delta[1]])
-    m11, m12, m22 = st1.m_prev.tolist()
+    (m11, m12), (_, m22) = st1.m_prev.tolist()
     assert [m11, m12, m22] == pytest.approx(
         model.mass_matrix(ARM, np.array([0.25, 0.2])).ravel()[[0, 1, 3]].tolist(), rel=1e-12)
     du = np.linalg.solve(np.array([[m11, m12], [m12, m22]]), np.array(delta))

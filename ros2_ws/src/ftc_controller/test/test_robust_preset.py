@@ -210,11 +210,11 @@ def test_new_options_reject_bad_values_naming_the_key(options, key):
 
 def test_saturate_is_a_plain_clip_and_inverts_m():
     M = model.mass_matrix(ARM, np.array([0.1, 0.4]))
-    (s1, s2), minv, clipped = discrete.saturate([70.0, -3.0], (60.0, 30.0), M[0, 0], M[0, 1], M[1, 1])
-    assert (s1, s2) == (60.0, -3.0) and clipped
+    (s1, s2), minv, clipped = discrete.saturate([70.0, -3.0], (60.0, 30.0), M)
+    assert (s1, s2) == (60.0, -3.0) and clipped.tolist() == [True, False]
     np.testing.assert_allclose(minv, np.linalg.solve(M, [60.0, -3.0]), rtol=1e-12)
-    (s1, s2), _, clipped = discrete.saturate([1.0, 2.0], (math.inf, math.inf), M[0, 0], M[0, 1], M[1, 1])
-    assert (s1, s2) == (1.0, 2.0) and not clipped
+    (s1, s2), _, clipped = discrete.saturate([1.0, 2.0], (math.inf, math.inf), M)
+    assert (s1, s2) == (1.0, 2.0) and not clipped.any()
 
 
 def test_elapsed_dt_integrates_the_observer_over_the_interval_that_elapsed():

@@ -53,9 +53,13 @@ References
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
-__all__ = ["filter_time_constant", "boundary_layer_rate", "saturate", "minv2", "applied_correction",
+from arm_scenario.model import mass_solve
+
+__all__ = ["filter_time_constant", "boundary_layer_rate", "saturate", "applied_correction",
            "elapsed_correction", "MAX_GAP_S"]
 
 #: Longest interval the observer is integrated over at once [s]; a longer gap is a stall.
@@ -102,47 +106,43 @@ def filter_time_constant(omega, J1, J2, inv_je, dt, kappa):
     return np.maximum(omega, stretched)
 
 
-def saturate(tau, limit, m11, m12, m22):
+def saturate(tau, limit, M):
     """Clip ``tau`` to ``+-limit`` per joint; return it and ``M^-1`` of it (eqs. 6, 17).
 
     Parameters
     ----------
-    tau : list of two floats or arrays
+    tau : array_like ``(..., n)``
         The law's torque per joint.
-    limit : sequence of two floats
+    limit : sequence of n floats
         Actuator limit per joint [N m] (``inf``: no limit on that joint).
-    m11, m12, m22 : floats or arrays
-        Entries of the controller's ``M(q)`` (Assumption 3).
+    M : ndarray ``(..., n, n)``
+        The controller's ``M(q)`` (Assumption 3).
 
     Returns
     -------
-    tau_sat : list
-        ``[clip(tau_1), clip(tau_2)]``.
-    minv_tau : list
-        ``M^-1 tau_sat`` (closed-form 2 x 2), what the observer integrates.
-    clipped : bool or ndarray of bool
+    tau_sat : ndarray ``(..., n)``
+        The clipped torque.
+    minv_tau : ndarray ``(..., n)``
+        ``M^-1 tau_sat`` (``arm_scenario.model.mass_solve``), what the observer integrates.
+    clipped : ndarray of bool ``(..., n)``
         True where a joint's torque was clipped.
     """
-    t1, t2 = tau
-    l1, l2 = float(limit[0]), float(limit[1])
-    if type(t1) is float and type(t2) is float:
-        s1 = -l1 if t1 < -l1 else (l1 if t1 > l1 else t1)
-        s2 = -l2 if t2 < -l2 else (l2 if t2 > l2 else t2)
-        clipped = s1 != t1 or s2 != t2
-    else:
-        s1 = np.clip(t1, -l1, l1)
-        s2 = np.clip(t2, -l2, l2)
-        clipped = (s1 != t1) | (s2 != t2)
-    return [s1, s2], minv2(m11, m12, m22, s1, s2), clipped
+    tau = np.asarray(tau, dtype=float)
+    lo, hi = _bounds(tuple(float(v) for v in limit))
+    tau_sat = np.minimum(np.maximum(tau, lo), hi)          # np.clip, without its overhead
+    return tau_sat, mass_solve(M, tau_sat), tau_sat != tau
 
 
-def minv2(m11, m12, m22, t1, t2):
-    """``M^-1 [t1, t2]`` for the symmetric 2 x 2 ``M`` (closed form; floats or arrays)."""
-    det = m11 * m22 - m12 * m12
-    return [(m22 * t1 - m12 * t2) / det, (m11 * t2 - m12 * t1) / det]
+@functools.lru_cache(maxsize=64)
+def _bounds(limit):
+    hi = np.array(limit)
+    hi.setflags(write=False)
+    lo = -hi
+    lo.setflags(write=False)
+    return lo, hi
 
 
-def applied_correction(xi, applied, tau_prev, m_prev, elapsed, dt):
+def applied_correction(xi, applied, tau_prev, M_prev, elapsed, dt):
     """Eq. 6's state re-integrated with the torque the plant reports as applied.
 
     The observer advanced ``xi`` over the last interval with ``M^-1 tau_prev``
@@ -156,11 +156,11 @@ def applied_correction(xi, applied, tau_prev, m_prev, elapsed, dt):
 
     Parameters
     ----------
-    xi : list of floats or array_like ``(..., n)``
+    xi : array_like ``(..., n)``
         Observer state at the new measurement (after any elapsed-time correction).
-    applied, tau_prev : list of floats or array_like ``(..., n)``
+    applied, tau_prev : array_like ``(..., n)``
         Reported and assumed torque over the interval [N m].
-    m_prev : sequence ``(m11, m12, m22)`` (floats or arrays ``(...)``)
+    M_prev : ndarray ``(..., n, n)``
         The controller's ``M(q)`` at the step that assumed ``tau_prev``.
     elapsed, dt : float
         Time since the measurement that assumed ``tau_prev`` and the control period [s].
@@ -171,14 +171,8 @@ def applied_correction(xi, applied, tau_prev, m_prev, elapsed, dt):
         after a 50 ms stall (docs/timing_model.md, stall sweep).
     """
     h = min(max(float(elapsed), 0.0), dt)
-    m11, m12, m22 = m_prev
-    if type(xi) is list:
-        d1, d2 = minv2(m11, m12, m22, applied[0] - tau_prev[0], applied[1] - tau_prev[1])
-        return [xi[0] + h * d1, xi[1] + h * d2]
-    applied = np.asarray(applied, dtype=float)
-    tau_prev = np.asarray(tau_prev, dtype=float)
-    d1, d2 = minv2(m11, m12, m22, applied[..., 0] - tau_prev[..., 0], applied[..., 1] - tau_prev[..., 1])
-    return np.asarray(xi, dtype=float) + h * np.stack(np.broadcast_arrays(d1, d2), axis=-1)
+    diff = np.asarray(applied, dtype=float) - np.asarray(tau_prev, dtype=float)
+    return np.asarray(xi, dtype=float) + h * mass_solve(M_prev, diff)
 
 
 def elapsed_correction(xi, xi_rate, h, dt, max_gap=MAX_GAP_S):
@@ -186,9 +180,8 @@ def elapsed_correction(xi, xi_rate, h, dt, max_gap=MAX_GAP_S):
 
     Parameters
     ----------
-    xi : array_like or list of floats
-        The observer state one nominal period ``dt`` after the last answered measurement
-        (lists in, list out: the single-run fast path).
+    xi : array_like ``(..., n)``
+        The observer state one nominal period ``dt`` after the last answered measurement.
     xi_rate : array_like
         The rate ``xi'`` of eq. 6 used then.
     h : float
@@ -201,7 +194,4 @@ def elapsed_correction(xi, xi_rate, h, dt, max_gap=MAX_GAP_S):
     h = min(max(float(h), 0.0), float(max_gap))
     if h == dt:
         return xi
-    if type(xi) is list and type(xi_rate) is list:    # the single-run fast path: floats
-        c = h - dt
-        return [x + c * r for x, r in zip(xi, xi_rate)]
     return np.asarray(xi, dtype=float) + (h - dt) * np.asarray(xi_rate, dtype=float)

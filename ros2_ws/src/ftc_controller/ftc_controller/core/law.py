@@ -28,11 +28,19 @@ over the period. The options of :mod:`.presets` change that where a key
 says so. Every map margin is floored (:func:`.mapping.invert`); ``diag
 ["floored"]`` says when one was.
 
-A leading batch axis runs many scenarios at once: ``q``, ``dq`` of shape
+One path, one function per equation (:func:`mapped_states` eqs. 7-9,
+:func:`virtual_control` eq. 16, :func:`command_filter` and
+:func:`filter_omega` eq. 15, :func:`compensators_next` eqs. 13-14,
+:func:`torque` eq. 17 through the model's ``M(q)``,
+:func:`observer_at_measurement` and :func:`observer_next` eq. 6 with its
+discrete corrections, :func:`weights_next` eq. 18), on ``(..., n)`` arrays:
+a leading batch axis runs many scenarios at once (``q``, ``dq`` of shape
 ``(..., n)``, the state with the same leading axes, gains either floats or
-arrays of the batch shape (per-run gains). A single run with float gains
-takes a fast path in plain float arithmetic (the 2 x 2 algebra in closed
-form); both paths compute the same numbers (a test checks it).
+arrays of the batch shape: per-run gains). The element-wise part
+(:func:`joint_law`: eqs. 6-17 per joint) of a single run with float gains
+is evaluated joint by joint in Python floats, the node's 1 kHz path (numpy
+on ``(2,)`` arrays costs about ten times as much); it is the same function.
+The results travel by name (:class:`JointTerms`).
 
 References
 ----------
@@ -45,19 +53,23 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from operator import itemgetter
+from typing import NamedTuple
 
 import numpy as np
 
-from .discrete import applied_correction, elapsed_correction, filter_time_constant, saturate
-from .mapping import _invert
-from arm_scenario.model import ArmModel
-from .observer import estimate, initial_xi, sig, xi_rate
-from .presets import GAIN_NAMES, OPTION_DEFAULTS, OPTIONS, preset as _preset
-from .rbf import RBFLayout, _features_aug, features
+from arm_scenario.model import ArmModel, mass_matrix, mass_times
 from arm_scenario.signals import SAMPLE_FIELDS, SampleRow
 
+from .discrete import applied_correction, elapsed_correction, filter_time_constant, saturate
+from .mapping import _invert
+from .observer import estimate, initial_xi, sig, xi_rate
+from .presets import GAIN_NAMES, OPTION_DEFAULTS, OPTIONS, preset as _preset
+from .rbf import RBFLayout, features
+
 __all__ = ["LAWS", "SAMPLE_FIELDS", "DIAG_JOINT_FIELDS", "LawConfig", "ControllerState", "SampleRow", "StepDiag",
-           "make_config", "init_state", "step", "sig"]
+           "JointTerms", "MappedStates", "make_config", "init_state", "step", "sig", "mapped_states",
+           "virtual_control", "command_filter", "filter_omega", "compensators_next", "joint_law", "joint_terms",
+           "network_output", "torque", "observer_at_measurement", "observer_next", "weights_next"]
 
 #: The two laws: the paper's NPFTCSC and the reconstructed baseline NPCSC.
 LAWS = ("npftcsc", "npcsc")
@@ -76,7 +88,7 @@ _DIAG_INDEX = {name: k for k, name in enumerate(DIAG_JOINT_FIELDS)}
 _SAMPLE_DIAG = (0, 1, 2, 3, 6, 7, 10, 11)
 _sample_diag = itemgetter(*_SAMPLE_DIAG)
 
-_N = 2  # joints of the two-link model of Section 4 (ArmModel)
+_N = 2  # joints of the two-link model of Section 4 (ArmModel): the checks of the config only; the step takes n from q
 
 
 @dataclass(frozen=True)
@@ -134,7 +146,7 @@ class ControllerState:
     ``t`` and ``xi_rate``: the time of the measurement the state was advanced
     from and the observer's rate then (set by :func:`step`, ``None`` after
     :func:`init_state`); the option ``elapsed_dt`` uses them. ``tau_prev``
-    ``(..., n)`` and ``m_prev`` ``(..., 3)`` (``m11, m12, m22``): the torque
+    ``(..., n)`` and ``m_prev`` ``(..., n, n)``: the torque
     the law assumed for the interval after that measurement and its ``M(q)``
     (set by :func:`step` under the option ``applied_torque``).
     :func:`step` never writes into the arrays of a state it is given (a next
@@ -196,23 +208,22 @@ def init_state(t, q, dq, config: LawConfig, sample=None) -> ControllerState:
         sample = config.signals.sample(t)
     q = np.asarray(q, dtype=float)
     dq = np.asarray(dq, dtype=float)
+    n = q.shape[-1]
     g = config.gains
     shape = np.broadcast_shapes(q.shape[:-1], dq.shape[:-1], *(np.shape(v) for v in g.values()))
-    cols = _sample_columns(sample, fast=False)
-    a = []
-    for i in range(_N):
-        a_i = _joint_terms(config.tracking_map, q[..., i], dq[..., i], [c[i] for c in cols],
-                           g["k2"], config.options["inv_je_max"], config.options["margin_floor"])[7]
-        a.append(a_i)
-    a_d = np.broadcast_to(np.stack(np.broadcast_arrays(*a), axis=-1), shape + (_N,)).copy()
-    dq_b = np.broadcast_to(dq, shape + (_N,))
+    opts = config.options
+    m = mapped_states(q, dq, _sample_columns(sample), config.tracking_map, opts["inv_je_max"],
+                      opts["margin_floor"])
+    a = virtual_control(_expand(g["k2"], 1), m)
+    a_d = np.broadcast_to(a, shape + (n,)).copy()
+    dq_b = np.broadcast_to(dq, shape + (n,))
     if config.ftc:
-        d0 = np.broadcast_to(np.asarray(config.options["d_hat0"], dtype=float), (_N,))
+        d0 = np.broadcast_to(np.asarray(opts["d_hat0"], dtype=float), (n,))
         xi = initial_xi(dq_b, _expand(g["gamma"], 1), d0)
     else:
         xi = dq_b.copy()
-    zeros = np.zeros(shape + (_N,))
-    return ControllerState(W_hat=np.zeros(shape + (config.rbf.size, _N)), xi=np.array(xi, dtype=float),
+    zeros = np.zeros(shape + (n,))
+    return ControllerState(W_hat=np.zeros(shape + (config.rbf.size, n)), xi=np.array(xi, dtype=float),
                            zeta1=zeros, zeta2=zeros.copy(), a_d=a_d)
 
 
@@ -246,31 +257,48 @@ def step(t, q, dq, state: ControllerState, config: LawConfig, sample=None, out=N
         Torque of the law (eq. 17), not saturated: the caller saturates.
     next_state : ControllerState
         The states at ``t + dt`` (forward Euler, paper; see the options).
-    diag : dict
+    diag : StepDiag
         The :data:`DIAG_JOINT_FIELDS` (``(..., n)``), ``t``, ``w_norm`` (of the
         ``W_hat`` used in this step) and ``floored`` (True where a map margin
         was floored this step: a state on, outside or within the floor of a bound).
     """
     if sample is None:
         sample = config.signals.sample(t)
-    if config._fast and _is_vector(q) and _is_vector(dq) and state.xi.ndim == 1:
-        try:
-            result = _step_single(t, q, dq, state, config, sample, out, applied)
-        except (ArithmeticError, ValueError):
-            result = None  # degenerate numbers: numpy turns them into inf/nan instead
-        if result is not None:
-            return result
-    with np.errstate(all="ignore"):
-        return _step_array(t, np.asarray(q, dtype=float), np.asarray(dq, dtype=float), state, config,
-                           sample, out, applied)
+    with np.errstate(all="ignore"):                 # a blow-up is reported as inf/nan, not warned
+        q_a = np.asarray(q, dtype=float)
+        dq_a = np.asarray(dq, dtype=float)
+        g = config.gains
+        opts = config.options
+        dt = config.dt
+        xi = observer_at_measurement(t, state, applied, config)                   # eq. 6, corrected
+        phi = features(config.rbf, np.concatenate((q_a, dq_a), axis=-1))          # eq. 4
+        Wphi = network_output(phi, state.W_hat)
+        terms, diag_rows = joint_terms(config, q_a, dq_a, sample, xi, state, Wphi, q, dq)  # eqs. 7-16, 13-14
+        M = mass_matrix(config.model, q_a)                                        # Assumption 3
+        tau, minv_tau = torque(M, terms.u, opts["tau_limit"])                     # eq. 17
+        xi_n = observer_next(xi, terms, minv_tau, dt, config.ftc)                  # eq. 6, one period on
+        W_n = weights_next(state.W_hat, phi, terms.rate_w, g, dt)                  # eq. 18
+
+        next_state = ControllerState(W_n, xi_n, terms.zeta1_next, terms.zeta2_next, terms.a_d_next)
+        if opts["elapsed_dt"]:
+            next_state.t = t
+            next_state.xi_rate = (xi_n - xi) / dt
+        if opts["applied_torque"] and config.ftc:
+            next_state.t = t
+            next_state.tau_prev = tau
+            next_state.m_prev = M
+        block = _diag_block(out, q_a, dq_a, sample, diag_rows, tau)
+        return tau, next_state, StepDiag(block, _norm(state.W_hat), t, terms.floored)
 
 
 class StepDiag(Mapping):
-    """The ``diag`` of a single-run step: the ``(25, n)`` block's rows by name, and the scalars.
+    """The ``diag`` of a step: the ``(25, ..., n)`` block's rows by name, and the scalars.
 
     Keys: :data:`DIAG_JOINT_FIELDS` (row ``k`` of :attr:`block`, a view),
     ``w_norm``, ``t``, ``floored``; a read-only mapping built without a dict
-    of 25 views (the node reads two keys per step).
+    of 25 views (the node reads two keys per step). ``w_norm`` and
+    ``floored`` are a float and a bool for one run, arrays of the batch
+    shape for a batch.
     """
 
     __slots__ = ("block", "w_norm", "t", "floored")
@@ -299,239 +327,31 @@ class StepDiag(Mapping):
         return len(DIAG_JOINT_FIELDS) + len(StepDiag._SCALARS)
 
 
-# ---------------------------------------------------------------------------- internals
+# ---------------------------------------------------------------------------- the equations
 
 
-def _is_vector(x) -> bool:
-    return type(x) is list or (isinstance(x, np.ndarray) and x.ndim == 1)
+class MappedStates(NamedTuple):
+    """Eqs. 7-9 (and the tracking map of Remark 10) at one instant: floats or ``(..., n)`` arrays."""
+
+    eps1: object        #: ``Phi1^-1(q)``, position map (eq. 7)
+    eps_r: object       #: ``Phi1^-1(y_d)``, the reference through the same map
+    e1: object          #: ``eps1 - eps_r`` (eq. 9)
+    eps_e: object       #: ``Phie^-1(e1)`` (``e1`` without the tracking map)
+    eps_e_dot: object   #: ``(eps1' - eps_r' - Phie_t) / Je`` (eq. 8; ``1/Je`` capped)
+    eps2: object        #: ``Phi2^-1(q')``, velocity map (eq. 7)
+    J1: object          #: ``dPhi1/deps`` at ``eps1``
+    J2: object          #: ``dPhi2/deps`` at ``eps2``
+    Phi2_t: object      #: ``dPhi2/dt`` at ``eps2``
+    inv_je: object      #: the ``1/Je`` used (1 without the tracking map)
+    floored: object     #: True where a map margin was floored
 
 
-def _step_single(t, q, dq, state, config, sample, out, applied=None):
-    """Eqs. 4, 6, 13-18 for one run, in plain floats (the node's hot path, ``step``'s fast path).
+def mapped_states(q, dq, s, tracking_map, inv_je_max, floor) -> MappedStates:
+    """Eqs. 7-9: the measured and reference states through the maps of Section 3.
 
-    The same functions as :func:`_step_array` (:func:`_elementwise` per
-    joint on floats, :func:`.discrete.saturate`, :func:`.observer.sig`) with
-    everything of size ``n`` kept as Python floats; numpy only for the
-    network (``phi``, ``W_hat^T phi`` and eq. 18 on the ``(l, n)`` weights).
-    """
-    qc = q if type(q) is list else q.tolist()
-    dqc = dq if type(dq) is list else dq.tolist()
-    q0, q1 = qc
-    w0, w1 = dqc
-    if not math.isfinite(q0 + q1 + w0 + w1):       # inf - inf is nan too
-        return None                                # the array path makes inf/nan of it
-    g = config.gains
-    dt = config.dt
-    opts = config.options
-    xi = state.xi.tolist()
-    if opts["elapsed_dt"] and state.t is not None and state.xi_rate is not None:
-        # issue 7: the observer (eq. 6) integrated over the interval that really elapsed since
-        # the last measurement answered, not over the nominal period (core.discrete)
-        xi = elapsed_correction(xi, state.xi_rate.tolist(), t - state.t, dt)
-    use_applied = opts["applied_torque"] and config.ftc
-    if use_applied and applied is not None and state.tau_prev is not None:
-        # the observer (eq. 6) re-integrated with the torque the plant reports as applied
-        app = applied if type(applied) is list else [float(v) for v in applied]
-        xi = applied_correction(xi, app, state.tau_prev.tolist(), state.m_prev.tolist(), t - state.t, dt)
-    z1c, z2c, adc = state.zeta1.tolist(), state.zeta2.tolist(), state.a_d.tolist()
-    # per joint: the 14 SAMPLE_FIELDS
-    rows = sample.joints if type(sample) is SampleRow else list(zip(*_sample_columns(sample, True)))
-    W = state.W_hat
-    phi = _features_aug(config.rbf, np.array((q0, q1, w0, w1, q0 * q0 + q1 * q1 + w0 * w0 + w1 * w1, 1.0)))
-    Wphi = (phi @ W).tolist()                                              # eq. 4
-    j0 = _elementwise(config, g, q0, w0, rows[0], xi[0], z1c[0], z2c[0], adc[0], Wphi[0])
-    j1 = _elementwise(config, g, q1, w1, rows[1], xi[1], z1c[1], z2c[1], adc[1], Wphi[1])
-    u0, u1 = j0[_U], j1[_U]
-
-    # eq. 17: tau = M(q) u, closed-form 2 x 2 with the controller's model
-    p1, p2, p3, _, _ = config.model.p
-    c2 = math.cos(q1)
-    m11 = p1 + p2 + 2.0 * p3 * c2
-    m12 = p2 + p3 * c2
-    tau_c = [m11 * u0 + m12 * u1, m12 * u0 + p2 * u1]
-    xi_n = [j0[_NEXT[0]], j1[_NEXT[0]]]
-    limit = opts["tau_limit"]
-    if limit[0] != math.inf or limit[1] != math.inf:
-        # the law's own torque limit (issue 7): the observer (eq. 6) integrates M^-1 of the clipped torque
-        tau_c, u_sat, _ = saturate(tau_c, limit, m11, m12, p2)
-        if config.ftc:
-            xi_n = [xi_n[0] + dt * (u_sat[0] - u0), xi_n[1] + dt * (u_sat[1] - u1)]
-
-    # eq. 18: w_hat_i' = eta (v2_i / J2_i phi - k6 w_hat_i - k7 sig(w_hat_i)^p), forward Euler,
-    # on the (n, l) memory layout (W_hat is handed out as its (l, n) view, as by _step_array):
-    # a row per joint runs along l, where the (l, n) layout makes numpy loop over pairs
-    Wm = W.T
-    if not Wm.flags.c_contiguous:
-        Wm = np.ascontiguousarray(Wm)
-    c_eta = dt * g["eta"]
-    Wm_n = Wm * (1.0 - c_eta * g["k6"])
-    Wm_n += np.multiply.outer((c_eta * j0[_RW], c_eta * j1[_RW]), phi)
-    k7 = g["k7"]
-    if k7 != 0.0:
-        s = np.abs(Wm)                         # sig(W)^p (observer.sig), in place
-        np.power(s, g["p"], out=s)
-        np.copysign(s, Wm, out=s)
-        s *= c_eta * k7
-        Wm_n -= s
-    W_n = Wm_n.T
-
-    # the next state's (n,) vectors as the rows of one array (views, never written: one
-    # conversion instead of one per vector)
-    vectors = [xi_n, (j0[_NEXT[1]], j1[_NEXT[1]]), (j0[_NEXT[2]], j1[_NEXT[2]]), (j0[_NEXT[3]], j1[_NEXT[3]])]
-    if opts["elapsed_dt"]:
-        vectors.append(((xi_n[0] - xi[0]) / dt, (xi_n[1] - xi[1]) / dt))
-    if use_applied:
-        vectors.append(tau_c)
-    block = np.array(vectors)
-    next_state = ControllerState(W_n, block[0], block[1], block[2], block[3])
-    if opts["elapsed_dt"]:
-        next_state.t = t
-        next_state.xi_rate = block[4]
-    if use_applied:
-        next_state.t = t
-        next_state.tau_prev = block[-1]
-        next_state.m_prev = np.array((m11, m12, p2))
-    # the (25, n) diagnostics: column i = joint i's DIAG_JOINT_FIELDS
-    if out is None:
-        out = np.empty((len(DIAG_JOINT_FIELDS), _N))
-    r0, r1 = rows
-    out.T[...] = ((q0, w0) + _sample_diag(r0) + j0[:_NDIAG] + (tau_c[0],),
-                  (q1, w1) + _sample_diag(r1) + j1[:_NDIAG] + (tau_c[1],))
-    diag = StepDiag(out, math.sqrt(float(np.vdot(Wm, Wm))), t, j0[_FL] or j1[_FL])
-    return np.array(tau_c), next_state, diag
-
-
-def _step_array(t, q, dq, state, config, sample, out, applied=None):
-    """Eqs. 4, 6, 13-18 on ``(..., n)`` arrays: every joint at once, per-run gains get a joint axis."""
-    g = config.gains
-    dt = config.dt
-    k6, k7, p, eta = g["k6"], g["k7"], g["p"], g["eta"]
-    W = state.W_hat
-    xi = state.xi
-    if config.options["elapsed_dt"] and state.t is not None and state.xi_rate is not None:
-        # issue 7: the observer (eq. 6) integrated over the interval that really elapsed
-        xi = elapsed_correction(xi, state.xi_rate, t - state.t, dt)
-    use_applied = config.options["applied_torque"] and config.ftc
-    if use_applied and applied is not None and state.tau_prev is not None:
-        # the observer (eq. 6) re-integrated with the torque the plant reports as applied
-        xi = applied_correction(xi, applied, state.tau_prev, np.moveaxis(state.m_prev, -1, 0), t - state.t, dt)
-
-    phi = features(config.rbf, np.concatenate(np.broadcast_arrays(q, dq), axis=-1))   # eq. 4
-    Wphi = np.matmul(phi[..., None, :], W)[..., 0, :]
-    gj = {name: _expand(value, 1) for name, value in g.items()}
-    cols = [np.asarray(getattr(sample, name), dtype=float) for name in SAMPLE_FIELDS]
-    allj = _elementwise(config, gj, q, dq, cols, xi, state.zeta1, state.zeta2, state.a_d, Wphi)
-    u = [allj[_U][..., 0], allj[_U][..., 1]]
-    r_w = allj[_RW]
-    floored = np.any(allj[_FL], axis=-1)
-    c2 = np.cos(q[..., 1])
-
-    # eq. 17: tau = M(q) u, closed-form 2 x 2 with the controller's model
-    p1, p2, p3, _, _ = config.model.p
-    m11 = p1 + p2 + 2.0 * p3 * c2
-    m12 = p2 + p3 * c2
-    tau_c = [m11 * u[0] + m12 * u[1], m12 * u[0] + p2 * u[1]]
-    limit = config.options["tau_limit"]
-    xi_fix = None
-    if limit[0] != math.inf or limit[1] != math.inf:
-        # the law's own torque limit (issue 7): the observer (eq. 6) integrates M^-1 of the clipped torque
-        tau_c, u_sat, _ = saturate(tau_c, limit, m11, m12, p2)
-        if config.ftc:
-            xi_fix = [dt * (u_sat[0] - u[0]), dt * (u_sat[1] - u[1])]
-
-    # eq. 18 on the (..., n, l) memory layout (W_hat is handed out as its (..., l, n) view):
-    # the outer product phi v2/J2 then runs along l, and two buffers serve every pass
-    Wm = np.swapaxes(W, -1, -2)
-    c_eta = dt * _expand(eta, 2)
-    Wm_n = np.multiply(Wm, 1.0 - c_eta * _expand(k6, 2), order="C")
-    tmp = np.multiply(phi[..., None, :], (r_w * (dt * _expand(eta, 1)))[..., :, None])
-    Wm_n += tmp
-    if np.any(np.asarray(k7) != 0.0):
-        # (dt eta k7) sig(W)^p = copysign(exp(p ln|W| + ln(dt eta k7)), W); ln 0 = -inf gives 0
-        np.abs(Wm, out=tmp)
-        np.log(tmp, out=tmp)
-        tmp *= _expand(p, 2)
-        tmp += np.log(c_eta * _expand(k7, 2))
-        np.exp(tmp, out=tmp)
-        np.copysign(tmp, Wm, out=tmp)
-        Wm_n -= tmp
-    W_n = np.swapaxes(Wm_n, -1, -2)
-
-    tau = np.stack(np.broadcast_arrays(*tau_c), axis=-1)
-    shape = tau.shape
-    next_state = ControllerState(W_n, *(_full(allj[k], shape) for k in _NEXT))
-    if xi_fix is not None:
-        next_state.xi = next_state.xi + np.stack(np.broadcast_arrays(*xi_fix), axis=-1)
-    values = [q, dq] + [cols[k] for k in _SAMPLE_DIAG] + list(allj[:_NDIAG]) + [tau]
-    diag = {}
-    for j, (name, value) in enumerate(zip(DIAG_JOINT_FIELDS, values)):
-        if out is not None:
-            out[j] = value
-            value = out[j]
-        diag[name] = value
-    diag["w_norm"] = np.sqrt(np.einsum("...ln,...ln->...", W, W))
-    if config.options["elapsed_dt"]:
-        next_state.t = t
-        next_state.xi_rate = (next_state.xi - np.asarray(xi, dtype=float)) / dt
-    if use_applied:
-        next_state.t = t
-        next_state.tau_prev = tau
-        next_state.m_prev = np.stack(np.broadcast_arrays(m11, m12, np.broadcast_to(p2, np.shape(m11))), axis=-1)
-    diag["t"] = t
-    diag["floored"] = floored
-    return tau, next_state, diag
-
-
-#: Positions in the tuple of :func:`_elementwise`.
-_NDIAG = 14                      # eps1 ... Wphi: the diagnostics, in DIAG_JOINT_FIELDS order
-_U, _NEXT, _RW, _FL = 14, (15, 16, 17, 18), 19, 20   # u; next xi, zeta1, zeta2, a_d; v2/J2; floored
-
-
-_ELEMENTWISE_GAINS = itemgetter("k1", "k2", "k3", "k4", "k5", "omega", "gamma", "p")
-
-
-def _elementwise(config, g, q, dq, s, xi, z1, z2, a_d, Wphi):
-    """Everything of the law that is element-wise per joint (floats or ``(..., n)`` arrays).
-
-    Returns ``(eps1, eps2, eps_r, e1, eps_e, e2, v1, v2, zeta1, zeta2, a, a_d,
-    D_hat, Wphi, u, xi_next, zeta1_next, zeta2_next, a_d_next, v2/J2, floored)``
-    where ``tau = M u`` (eq. 17).
-    """
-    opts = config.options
-    dt = config.dt
-    ftc = config.ftc
-    k1, k2, k3, k4, k5, omega, gamma, p = _ELEMENTWISE_GAINS(g)
-    eps1, eps_r, e1, eps_e, eps2, J2, P2t, a, floored, J1, inv_je = _joint_terms(
-        config.tracking_map, q, dq, s, k2, opts["inv_je_max"], opts["margin_floor"])
-    if opts["omega_rate"] > 0.0:                    # eq. 15, time constant stretched to the rate (issue 7)
-        omega = filter_time_constant(omega, J1, J2, inv_je, dt, opts["omega_rate"])
-    if opts["filter"] == "exact":                   # eq. 15, exact step for a held a
-        decay = math.exp(-dt / omega) if type(omega) is float else np.exp(-dt / omega)
-        a_d_n = a + (a_d - a) * decay
-        a_d_dot = (a_d_n - a_d) / dt
-    else:                                           # eq. 15, forward Euler (paper)
-        a_d_dot = (a - a_d) / omega
-        a_d_n = a_d + dt * a_d_dot
-    e2 = eps2 - a_d                                 # eq. 10
-    v1 = eps_e - z1                                 # eq. 11
-    v2 = e2 - z2                                    # eq. 12
-    D_hat = estimate(dq, xi, gamma) if ftc else 0.0 * eps2            # eq. 6 (NPCSC: 0)
-    u = -Wphi - D_hat + P2t + J2 * (a_d_dot - v1 - k4 * e2)          # eq. 17: tau = M u
-    z1_n = z1 + dt * (-k2 * z1 + z2 + (a_d - a) + k3 * sig(v1, p))   # eq. 13
-    z2_n = z2 + dt * (-k4 * z2 + k5 * sig(v2, p))                    # eq. 14
-    # eq. 6 observer; M^-1 tau = u exactly (the controller's own M)
-    xi_n = xi + dt * xi_rate(Wphi, u, D_hat, k1, gamma, p) if ftc else xi
-    return (eps1, eps2, eps_r, e1, eps_e, e2, v1, v2, z1, z2, a, a_d, D_hat, Wphi,
-            u, xi_n, z1_n, z2_n, a_d_n, v2 / J2, floored)
-
-
-def _joint_terms(tracking_map, q, dq, s, k2, inv_je_max, floor):
-    """Eqs. 7-9 and 16 for one joint: the mapped states and the virtual control ``a``.
-
-    ``tracking_map`` False: ``eps_e = e1`` (``Je = 1``, ``Phie_t = 0``).
-    ``s`` is the joint's column of the sample in :data:`SAMPLE_FIELDS` order.
-    Returns ``(eps1, eps_r, e1, eps_e, eps2, J2, Phi2_t, a, floored, J1, inv_je)``
-    (``inv_je``: the ``1/Je`` used in ``eps_e'``, after any cap; 1 without the map).
+    ``s``: the 14 :data:`SAMPLE_FIELDS` values (one joint's floats, or
+    ``(..., n)`` arrays). ``tracking_map`` False (NPCSC, or the option off):
+    ``eps_e = e1`` (``Je = 1``, ``Phie_t = 0``).
     """
     yd, yd_dot, pl, ph, pdl, pdh, vl, vh, vdl, vdh, tl, th, tdl, tdh = s
     eps1, J1, P1t, f1 = _invert(q, pl, ph, pdl, pdh, floor)        # eq. 7, position map
@@ -548,33 +368,252 @@ def _joint_terms(tracking_map, q, dq, s, k2, inv_je_max, floor):
             inv_je = min(inv_je, inv_je_max) if type(inv_je) is float else np.minimum(inv_je, inv_je_max)
         eps_e_dot = (eps1_dot - eps_r_dot - Pet) * inv_je
         floored = floored | fe
-    else:                                                          # NPCSC: eps_e = e1, Je = 1, Phie_t = 0
+    else:                                                          # eps_e = e1, Je = 1, Phie_t = 0
         eps_e = e1
         eps_e_dot = eps1_dot - eps_r_dot
         inv_je = 1.0
-    a = -k2 * eps_e - eps_e_dot + eps2                             # eq. 16
-    return eps1, eps_r, e1, eps_e, eps2, J2, P2t, a, floored, J1, inv_je
+    return MappedStates(eps1, eps_r, e1, eps_e, eps_e_dot, eps2, J1, J2, P2t, inv_je, floored)
 
 
-def _columns(x, fast):
-    """Per-joint values: floats (fast path) or ``x[..., i]`` arrays."""
+def virtual_control(k2, m: MappedStates):
+    """Eq. 16: ``a = -k2 eps_e - eps_e' + eps2``."""
+    return -k2 * m.eps_e - m.eps_e_dot + m.eps2
+
+
+def command_filter(a, a_d, omega, dt, kind):
+    """Eq. 15, ``omega a_d' = a - a_d``, over one period with ``a`` held.
+
+    ``kind`` ``"euler"`` (paper): ``a_d' = (a - a_d) / omega``, ``a_d += dt a_d'``;
+    ``"exact"``: ``a_d += (a - a_d)(1 - e^(-dt/omega))`` and ``a_d'`` that
+    increment over ``dt``. Returns ``(a_d', a_d next)``; ``a_d'`` enters eq. 17.
+    """
+    if kind == "exact":
+        decay = math.exp(-dt / omega) if type(omega) is float else np.exp(-dt / omega)
+        a_d_n = a + (a_d - a) * decay
+        return (a_d_n - a_d) / dt, a_d_n
+    a_d_dot = (a - a_d) / omega
+    return a_d_dot, a_d + dt * a_d_dot
+
+
+def filter_omega(omega, m: MappedStates, dt, kappa):
+    """Eq. 15's time constant, stretched to the rate of its fast mode when ``kappa > 0`` (:mod:`.discrete`)."""
+    if kappa > 0.0:
+        return filter_time_constant(omega, m.J1, m.J2, m.inv_je, dt, kappa)
+    return omega
+
+
+def compensators_next(z1, z2, a, a_d, v1, v2, k2, k3, k4, k5, p, dt):
+    """Eqs. 13-14 by forward Euler: ``(zeta1, zeta2)`` one period on.
+
+    ``zeta1' = -k2 zeta1 + zeta2 + (a_d - a) + k3 sig(v1)^p``,
+    ``zeta2' = -k4 zeta2 + k5 sig(v2)^p``.
+    """
+    z1_n = z1 + dt * (-k2 * z1 + z2 + (a_d - a) + k3 * sig(v1, p))
+    z2_n = z2 + dt * (-k4 * z2 + k5 * sig(v2, p))
+    return z1_n, z2_n
+
+
+class JointTerms(NamedTuple):
+    """Everything of a step that is element-wise per joint: ``(..., n)`` arrays by name.
+
+    The first 14 fields are the law's :data:`DIAG_JOINT_FIELDS` in order;
+    ``u`` is the bracket of eq. 17 (``tau = M u``); ``xi_dot`` the rate of
+    eq. 6 with ``M^-1 tau = u``; ``rate_w`` the ``v2 / J2`` of eq. 18.
+    ``floored``: True where a map margin was floored (a bool for one run,
+    the batch shape for a batch: any joint).
+    """
+
+    eps1: object
+    eps2: object
+    eps_r: object
+    e1: object
+    eps_e: object
+    e2: object
+    v1: object
+    v2: object
+    zeta1: object
+    zeta2: object
+    a: object
+    a_d: object
+    D_hat: object
+    Wphi: object
+    u: object
+    xi_dot: object
+    zeta1_next: object
+    zeta2_next: object
+    a_d_next: object
+    rate_w: object
+    floored: object
+
+
+_N_DIAG_TERMS = 14  # JointTerms fields that are diagnostics (eps1 ... Wphi)
+
+
+def joint_law(config, g, q, dq, s, xi, z1, z2, a_d, Wphi) -> tuple:
+    """Eqs. 6-17 element-wise: one joint's floats, or ``(..., n)`` arrays of every joint.
+
+    Returns the values of :class:`JointTerms` in its order (a plain tuple:
+    one joint of one run is evaluated in Python floats, see :func:`joint_terms`).
+    """
+    opts = config.options
+    dt = config.dt
+    m = mapped_states(q, dq, s, config.tracking_map, opts["inv_je_max"], opts["margin_floor"])
+    a = virtual_control(g["k2"], m)                                        # eq. 16
+    omega = filter_omega(g["omega"], m, dt, opts["omega_rate"])             # eq. 15, stretched
+    a_d_dot, a_d_n = command_filter(a, a_d, omega, dt, opts["filter"])      # eq. 15
+    e2 = m.eps2 - a_d                                                       # eq. 10
+    v1 = m.eps_e - z1                                                       # eq. 11
+    v2 = e2 - z2                                                            # eq. 12
+    if config.ftc:
+        D_hat = estimate(dq, xi, g["gamma"])                                # eq. 6
+    else:
+        D_hat = 0.0 * m.eps2                                                # NPCSC: no observer
+    u = -Wphi - D_hat + m.Phi2_t + m.J2 * (a_d_dot - v1 - g["k4"] * e2)     # eq. 17: tau = M u
+    xi_dot = xi_rate(Wphi, u, D_hat, g["k1"], g["gamma"], g["p"]) if config.ftc else D_hat   # eq. 6
+    z1_n, z2_n = compensators_next(z1, z2, a, a_d, v1, v2, g["k2"], g["k3"], g["k4"], g["k5"], g["p"], dt)
+    return (m.eps1, m.eps2, m.eps_r, m.e1, m.eps_e, e2, v1, v2, z1, z2, a, a_d, D_hat, Wphi,
+            u, xi_dot, z1_n, z2_n, a_d_n, v2 / m.J2, m.floored)
+
+
+def joint_terms(config, q, dq, sample, xi, state, Wphi, q_in=None, dq_in=None):
+    """:func:`joint_law` for every joint: ``(terms, diag_rows)``.
+
+    ``terms``: the :class:`JointTerms` as ``(..., n)`` arrays; ``diag_rows``:
+    its first 14 fields (the diagnostics) as one sequence of rows.
+
+    One run with float gains evaluates each joint in Python floats (about
+    ten times cheaper than numpy on ``(n,)`` arrays: this is the node's
+    1 kHz path) and stacks the joints; anything else (a batch, per-run
+    gains, a non-finite state) is one evaluation on the arrays. Both are
+    the same function on the same numbers.
+    """
+    if config._fast and q.ndim == 1 and xi.ndim == 1:
+        try:
+            qc = q_in if type(q_in) is list else q.tolist()
+            dqc = dq_in if type(dq_in) is list else dq.tolist()
+            if math.isfinite(sum(qc) + sum(dqc)):          # inf - inf is nan too
+                rows = sample.joints if type(sample) is SampleRow else list(zip(*_sample_columns(sample, True)))
+                g = config.gains
+                per_joint = [joint_law(config, g, *args) for args in
+                             zip(qc, dqc, rows, xi.tolist(), state.zeta1.tolist(), state.zeta2.tolist(),
+                                 state.a_d.tolist(), Wphi.tolist())]
+                floored = any(j[-1] for j in per_joint)
+                columns = np.array(per_joint).T
+                return JointTerms._make((*columns[:-1], floored)), columns[:_N_DIAG_TERMS]
+        except (ArithmeticError, ValueError):
+            pass    # degenerate numbers: numpy turns them into inf/nan instead
+    g = {name: _expand(value, 1) for name, value in config.gains.items()}
+    values = joint_law(config, g, q, dq, _sample_columns(sample), xi, state.zeta1, state.zeta2, state.a_d, Wphi)
+    shape = np.broadcast_shapes(*(np.shape(v) for v in values))
+    full = [np.broadcast_to(v, shape) for v in values[:-1]]
+    return JointTerms._make((*full, np.any(values[-1], axis=-1))), full[:_N_DIAG_TERMS]
+
+
+def network_output(phi, W_hat):
+    """Eq. 4: ``W_hat^T phi``, ``(..., n)`` from ``phi`` ``(..., l)`` and ``W_hat`` ``(..., l, n)``."""
+    if phi.ndim == 1:
+        return phi @ W_hat
+    return np.matmul(phi[..., None, :], W_hat)[..., 0, :]
+
+
+def torque(M, u, limit):
+    """Eq. 17: ``tau = M(q) u``, then the law's own torque limit (option ``tau_limit``).
+
+    Returns ``(tau, minv_tau)``: ``minv_tau`` is ``M^-1`` of the clipped
+    torque, what the observer of eq. 6 integrates, or None without a limit.
+    """
+    tau = mass_times(M, u)
+    if all(v == math.inf for v in limit):
+        return tau, None
+    tau, minv_tau, _ = saturate(tau, limit, M)
+    return tau, minv_tau
+
+
+def observer_at_measurement(t, state, applied, config):
+    """Eq. 6's state ``xi`` at the measurement ``t``, with the discrete corrections of the interval that ended.
+
+    ``elapsed_dt``: integrated over the time that really elapsed since the
+    last answered measurement (:func:`.discrete.elapsed_correction`);
+    ``applied_torque``: re-integrated with the torque the plant reports as
+    applied (:func:`.discrete.applied_correction`). The paper: ``state.xi``.
+    """
+    opts = config.options
+    xi = state.xi
+    if state.t is None:
+        return xi
+    if opts["elapsed_dt"] and state.xi_rate is not None:
+        xi = elapsed_correction(xi, state.xi_rate, t - state.t, config.dt)
+    if opts["applied_torque"] and config.ftc and applied is not None and state.tau_prev is not None:
+        xi = applied_correction(xi, applied, state.tau_prev, state.m_prev, t - state.t, config.dt)
+    return xi
+
+
+def observer_next(xi, terms: JointTerms, minv_tau, dt, ftc):
+    """Eq. 6 one period on by forward Euler, ``xi + dt xi'``, with the law's torque limit.
+
+    ``xi'`` takes ``M^-1 tau = u`` (eq. 17 with the controller's own ``M``);
+    when the law clipped ``tau``, ``dt (M^-1 tau_clipped - u)`` is added:
+    the observer integrates the torque that is sent (no windup). NPCSC has
+    no observer (``xi`` unchanged).
+    """
+    if not ftc:
+        return xi
+    xi_n = xi + dt * terms.xi_dot
+    if minv_tau is not None:
+        xi_n = xi_n + dt * (minv_tau - terms.u)
+    return xi_n
+
+
+def weights_next(W_hat, phi, rate_w, g, dt):
+    """Eq. 18 by forward Euler: ``w_hat_i += dt eta (v2_i / J2_i phi - k6 w_hat_i - k7 sig(w_hat_i)^p)``.
+
+    Computed on the ``(..., n, l)`` memory layout (``W_hat`` is handed out
+    as its ``(..., l, n)`` view): a row per joint runs along ``l``.
+    """
+    eta, k6, k7 = g["eta"], g["k6"], g["k7"]
+    Wm = np.swapaxes(W_hat, -1, -2)
+    c_eta = dt * eta
+    Wm_n = np.multiply(Wm, 1.0 - _expand(c_eta * k6, 2), order="C")     # (..., n, l) rows: W_hat^T phi as before
+    Wm_n += (_expand(c_eta, 1) * rate_w)[..., :, None] * phi[..., None, :]
+    if (k7 != 0.0) if type(k7) is float else np.count_nonzero(k7):
+        Wm_n -= sig(Wm, _expand(g["p"], 2)) * _expand(c_eta * k7, 2)
+    return np.swapaxes(Wm_n, -1, -2)
+
+
+# ---------------------------------------------------------------------------- internals
+
+
+def _norm(W_hat):
+    """``|W_hat|`` (Frobenius) per run: a float for one run."""
+    if W_hat.ndim == 2:
+        Wm = W_hat.T
+        return math.sqrt(float(np.vdot(Wm, Wm)))
+    return np.sqrt(np.einsum("...ln,...ln->...", W_hat, W_hat))
+
+
+def _diag_block(out, q, dq, sample, diag_rows, tau):
+    """The ``(25, ..., n)`` diagnostics in :data:`DIAG_JOINT_FIELDS` order (into ``out`` if given)."""
+    if out is None:
+        out = np.empty((len(DIAG_JOINT_FIELDS),) + tau.shape)
+    out[0] = q
+    out[1] = dq
+    if type(sample) is SampleRow:
+        out[2:10] = _sample_diag(sample.columns)
+    else:
+        for row, k in enumerate(_SAMPLE_DIAG, start=2):
+            out[row] = getattr(sample, SAMPLE_FIELDS[k])
+    out[10:10 + _N_DIAG_TERMS] = diag_rows
+    out[10 + _N_DIAG_TERMS] = tau
+    return out
+
+
+def _sample_columns(sample, fast=False):
+    """The 14 :data:`SAMPLE_FIELDS` of ``sample``: ``(..., n)`` arrays (``fast``: lists of floats)."""
+    if type(sample) is SampleRow:
+        return sample.columns if fast else [np.asarray(c, dtype=float) for c in sample.columns]
     if fast:
-        if type(x) is list:
-            return x
-        return x.tolist() if hasattr(x, "tolist") else [float(v) for v in x]
-    x = np.asarray(x, dtype=float)
-    return [x[..., i] for i in range(x.shape[-1])]
-
-
-def _sample_columns(sample, fast):
-    if fast and type(sample) is SampleRow:
-        return sample.columns
-    return [_columns(getattr(sample, name), fast) for name in SAMPLE_FIELDS]
-
-
-def _full(x, shape):
-    """``x`` as an array of ``shape`` (fresh results pass through; broadcast ones are copied)."""
-    return x if x.shape == shape else np.broadcast_to(x, shape).copy()
+        return [np.asarray(getattr(sample, name), dtype=float).tolist() for name in SAMPLE_FIELDS]
+    return [np.asarray(getattr(sample, name), dtype=float) for name in SAMPLE_FIELDS]
 
 
 def _expand(g, k):

@@ -107,7 +107,7 @@ def features(layout: RBFLayout, Z) -> np.ndarray:
     ndarray, shape ``(..., l)``; every entry in ``(0, 1]``.
     """
     Z = np.asarray(Z, dtype=float)
-    zz = np.einsum("...k,...k->...", Z, Z)[..., None]
+    zz = np.add.accumulate(Z * Z, axis=-1)[..., -1:]      # |Z|^2 summed in index order
     return _features_aug(layout, np.concatenate((Z, zz, np.ones_like(zz)), axis=-1))
 
 
