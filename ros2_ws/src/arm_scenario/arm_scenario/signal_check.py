@@ -58,7 +58,7 @@ References
 
 Examples
 --------
->>> from .signals import TimeSignals
+>>> from arm_scenario.signals import TimeSignals
 >>> s = TimeSignals.from_spec(reference="0.5*sin(t)",
 ...                           position=("-0.55 + 0.1*sin(5*t)", "0.45 + 0.1*sin(t)"),
 ...                           velocity=("-1 + 0.5*cos(0.5*t)", "1 - 0.5*sin(0.5*t)"),

@@ -128,7 +128,7 @@ def saturate(tau, limit, M):
         True where a joint's torque was clipped.
     """
     tau = np.asarray(tau, dtype=float)
-    lo, hi = _bounds(tuple(float(v) for v in limit))
+    lo, hi = _bounds(limit if type(limit) is tuple else tuple(float(v) for v in limit))
     tau_sat = np.minimum(np.maximum(tau, lo), hi)          # np.clip, without its overhead
     return tau_sat, mass_solve(M, tau_sat), tau_sat != tau
 

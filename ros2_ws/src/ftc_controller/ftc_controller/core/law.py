@@ -67,7 +67,7 @@ from .presets import GAIN_NAMES, OPTION_DEFAULTS, OPTIONS, preset as _preset
 from .rbf import RBFLayout, features
 
 __all__ = ["LAWS", "SAMPLE_FIELDS", "DIAG_JOINT_FIELDS", "LawConfig", "ControllerState", "SampleRow", "StepDiag",
-           "JointTerms", "MappedStates", "make_config", "init_state", "step", "sig", "mapped_states",
+           "JointTerms", "TERM_DIAG_FIELDS", "MappedStates", "make_config", "init_state", "step", "sig", "mapped_states",
            "virtual_control", "command_filter", "filter_omega", "compensators_next", "joint_law", "joint_terms",
            "network_output", "torque", "observer_at_measurement", "observer_next", "weights_next"]
 
@@ -272,8 +272,8 @@ def step(t, q, dq, state: ControllerState, config: LawConfig, sample=None, out=N
         dt = config.dt
         xi = observer_at_measurement(t, state, applied, config)                   # eq. 6, corrected
         phi = features(config.rbf, np.concatenate((q_a, dq_a), axis=-1))          # eq. 4
-        Wphi = network_output(phi, state.W_hat)
-        terms, diag_rows = joint_terms(config, q_a, dq_a, sample, xi, state, Wphi, q, dq)  # eqs. 7-16, 13-14
+        Wphi = network_output(phi, state.W_hat)                                   # eq. 4
+        terms = joint_terms(config, q_a, dq_a, sample, xi, state, Wphi, q, dq)   # eqs. 7-16, 13-14
         M = mass_matrix(config.model, q_a)                                        # Assumption 3
         tau, minv_tau = torque(M, terms.u, opts["tau_limit"])                     # eq. 17
         xi_n = observer_next(xi, terms, minv_tau, dt, config.ftc)                  # eq. 6, one period on
@@ -287,7 +287,7 @@ def step(t, q, dq, state: ControllerState, config: LawConfig, sample=None, out=N
             next_state.t = t
             next_state.tau_prev = tau
             next_state.m_prev = M
-        block = _diag_block(out, q_a, dq_a, sample, diag_rows, tau)
+        block = _diag_block(out, q_a, dq_a, sample, terms.diag, tau)
         return tau, next_state, StepDiag(block, _norm(state.W_hat), t, terms.floored)
 
 
@@ -386,6 +386,11 @@ def command_filter(a, a_d, omega, dt, kind):
     ``kind`` ``"euler"`` (paper): ``a_d' = (a - a_d) / omega``, ``a_d += dt a_d'``;
     ``"exact"``: ``a_d += (a - a_d)(1 - e^(-dt/omega))`` and ``a_d'`` that
     increment over ``dt``. Returns ``(a_d', a_d next)``; ``a_d'`` enters eq. 17.
+
+    >>> command_filter(1.0, 0.0, 0.01, 1e-3, "euler")
+    (100.0, 0.1)
+    >>> [round(v, 6) for v in command_filter(1.0, 0.0, 0.01, 1e-3, "exact")]
+    [95.162582, 0.095163]
     """
     if kind == "exact":
         decay = math.exp(-dt / omega) if type(omega) is float else np.exp(-dt / omega)
@@ -416,27 +421,16 @@ def compensators_next(z1, z2, a, a_d, v1, v2, k2, k3, k4, k5, p, dt):
 class JointTerms(NamedTuple):
     """Everything of a step that is element-wise per joint: ``(..., n)`` arrays by name.
 
-    The first 14 fields are the law's :data:`DIAG_JOINT_FIELDS` in order;
-    ``u`` is the bracket of eq. 17 (``tau = M u``); ``xi_dot`` the rate of
-    eq. 6 with ``M^-1 tau = u``; ``rate_w`` the ``v2 / J2`` of eq. 18.
-    ``floored``: True where a map margin was floored (a bool for one run,
-    the batch shape for a batch: any joint).
+    ``diag`` ``(14, ..., n)``: the law's diagnostics ``eps1 ... Wphi`` (rows
+    10-23 of :data:`DIAG_JOINT_FIELDS`, also by name: ``terms.e1``); ``u``
+    the bracket of eq. 17 (``tau = M u``); ``xi_dot`` the rate of eq. 6
+    with ``M^-1 tau = u``; ``zeta1_next``, ``zeta2_next``, ``a_d_next`` eqs.
+    13-15 one period on; ``rate_w`` the ``v2 / J2`` of eq. 18. ``floored``:
+    True where a map margin was floored (a bool for one run, the batch shape
+    for a batch: any joint).
     """
 
-    eps1: object
-    eps2: object
-    eps_r: object
-    e1: object
-    eps_e: object
-    e2: object
-    v1: object
-    v2: object
-    zeta1: object
-    zeta2: object
-    a: object
-    a_d: object
-    D_hat: object
-    Wphi: object
+    diag: np.ndarray
     u: object
     xi_dot: object
     zeta1_next: object
@@ -445,15 +439,28 @@ class JointTerms(NamedTuple):
     rate_w: object
     floored: object
 
+    def __getattr__(self, name):
+        try:
+            return self.diag[_TERM_INDEX[name]]
+        except KeyError:
+            raise AttributeError(name) from None
 
-_N_DIAG_TERMS = 14  # JointTerms fields that are diagnostics (eps1 ... Wphi)
+
+#: The diagnostics of :class:`JointTerms` (``diag`` rows), in :data:`DIAG_JOINT_FIELDS` order.
+TERM_DIAG_FIELDS = ("eps1", "eps2", "eps_r", "e1", "eps_e", "e2", "v1", "v2", "zeta1", "zeta2", "a", "a_d",
+                    "D_hat", "Wphi")
+_TERM_INDEX = {name: k for k, name in enumerate(TERM_DIAG_FIELDS)}
+
+
+_N_DIAG_TERMS = len(TERM_DIAG_FIELDS)  # values of joint_law that are diagnostics (eps1 ... Wphi)
 
 
 def joint_law(config, g, q, dq, s, xi, z1, z2, a_d, Wphi) -> tuple:
     """Eqs. 6-17 element-wise: one joint's floats, or ``(..., n)`` arrays of every joint.
 
-    Returns the values of :class:`JointTerms` in its order (a plain tuple:
-    one joint of one run is evaluated in Python floats, see :func:`joint_terms`).
+    Returns the 14 :data:`TERM_DIAG_FIELDS`, then ``u, xi_dot, zeta1_next,
+    zeta2_next, a_d_next, rate_w, floored`` (one plain tuple: one joint of one
+    run is evaluated in Python floats, see :func:`joint_terms`).
     """
     opts = config.options
     dt = config.dt
@@ -475,11 +482,8 @@ def joint_law(config, g, q, dq, s, xi, z1, z2, a_d, Wphi) -> tuple:
             u, xi_dot, z1_n, z2_n, a_d_n, v2 / m.J2, m.floored)
 
 
-def joint_terms(config, q, dq, sample, xi, state, Wphi, q_in=None, dq_in=None):
-    """:func:`joint_law` for every joint: ``(terms, diag_rows)``.
-
-    ``terms``: the :class:`JointTerms` as ``(..., n)`` arrays; ``diag_rows``:
-    its first 14 fields (the diagnostics) as one sequence of rows.
+def joint_terms(config, q, dq, sample, xi, state, Wphi, q_in=None, dq_in=None) -> JointTerms:
+    """:func:`joint_law` for every joint: the :class:`JointTerms` as ``(..., n)`` arrays.
 
     One run with float gains evaluates each joint in Python floats (about
     ten times cheaper than numpy on ``(n,)`` arrays: this is the node's
@@ -497,16 +501,17 @@ def joint_terms(config, q, dq, sample, xi, state, Wphi, q_in=None, dq_in=None):
                 per_joint = [joint_law(config, g, *args) for args in
                              zip(qc, dqc, rows, xi.tolist(), state.zeta1.tolist(), state.zeta2.tolist(),
                                  state.a_d.tolist(), Wphi.tolist())]
-                floored = any(j[-1] for j in per_joint)
-                columns = np.array(per_joint).T
-                return JointTerms._make((*columns[:-1], floored)), columns[:_N_DIAG_TERMS]
+                columns = np.array(per_joint).T             # (21, n): one conversion for every value
+                u, xi_dot, z1_n, z2_n, a_d_n, rate_w = columns[_N_DIAG_TERMS:-1]
+                return JointTerms(columns[:_N_DIAG_TERMS], u, xi_dot, z1_n, z2_n, a_d_n, rate_w,
+                                  any(j[-1] for j in per_joint))
         except (ArithmeticError, ValueError):
             pass    # degenerate numbers: numpy turns them into inf/nan instead
     g = {name: _expand(value, 1) for name, value in config.gains.items()}
     values = joint_law(config, g, q, dq, _sample_columns(sample), xi, state.zeta1, state.zeta2, state.a_d, Wphi)
     shape = np.broadcast_shapes(*(np.shape(v) for v in values))
     full = [np.broadcast_to(v, shape) for v in values[:-1]]
-    return JointTerms._make((*full, np.any(values[-1], axis=-1))), full[:_N_DIAG_TERMS]
+    return JointTerms(np.stack(full[:_N_DIAG_TERMS]), *full[_N_DIAG_TERMS:], np.any(values[-1], axis=-1))
 
 
 def network_output(phi, W_hat):
@@ -523,7 +528,7 @@ def torque(M, u, limit):
     torque, what the observer of eq. 6 integrates, or None without a limit.
     """
     tau = mass_times(M, u)
-    if all(v == math.inf for v in limit):
+    if limit.count(math.inf) == len(limit):
         return tau, None
     tau, minv_tau, _ = saturate(tau, limit, M)
     return tau, minv_tau
@@ -571,13 +576,13 @@ def weights_next(W_hat, phi, rate_w, g, dt):
     as its ``(..., l, n)`` view): a row per joint runs along ``l``.
     """
     eta, k6, k7 = g["eta"], g["k6"], g["k7"]
-    Wm = np.swapaxes(W_hat, -1, -2)
+    Wm = W_hat.swapaxes(-1, -2)
     c_eta = dt * eta
     Wm_n = np.multiply(Wm, 1.0 - _expand(c_eta * k6, 2), order="C")     # (..., n, l) rows: W_hat^T phi as before
     Wm_n += (_expand(c_eta, 1) * rate_w)[..., :, None] * phi[..., None, :]
     if (k7 != 0.0) if type(k7) is float else np.count_nonzero(k7):
         Wm_n -= sig(Wm, _expand(g["p"], 2)) * _expand(c_eta * k7, 2)
-    return np.swapaxes(Wm_n, -1, -2)
+    return Wm_n.swapaxes(-1, -2)
 
 
 # ---------------------------------------------------------------------------- internals

@@ -114,6 +114,12 @@ def invert(x, lo, hi, dlo, dhi, floor: float = DEFAULT_FLOOR) -> MapPoint:
     at that ``eps``, and no exponential is evaluated. Floats in, floats out
     (the single-run fast path); arrays broadcast. NaN input stays NaN (it is
     never clamped into a finite state).
+
+    >>> m = invert(0.25, -1.0, 1.0, 0.0, 0.0)
+    >>> round(phi(m.eps, -1.0, 1.0), 12), round(m.J - jac(m.eps, -1.0, 1.0), 12), m.floored
+    (0.25, 0.0, False)
+    >>> invert(1.5, -1.0, 1.0, 0.0, 0.0).floored          # outside the bounds: the margin is floored
+    True
     """
     return MapPoint(*_invert(x, lo, hi, dlo, dhi, floor))
 

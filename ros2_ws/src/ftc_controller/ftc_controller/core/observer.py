@@ -31,7 +31,13 @@ __all__ = ["sig", "estimate", "xi_rate", "initial_xi"]
 
 
 def sig(x, p):
-    """``sig(x)^p = sign(x) |x|^p``, element-wise, odd in ``x`` (0 at 0)."""
+    """``sig(x)^p = sign(x) |x|^p``, element-wise, odd in ``x`` (0 at 0).
+
+    >>> sig(-8.0, 1.0 / 3.0)
+    -2.0
+    >>> sig(np.array([4.0, 0.0, -0.25]), 0.5).tolist()
+    [2.0, 0.0, -0.5]
+    """
     if type(x) is float:
         return math.copysign(abs(x) ** p, x)
     x = np.asarray(x, dtype=float)
@@ -43,7 +49,11 @@ def sig(x, p):
 
 
 def estimate(x2, xi, gamma):
-    """Eq. 6, first part: ``D_hat = gamma (x2 - xi)``."""
+    """Eq. 6, first part: ``D_hat = gamma (x2 - xi)``.
+
+    >>> round(estimate(0.5, initial_xi(0.5, 10.0, D_hat0=0.2), 10.0), 12)
+    0.2
+    """
     return gamma * (x2 - xi)
 
 

@@ -78,6 +78,13 @@ def grid_layout(grid, lo, hi, width) -> RBFLayout:
         The box, one entry per input dimension.
     width : float
         Common width ``b`` of every Gaussian.
+
+    >>> layout = grid_layout([3, 3, 3, 3], [-1.0] * 4, [1.0] * 4, 1.0)
+    >>> layout.size, layout.dim
+    (81, 4)
+    >>> phi = features(layout, np.zeros(4))
+    >>> phi.shape, float(phi.max())          # the centre at Z = 0
+    ((81,), 1.0)
     """
     grid = [int(g) for g in grid]
     lo = [float(v) for v in lo]
@@ -108,7 +115,12 @@ def features(layout: RBFLayout, Z) -> np.ndarray:
     """
     Z = np.asarray(Z, dtype=float)
     zz = np.add.accumulate(Z * Z, axis=-1)[..., -1:]      # |Z|^2 summed in index order
-    return _features_aug(layout, np.concatenate((Z, zz, np.ones_like(zz)), axis=-1))
+    one = _ONE if zz.ndim == 1 else np.ones(zz.shape)
+    return _features_aug(layout, np.concatenate((Z, zz, one), axis=-1))
+
+
+_ONE = np.ones(1)
+_ONE.setflags(write=False)
 
 
 def _features_aug(layout: RBFLayout, Za: np.ndarray) -> np.ndarray:
