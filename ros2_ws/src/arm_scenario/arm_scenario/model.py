@@ -95,6 +95,11 @@ class ArmModel:
 def mass_matrix(model: ArmModel, q: np.ndarray) -> np.ndarray:
     """Inertia matrix ``M(q)`` of Section 4 of [1], shape ``(..., 2, 2)``."""
     p1, p2, p3, _, _ = model.p
+    if np.ndim(q) == 1:                   # one configuration: float arithmetic, one array
+        q2 = float(q[1])
+        c2 = math.cos(q2) if abs(q2) != math.inf else math.nan
+        m12 = p2 + p3 * c2
+        return np.array(((p1 + p2 + 2.0 * p3 * c2, m12), (m12, p2)))
     c2 = np.cos(q[..., 1])
     m11 = p1 + p2 + 2.0 * p3 * c2
     m12 = p2 + p3 * c2
@@ -117,9 +122,13 @@ def mass_times(M, x):
     True
     """
     x = np.asarray(x, dtype=float)
-    if M.shape[-1] == 2:
-        return M[..., :, 0] * x[..., 0, None] + M[..., :, 1] * x[..., 1, None]
-    return np.add.reduce(M * x[..., None, :], axis=-1)
+    if M.shape[-1] != 2:
+        return np.add.reduce(M * x[..., None, :], axis=-1)
+    if M.ndim == 2 and x.ndim == 1:          # one run: scalar arithmetic, one array
+        (m11, m12), (m21, m22) = M.tolist()
+        x1, x2 = x.tolist()
+        return np.array((m11 * x1 + m12 * x2, m21 * x1 + m22 * x2))
+    return M[..., :, 0] * x[..., 0, None] + M[..., :, 1] * x[..., 1, None]
 
 
 def mass_solve(M, x):
@@ -135,6 +144,12 @@ def mass_solve(M, x):
     x = np.asarray(x, dtype=float)
     if M.shape[-1] != 2:
         return np.linalg.solve(M, x[..., None])[..., 0]
+    if M.ndim == 2 and x.ndim == 1:          # one run: scalar arithmetic, one array
+        (m11, m12), (_, m22) = M.tolist()
+        t1, t2 = x.tolist()
+        det = m11 * m22 - m12 * m12
+        if det != 0.0:                        # (a singular M: numpy's inf/nan below)
+            return np.array(((m22 * t1 - m12 * t2) / det, (m11 * t2 - m12 * t1) / det))
     m11, m12, m22 = M[..., 0, 0], M[..., 0, 1], M[..., 1, 1]
     t1, t2 = x[..., 0], x[..., 1]
     det = m11 * m22 - m12 * m12

@@ -114,13 +114,14 @@ def features(layout: RBFLayout, Z) -> np.ndarray:
     ndarray, shape ``(..., l)``; every entry in ``(0, 1]``.
     """
     Z = np.asarray(Z, dtype=float)
-    zz = np.add.accumulate(Z * Z, axis=-1)[..., -1:]      # |Z|^2 summed in index order
-    one = _ONE if zz.ndim == 1 else np.ones(zz.shape)
-    return _features_aug(layout, np.concatenate((Z, zz, one), axis=-1))
-
-
-_ONE = np.ones(1)
-_ONE.setflags(write=False)
+    if Z.ndim == 1:                        # one input: float arithmetic, one array
+        z = Z.tolist()
+        zz = 0.0
+        for v in z:                        # |Z|^2 summed in index order (as accumulate below)
+            zz += v * v
+        return _features_aug(layout, np.array(z + [zz, 1.0]))
+    zz = np.add.accumulate(Z * Z, axis=-1)[..., -1:]
+    return _features_aug(layout, np.concatenate((Z, zz, np.ones(zz.shape)), axis=-1))
 
 
 def _features_aug(layout: RBFLayout, Za: np.ndarray) -> np.ndarray:
