@@ -264,31 +264,38 @@ def step(t, q, dq, state: ControllerState, config: LawConfig, sample=None, out=N
     """
     if sample is None:
         sample = config.signals.sample(t)
+    q_a = np.asarray(q, dtype=float)
+    dq_a = np.asarray(dq, dtype=float)
+    if config._fast and q_a.ndim == 1 and state.xi.ndim == 1:
+        return _step(t, q, dq, q_a, dq_a, state, config, sample, out, applied)
     with np.errstate(all="ignore"):                 # a blow-up is reported as inf/nan, not warned
-        q_a = np.asarray(q, dtype=float)
-        dq_a = np.asarray(dq, dtype=float)
-        g = config.gains
-        opts = config.options
-        dt = config.dt
-        xi = observer_at_measurement(t, state, applied, config)                   # eq. 6, corrected
-        phi = features(config.rbf, np.concatenate((q_a, dq_a), axis=-1))          # eq. 4
-        Wphi = network_output(phi, state.W_hat)                                   # eq. 4
-        terms = joint_terms(config, q_a, dq_a, sample, xi, state, Wphi, q, dq)   # eqs. 7-16, 13-14
-        M = mass_matrix(config.model, q_a)                                        # Assumption 3
-        tau, minv_tau = torque(M, terms.u, opts["tau_limit"])                     # eq. 17
-        xi_n = observer_next(xi, terms, minv_tau, dt, config.ftc)                  # eq. 6, one period on
-        W_n = weights_next(state.W_hat, phi, terms.rate_w, g, dt)                  # eq. 18
+        return _step(t, q, dq, q_a, dq_a, state, config, sample, out, applied)
 
-        next_state = ControllerState(W_n, xi_n, terms.zeta1_next, terms.zeta2_next, terms.a_d_next)
-        if opts["elapsed_dt"]:
-            next_state.t = t
-            next_state.xi_rate = (xi_n - xi) / dt
-        if opts["applied_torque"] and config.ftc:
-            next_state.t = t
-            next_state.tau_prev = tau
-            next_state.m_prev = M
-        block = _diag_block(out, q_a, dq_a, sample, terms.diag, tau)
-        return tau, next_state, StepDiag(block, _norm(state.W_hat), t, terms.floored)
+
+def _step(t, q, dq, q_a, dq_a, state, config, sample, out, applied):
+    """:func:`step`'s body (the equations in order; ``q``, ``dq`` as given, ``q_a``, ``dq_a`` as arrays)."""
+    g = config.gains
+    opts = config.options
+    dt = config.dt
+    xi = observer_at_measurement(t, state, applied, config)                   # eq. 6, corrected
+    phi = features(config.rbf, np.concatenate((q_a, dq_a), axis=-1))          # eq. 4
+    Wphi = network_output(phi, state.W_hat)                                   # eq. 4
+    terms = joint_terms(config, q_a, dq_a, sample, xi, state, Wphi, q, dq)   # eqs. 7-16, 13-14
+    M = mass_matrix(config.model, q_a)                                        # Assumption 3
+    tau, minv_tau = torque(M, terms.u, opts["tau_limit"])                     # eq. 17
+    xi_n = observer_next(xi, terms, minv_tau, dt, config.ftc)                  # eq. 6, one period on
+    W_n = weights_next(state.W_hat, phi, terms.rate_w, g, dt)                  # eq. 18
+
+    next_state = ControllerState(W_n, xi_n, terms.zeta1_next, terms.zeta2_next, terms.a_d_next)
+    if opts["elapsed_dt"]:
+        next_state.t = t
+        next_state.xi_rate = (xi_n - xi) / dt
+    if opts["applied_torque"] and config.ftc:
+        next_state.t = t
+        next_state.tau_prev = tau
+        next_state.m_prev = M
+    block = _diag_block(out, q_a, dq_a, sample, terms.diag, tau)
+    return tau, next_state, StepDiag(block, _norm(state.W_hat), t, terms.floored)
 
 
 class StepDiag(Mapping):
@@ -508,7 +515,8 @@ def joint_terms(config, q, dq, sample, xi, state, Wphi, q_in=None, dq_in=None) -
         except (ArithmeticError, ValueError):
             pass    # degenerate numbers: numpy turns them into inf/nan instead
     g = {name: _expand(value, 1) for name, value in config.gains.items()}
-    values = joint_law(config, g, q, dq, _sample_columns(sample), xi, state.zeta1, state.zeta2, state.a_d, Wphi)
+    with np.errstate(all="ignore"):                 # a blow-up is reported as inf/nan, not warned
+        values = joint_law(config, g, q, dq, _sample_columns(sample), xi, state.zeta1, state.zeta2, state.a_d, Wphi)
     shape = np.broadcast_shapes(*(np.shape(v) for v in values))
     full = [np.broadcast_to(v, shape) for v in values[:-1]]
     return JointTerms(np.stack(full[:_N_DIAG_TERMS]), *full[_N_DIAG_TERMS:], np.any(values[-1], axis=-1))
