@@ -267,7 +267,10 @@ def step(t, q, dq, state: ControllerState, config: LawConfig, sample=None, out=N
     q_a = np.asarray(q, dtype=float)
     dq_a = np.asarray(dq, dtype=float)
     if config._fast and q_a.ndim == 1 and state.xi.ndim == 1:
-        return _step(t, q, dq, q_a, dq_a, state, config, sample, out, applied)
+        q = q if type(q) is list else q_a.tolist()
+        dq = dq if type(dq) is list else dq_a.tolist()
+        if math.isfinite(sum(q) + sum(dq)):         # one run, finite: no overflow to silence
+            return _step(t, q, dq, q_a, dq_a, state, config, sample, out, applied)
     with np.errstate(all="ignore"):                 # a blow-up is reported as inf/nan, not warned
         return _step(t, q, dq, q_a, dq_a, state, config, sample, out, applied)
 
@@ -294,7 +297,8 @@ def _step(t, q, dq, q_a, dq_a, state, config, sample, out, applied):
         next_state.t = t
         next_state.tau_prev = tau
         next_state.m_prev = M
-    block = _diag_block(out, q_a, dq_a, sample, terms.diag, tau)
+    block = _diag_block(out, q if type(q) is list else q_a, dq if type(dq) is list else dq_a, sample,
+                        terms.diag, tau)
     return tau, next_state, StepDiag(block, _norm(state.W_hat), t, terms.floored)
 
 
@@ -608,11 +612,15 @@ def _diag_block(out, q, dq, sample, diag_rows, tau):
     """The ``(25, ..., n)`` diagnostics in :data:`DIAG_JOINT_FIELDS` order (into ``out`` if given)."""
     if out is None:
         out = np.empty((len(DIAG_JOINT_FIELDS),) + tau.shape)
-    out[0] = q
-    out[1] = dq
-    if type(sample) is SampleRow:
+    if type(sample) is SampleRow and type(q) is list and type(dq) is list:
+        out[:10] = (q, dq) + _sample_diag(sample.columns)      # one conversion of the floats
+    elif type(sample) is SampleRow:
+        out[0] = q
+        out[1] = dq
         out[2:10] = _sample_diag(sample.columns)
     else:
+        out[0] = q
+        out[1] = dq
         for row, k in enumerate(_SAMPLE_DIAG, start=2):
             out[row] = getattr(sample, SAMPLE_FIELDS[k])
     out[10:10 + _N_DIAG_TERMS] = diag_rows
