@@ -170,6 +170,8 @@ def applied_correction(xi, applied, tau_prev, M_prev, elapsed, dt):
         difference over the whole gap counted e.g. 1 ms of zero torque 50 times
         after a 50 ms stall (docs/timing_model.md, stall sweep).
     """
+    if type(applied) is list and np.ndim(tau_prev) == 1 and applied == tau_prev.tolist():
+        return xi                           # the command acted as sent (the node's usual step): + 0
     h = min(max(float(elapsed), 0.0), dt)
     diff = np.asarray(applied, dtype=float) - np.asarray(tau_prev, dtype=float)
     return np.asarray(xi, dtype=float) + h * mass_solve(M_prev, diff)
