@@ -78,6 +78,13 @@ def grid_layout(grid, lo, hi, width) -> RBFLayout:
         The box, one entry per input dimension.
     width : float
         Common width ``b`` of every Gaussian.
+
+    >>> layout = grid_layout([3, 3, 3, 3], [-1.0] * 4, [1.0] * 4, 1.0)
+    >>> layout.size, layout.dim
+    (81, 4)
+    >>> phi = features(layout, np.zeros(4))
+    >>> phi.shape, float(phi.max())          # the centre at Z = 0
+    ((81,), 1.0)
     """
     grid = [int(g) for g in grid]
     lo = [float(v) for v in lo]
@@ -107,8 +114,14 @@ def features(layout: RBFLayout, Z) -> np.ndarray:
     ndarray, shape ``(..., l)``; every entry in ``(0, 1]``.
     """
     Z = np.asarray(Z, dtype=float)
-    zz = np.einsum("...k,...k->...", Z, Z)[..., None]
-    return _features_aug(layout, np.concatenate((Z, zz, np.ones_like(zz)), axis=-1))
+    if Z.ndim == 1:                        # one input: float arithmetic, one array
+        z = Z.tolist()
+        zz = 0.0
+        for v in z:                        # |Z|^2 summed in index order (as accumulate below)
+            zz += v * v
+        return _features_aug(layout, np.array(z + [zz, 1.0]))
+    zz = np.add.accumulate(Z * Z, axis=-1)[..., -1:]
+    return _features_aug(layout, np.concatenate((Z, zz, np.ones(zz.shape)), axis=-1))
 
 
 def _features_aug(layout: RBFLayout, Za: np.ndarray) -> np.ndarray:
