@@ -40,6 +40,7 @@ ENV PIP_BREAK_SYSTEM_PACKAGES=1 \
     PIP_DISABLE_PIP_VERSION_CHECK=1
 RUN python3 -m pip install --ignore-installed \
       pybullet==3.2.7 \
+      pin==4.1.0 \
       numpy==2.4.6 \
       mcap==1.6.0 \
       mcap-ros2-support==0.6.0 \
@@ -50,6 +51,9 @@ RUN python3 -m pip install --ignore-installed \
       pytest-timeout==2.4.0 \
       hypothesis==6.173.2 \
       rosbags==0.11.9 \
+      tqdm==4.70.1 \
+      zstandard==0.26.0 \
+      lz4==4.4.5 \
       wheel==0.48.0
 
 WORKDIR /ftc

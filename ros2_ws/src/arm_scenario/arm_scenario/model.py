@@ -3,7 +3,9 @@
 Shared by the controller (which may use ``M``, Assumption 3), the offline
 simulator and the pybullet robot file (arm_sim builds its URDF from the same
 :class:`ArmModel`). Every function takes an optional leading batch axis:
-``q`` of shape ``(..., 2)``.
+``q`` of shape ``(..., 2)``. :class:`ArmModel` also has them as methods
+(``model.mass_matrix(q)`` ...): the :class:`arm_scenario.dynamics.DynamicsModel`
+protocol that :class:`arm_scenario.rigid_body.RigidBodyModel` shares.
 
 References
 ----------
@@ -14,10 +16,22 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
 
 import numpy as np
 
-__all__ = ["ArmModel", "mass_matrix", "coriolis_matrix", "gravity", "forward_dynamics"]
+from .spec import load_specs
+
+__all__ = ["ArmModel", "JOINTS", "MODEL_SPECS", "mass_matrix", "mass_times", "mass_solve",
+           "coriolis_matrix", "gravity", "forward_dynamics"]
+
+#: The model's parameter specs (``schemas/model.yaml``): unit, range, description per field;
+#: the scenario loader checks its ``model:`` section against them.
+MODEL_SPECS = {s.name: s for s in load_specs(Path(__file__).resolve().parent / "schemas"
+                                              / "model.yaml", scenario={})}
+
+#: The two joints' default names (those of ``ftc_msgs_py.names.JOINTS``).
+JOINTS = ("joint1", "joint2")
 
 
 @dataclass(frozen=True)
@@ -50,7 +64,7 @@ class ArmModel:
                 continue
             if not isinstance(v, (int, float)) or isinstance(v, bool) or not np.isfinite(v):
                 raise ValueError(f"model.{f.name} must be a finite number, got {v!r}")
-            if f.name != "g" and v <= 0:
+            if MODEL_SPECS[f.name].lo_open and v <= 0:  # masses, lengths, inertias
                 raise ValueError(f"model.{f.name} must be positive, got {v!r}")
         try:
             if self.I1 is None:
@@ -84,6 +98,36 @@ class ArmModel:
         d.pop("_p", None)
         return d
 
+    # -- the DynamicsModel protocol (arm_scenario.dynamics): the functions below as methods --
+
+    @property
+    def n(self) -> int:
+        """Number of joints: 2."""
+        return 2
+
+    @property
+    def joints(self) -> tuple[str, str]:
+        """Joint names of the generated URDF's default: :data:`JOINTS`."""
+        return JOINTS
+
+    def mass_matrix(self, q) -> np.ndarray:
+        """:func:`mass_matrix` of this model."""
+        return mass_matrix(self, np.asarray(q, dtype=float))
+
+    def gravity(self, q) -> np.ndarray:
+        """:func:`gravity` of this model."""
+        return gravity(self, np.asarray(q, dtype=float))
+
+    def nonlinear_effects(self, q, dq) -> np.ndarray:
+        """``C(q, q') q' + G(q)`` (:func:`coriolis_matrix`, :func:`gravity`)."""
+        q, dq = np.asarray(q, dtype=float), np.asarray(dq, dtype=float)
+        return np.einsum("...ij,...j->...i", coriolis_matrix(self, q, dq), dq) + gravity(self, q)
+
+    def forward_dynamics(self, q, dq, tau) -> np.ndarray:
+        """:func:`forward_dynamics` of this model."""
+        return forward_dynamics(self, np.asarray(q, dtype=float), np.asarray(dq, dtype=float),
+                                np.asarray(tau, dtype=float))
+
     def scaled(self, **factors: float) -> "ArmModel":
         """A copy with parameters multiplied, e.g. ``scaled(m1=1.2)`` (model mismatch)."""
         d = self.as_dict()
@@ -95,6 +139,11 @@ class ArmModel:
 def mass_matrix(model: ArmModel, q: np.ndarray) -> np.ndarray:
     """Inertia matrix ``M(q)`` of Section 4 of [1], shape ``(..., 2, 2)``."""
     p1, p2, p3, _, _ = model.p
+    if np.ndim(q) == 1:                   # one configuration: float arithmetic, one array
+        q2 = float(q[1])
+        c2 = math.cos(q2) if abs(q2) != math.inf else math.nan
+        m12 = p2 + p3 * c2
+        return np.array(((p1 + p2 + 2.0 * p3 * c2, m12), (m12, p2)))
     c2 = np.cos(q[..., 1])
     m11 = p1 + p2 + 2.0 * p3 * c2
     m12 = p2 + p3 * c2
@@ -103,6 +152,55 @@ def mass_matrix(model: ArmModel, q: np.ndarray) -> np.ndarray:
     out[..., 0, 1] = m12
     out[..., 1, 0] = m12
     out[..., 1, 1] = p2
+    return out
+
+
+def mass_times(M, x):
+    """``M x`` for ``M`` ``(..., n, n)`` and ``x`` ``(..., n)`` (eq. 17's ``tau = M(q) u``).
+
+    Row ``i`` is ``M_i0 x_0 + M_i1 x_1 + ...`` summed in index order; two
+    joints in closed form (cheaper than a reduction on small arrays).
+
+    >>> M = mass_matrix(ArmModel(), np.array([0.0, 0.0]))
+    >>> np.allclose(mass_times(M, np.array([1.0, 0.0])), M[:, 0])
+    True
+    """
+    x = np.asarray(x, dtype=float)
+    if M.shape[-1] != 2:
+        return np.add.reduce(M * x[..., None, :], axis=-1)
+    if M.ndim == 2 and x.ndim == 1:          # one run: scalar arithmetic, one array
+        (m11, m12), (m21, m22) = M.tolist()
+        x1, x2 = x.tolist()
+        return np.array((m11 * x1 + m12 * x2, m21 * x1 + m22 * x2))
+    return M[..., :, 0] * x[..., 0, None] + M[..., :, 1] * x[..., 1, None]
+
+
+def mass_solve(M, x):
+    """``M^-1 x`` for the symmetric ``M`` ``(..., n, n)`` and ``x`` ``(..., n)``.
+
+    Two joints in closed form (``det = m11 m22 - m12^2``; cheaper than a
+    LAPACK call on small arrays), any other ``n`` by ``numpy.linalg.solve``.
+
+    >>> M = mass_matrix(ArmModel(), np.array([0.3, -0.2]))
+    >>> np.allclose(mass_solve(M, mass_times(M, np.array([1.0, 2.0]))), [1.0, 2.0])
+    True
+    """
+    x = np.asarray(x, dtype=float)
+    if M.shape[-1] != 2:
+        return np.linalg.solve(M, x[..., None])[..., 0]
+    if M.ndim == 2 and x.ndim == 1:          # one run: scalar arithmetic, one array
+        (m11, m12), (_, m22) = M.tolist()
+        t1, t2 = x.tolist()
+        det = m11 * m22 - m12 * m12
+        if det != 0.0:                        # (a singular M: numpy's inf/nan below)
+            return np.array(((m22 * t1 - m12 * t2) / det, (m11 * t2 - m12 * t1) / det))
+    m11, m12, m22 = M[..., 0, 0], M[..., 0, 1], M[..., 1, 1]
+    t1, t2 = x[..., 0], x[..., 1]
+    det = m11 * m22 - m12 * m12
+    r1 = (m22 * t1 - m12 * t2) / det
+    out = np.empty(np.shape(r1) + (2,))
+    out[..., 0] = r1
+    out[..., 1] = (m11 * t2 - m12 * t1) / det
     return out
 
 

@@ -53,10 +53,10 @@ from std_srvs.srv import Trigger
 
 from ftc_msgs_py import convert, names, qos
 from ftc_msgs_py.cdr import ClockWire, JointStateWire
+from ftc_runtime.parameters import declare_specs
 from ftc_runtime.runner import NodeApp
 
-from .declare import declare_config
-from .params import ConfigError, SimConfig
+from .params import PARAMETERS, ConfigError, SimConfig, load_config
 from .sim import Sim
 from .start_rule import peers_ready
 from .stats import write_stats_file
@@ -68,12 +68,15 @@ _STATS_PERIOD_S = 1.0
 _SWITCH_INTERVAL_S = 2e-4
 _SPIN_SLICE_S = 0.05      # executor slice: how soon a signal or the end of a run is seen
 _WARN_THROTTLE_S = 1.0
+
+
 class ArmSimNode(Node, NodeApp):
     """The simulator node: :meth:`start`, then :meth:`tick` between executor slices."""
 
     def __init__(self, **kwargs):
         super().__init__(names.NODE_SIM, **kwargs)
-        self.cfg: SimConfig = declare_config(self)
+        self.cfg: SimConfig = load_config(declare_specs(self, PARAMETERS, read_only=True,
+                                                      dynamic_typing=True))
         cfg = self.cfg
         try:
             d_fns = disturbance_functions(cfg.disturbance, cfg.n)

@@ -30,7 +30,7 @@ def test_robust_preset_keeps_every_bound_and_beats_the_targets_at_1khz(lc):
     m = _metrics(simulate(SCENARIO, lc=lc, preset="robust_1khz"))
     assert m["completed"] and m["steps"] == 20000
     assert m["violations"] == {"position": 0, "velocity": 0, "tracking": 0}
-    # measured 0.0747 / 0.0743 (python scripts/ablation.py --only robust_1khz); target 0.10
+    # measured 0.0747 / 0.0743 (python -m studies.ablation --only robust_1khz); target 0.10
     assert m["IAE"] <= 0.10
     # measured 0.00715 / 0.00712; target 0.012
     assert m["ISE"] <= 0.012
@@ -210,11 +210,11 @@ def test_new_options_reject_bad_values_naming_the_key(options, key):
 
 def test_saturate_is_a_plain_clip_and_inverts_m():
     M = model.mass_matrix(ARM, np.array([0.1, 0.4]))
-    (s1, s2), minv, clipped = discrete.saturate([70.0, -3.0], (60.0, 30.0), M[0, 0], M[0, 1], M[1, 1])
-    assert (s1, s2) == (60.0, -3.0) and clipped
+    (s1, s2), minv, clipped = discrete.saturate([70.0, -3.0], (60.0, 30.0), M)
+    assert (s1, s2) == (60.0, -3.0) and clipped.tolist() == [True, False]
     np.testing.assert_allclose(minv, np.linalg.solve(M, [60.0, -3.0]), rtol=1e-12)
-    (s1, s2), _, clipped = discrete.saturate([1.0, 2.0], (math.inf, math.inf), M[0, 0], M[0, 1], M[1, 1])
-    assert (s1, s2) == (1.0, 2.0) and not clipped
+    (s1, s2), _, clipped = discrete.saturate([1.0, 2.0], (math.inf, math.inf), M)
+    assert (s1, s2) == (1.0, 2.0) and not clipped.any()
 
 
 def test_elapsed_dt_integrates_the_observer_over_the_interval_that_elapsed():
