@@ -12,7 +12,7 @@ Topics (``ftc_msgs_py.names``; QoS ``ftc_msgs_py.qos``):
   joint name, any order (``ftc_msgs_py.convert.joint_state_arrays``); taken
   serialised (``raw=True``): the ordinary state (names in the order of
   ``joints``, all finite) is read from the CDR bytes
-  (``ftc_msgs_py.wire.JointStateReader``), anything else is deserialised;
+  (``ftc_msgs_py.cdr.JointStateReader``), anything else is deserialised;
 - publishes ``/effort_controller/commands`` (``std_msgs/Float64MultiArray``,
   ``data[i]`` = torque of ``joints[i]``) and ``/ftc_controller/diagnostics``
   (labelled layout ``ftc_msgs_py.layouts.DIAGNOSTICS``, set once on a reused
@@ -24,67 +24,51 @@ Topics (``ftc_msgs_py.names``; QoS ``ftc_msgs_py.qos``):
   (``sim_time_source: joint_states``) the stamp of the latest state, set on
   the watch timer and before each parameter request, with no ``/clock``
   subscription; ``sim_time_source: clock`` subscribes ``/clock``
-  (serialised, :meth:`ControllerNode._take_over_clock_topic`).
+  (serialised, :mod:`ftc_controller.sim_time`).
 
 Event-driven: the subscription callback validates, steps and publishes
 (no timer, no queue: the lowest latency). A wall-clock timer (10 Hz) only
-watches for stale input and sends the stats. Runs on
-``rclpy.experimental.EventsExecutor`` in the main thread, one
-``spin_until_future_complete(future, timeout_sec=1)`` call per second (not
-one ``spin_once`` per message: measured with ``ftc_tools.bench.spin_cost``).
-rclpy 7.1.6's executor without a timeout (``spin()``, ``spin_once()``)
-never fires timers and busy-waits a full core; with one it fires them.
-SIGINT/SIGTERM set a flag that a 20 Hz wall-clock timer turns into the
-slice's future completing, so the loop ends within about 0.1 s; the final
-stats are published, then the node shuts down.
+watches for stale input and sends the stats. ``main`` is
+``ftc_runtime.runner.run_node``: ``EventsExecutor`` in the main thread, one
+executor call per second (not one per message: measured with
+``ftc_tools.bench.spin_cost``); SIGINT/SIGTERM end the loop within about
+0.1 s; the final stats are published and acknowledged, then the node shuts
+down.
 
 Run: ``ftc_controller [--ros-args --params-file config/ftc_controller.yaml]``.
 """
 
 from __future__ import annotations
 
-import array
-import gc
-import json
-import math
-import signal
-import struct
 import sys
 import time
 
 import numpy as np
 
 from ftc_msgs_py import names, qos
-from ftc_msgs_py.convert import JointStateError, joint_state_arrays, stamp_to_sec
+from ftc_msgs_py.cdr import Float64ArrayWire, JointStateReader
+from ftc_msgs_py.convert import JointStateError
 from ftc_msgs_py.layouts import DIAGNOSTICS
-from ftc_msgs_py.startup import init_or_exit
-from ftc_msgs_py.wire import CDR_LE, JointStateReader
+from ftc_runtime.runner import NodeApp
 
+from .joint_input import state_from_message
 from .loop import DROPPED, NOT_ENGAGED, STEPPED, ControlLoop
+from .param_events import ParameterAnnouncer
+from .reports import (classify_drop, final_summary, gap_text, params_changed_texts, state_reports,
+                      stats_document, stats_json)
 from .settings import Settings, build_settings
+from .sim_time import SimTimeSource
 
 __all__ = ["ControllerNode", "main", "classify_drop"]
 
-_CLOCK_STAMP = struct.Struct("<iI").unpack_from    # rosgraph_msgs/Clock: sec, nanosec
 _STATS_PERIOD = 1.0
 _WATCH_PERIOD = 0.1
-#: main(): seconds per executor call, and the period of the stop poller (the longest a
-#: signal waits before the loop ends; measured with ftc_tools.bench.spin_cost)
+#: main(): seconds per executor call (measured with ftc_tools.bench.spin_cost; a signal ends
+#: the slice within ftc_runtime.runner.STOP_POLL_S)
 _SPIN_SLICE = 1.0
-_STOP_POLL = 0.05
 
 
-def classify_drop(error: JointStateError) -> str:
-    """The ``dropped`` counter key of a ``JointStateError`` (from its message)."""
-    text = str(error)
-    for prefix, reason in (("duplicated", "duplicated_joint"), ("missing", "missing_joint"),
-                           ("unknown", "unknown_joint"), ("non-finite", "non_finite")):
-        if text.startswith(prefix):
-            return reason
-    return "wrong_length"
-
-
-class ControllerNode:
+class ControllerNode(NodeApp):
     """The controller node (composition: owns an rclpy ``Node``; see the module doc).
 
     ``context``, ``cli_args``: as for ``rclpy.node.Node`` (tests run it in
@@ -105,23 +89,18 @@ class ControllerNode:
                          start_parameter_services=False)
         self.log = self.node.get_logger()
         # before the declarations turn use_sim_time on: no /clock subscription until the
-        # gate knows sim_time_source (_apply_sim_time_source below)
+        # gate knows sim_time_source (sim_time.apply below)
         self.gate = None
-        self._ros_time = None
-        self._take_over_clock_topic()
+        self.sim_time = SimTimeSource(self.node, self._sim_time_source, lambda: self.loop.last_t)
         values = params.declare_all(self.node)
         signals = values.pop("__signals__")
         settings = build_settings(values, signals=signals)
         n = settings.n
 
         # reused, pre-serialised messages: the loop writes into numpy views of their bytes
-        cmd = Float64MultiArray()
-        cmd.data = array.array("d", [0.0] * n)
-        diag = Float64MultiArray()
-        diag.layout = DIAGNOSTICS.to_msg_layout()       # the labelled layout, set once
-        diag.data = array.array("d", [math.nan] * DIAGNOSTICS.size)
-        self._cmd = RawFloat64Array(cmd)
-        self._diag = RawFloat64Array(diag)
+        # (the diagnostics' labelled layout is encoded once)
+        self._cmd = Float64ArrayWire(n)
+        self._diag = Float64ArrayWire(DIAGNOSTICS.size, DIAGNOSTICS.to_msg_layout())
         self.loop = ControlLoop(settings, diag_out=self._diag.values, tau_out=self._cmd.values)
         self._last_q = None
         self._last_dq = None
@@ -130,8 +109,8 @@ class ControllerNode:
         self._throttle: dict = {}
 
         self.gate = params.ParameterGate(self.node, values, settings, on_accept=self._on_params,
-                                         state=self._latest_state, before_set=self._sync_sim_time)
-        self._apply_sim_time_source()
+                                         state=self._latest_state, before_set=self.sim_time.sync)
+        self.sim_time.apply()
         self._param_service = params.AtomicParameterService(self.node, self.gate)
 
         # publishers keep a deep history so a reliable reader that stalled (a starved
@@ -150,7 +129,7 @@ class ControllerNode:
         self._stats_msg = String()
         # depth 1: a starved controller answers the newest state, never a backlog
         # raw: the callback gets the CDR bytes and reads the ordinary state from them
-        # (ftc_msgs_py.wire); anything else is deserialised and takes the message path
+        # (ftc_msgs_py.cdr); anything else is deserialised and takes the message path
         self._js_type = JointState
         self._deserialize = deserialize_message
         self._js_reader = JointStateReader(settings.joints)
@@ -160,7 +139,7 @@ class ControllerNode:
                                                  raw=True)
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._ticks = 0
-        self._announced_to = 0
+        self._announcer = ParameterAnnouncer(self.node)
         self.timer = self.node.create_timer(_WATCH_PERIOD, self._on_watch, clock=self._wall)
         self.log.info(
             f"ready: law {values['law']}, preset {values['preset']}, joints {list(settings.joints)}, "
@@ -176,29 +155,13 @@ class ControllerNode:
         if started_ns is None:
             started_ns = time.perf_counter_ns()
         loop = self.loop
-        joints = loop.settings.joints
-        pos, vel, name = msg.position, msg.velocity, msg.name
-        # fast path: the names exactly in the order of ``joints`` (what the simulator and
-        # joint_state_broadcaster send), lengths right, every value finite; anything else
-        # (another order, missing, extra, duplicated, non-finite) goes through convert
-        if (len(name) == len(joints) and len(pos) == len(joints) and len(vel) == len(joints)
-                and tuple(name) == joints and all(map(math.isfinite, pos))
-                and all(map(math.isfinite, vel))):
-            t = stamp_to_sec(msg.header.stamp)
-            q, dq = list(pos), list(vel)          # the loop steps on plain floats
-            effort = msg.effort          # the applied torque (option applied_torque; the loop checks it)
-            effort = list(effort) if len(effort) == len(joints) else None
-        else:
-            try:
-                t, q, dq = joint_state_arrays(msg, joints)
-            except JointStateError as exc:
-                reason = classify_drop(exc)
-                loop.drop(reason)
-                self._say(reason, f"dropping a JointState: {exc}", warn=True)
-                return DROPPED
-            # the names are now known complete and unique: the effort follows them
-            effort = ([msg.effort[list(name).index(j)] for j in joints]
-                      if len(msg.effort) == len(name) else None)
+        try:
+            t, q, dq, effort = state_from_message(msg, loop.settings.joints)
+        except JointStateError as exc:
+            reason = classify_drop(exc)
+            loop.drop(reason)
+            self._say(reason, f"dropping a JointState: {exc}", warn=True)
+            return DROPPED
         status = loop.on_state(t, q, dq, time.monotonic(), started_ns, effort)
         self._last_q, self._last_dq = q, dq
         return status
@@ -228,150 +191,21 @@ class ControllerNode:
             started = time.perf_counter_ns()
         self._publish(self.compute(msg, started))
 
-    def _say_gap(self) -> None:
-        """Say the stale episode the loop just counted (:attr:`ControlLoop.gap`), every one.
-
-        Found by the watch, the input has stopped; found at a state, it came
-        after a gap (a starved peer or process) and engages afresh. Episodes
-        are at least ``stale_timeout`` apart, so this is not throttled.
-        """
-        (gap, t), self.loop.gap = self.loop.gap, None
-        head = (f"{names.TOPIC_JOINT_STATES} stale: nothing for {gap:.3f} s (stale_timeout "
-                f"{self.loop.settings.stale_timeout:g} s)")
-        if t is None:
-            self.log.warning(f"{head}; stopped publishing commands. The next state "
-                             "re-initialises the estimates (W_hat, xi, zeta, a_d) before engaging")
-        else:
-            self.log.warning(f"{head} before the state at t = {t:.4f} s: the estimates (W_hat, "
-                             "xi, zeta, a_d) start again from it")
-
     def _publish(self, status: str) -> None:
         loop = self.loop
         if loop.gap is not None:
-            self._say_gap()
-        if loop.restart is not None:
-            (before, now), loop.restart = loop.restart, None
-            self._say("restart", f"{names.TOPIC_JOINT_STATES} went back in time from t = {before:.4f} s "
-                      f"to t = {now:.4f} s: the source restarted (e.g. the simulator's ~/reset); "
-                      "the estimates (W_hat, xi, zeta, a_d) start again from this state", warn=True)
+            self.log.warning(gap_text(loop))
         if status == STEPPED:
             self._send_cmd(self._cmd.wire())
             self._send_diag(self._diag.wire())
-            if loop.violation is not None:
-                self._say("violation", f"constraint violation while engaged at t = "
-                          f"{loop.last_t:.4f} s: {loop.violation}; still publishing (the mapped "
-                          "law pushes back; margins floored and counted)", warn=True)
         elif status == NOT_ENGAGED:
             self._send_diag(self._diag.wire())
-            self._say("not_engaged", f"not engaged at t = {loop.last_t:.4f} s: {loop.outside}; "
-                      "no command until the state is inside its position and velocity bounds "
-                      "(Assumption 1)", warn=True)
-        elif loop.last_drop in ("time_backwards", "repeated_stamp"):
-            d = loop.counters["dropped"]
-            self._say("time", f"dropping a JointState whose stamp does not advance past "
-                      f"t = {loop.last_t:.6f} s ({d['time_backwards']} backwards, "
-                      f"{d['repeated_stamp']} repeated so far)", warn=True)
-        elif loop.last_drop == "nonfinite_torque":
-            self._say("nonfinite", "the law gave a non-finite torque: command dropped, "
-                      "re-initialising at the next state", warn=True)
-
-    # -- sim time (use_sim_time) -------------------------------------------------------------
-
-    def _take_over_clock_topic(self) -> None:
-        """Own rclpy's ``TimeSource`` subscription of ``/clock`` (see :meth:`_apply_sim_time_source`).
-
-        With ``use_sim_time`` rclpy subscribes ``/clock`` (1 kHz from the
-        simulator) with a callback that builds the Python ``Clock`` message,
-        then a ``Time``, then sets every attached clock: about 12 % of the
-        node's per-cycle CPU in ``ftc_tools.bench.callback_cost``, and a second
-        wake-up of the node per step. Here the time source's subscribe method
-        is replaced on this instance by one that subscribes only when
-        ``sim_time_source`` is ``clock``, and then ``raw=True``, reading the
-        stamp from the CDR bytes (:meth:`_on_clock_raw`; same topic, QoS and
-        effect as rclpy's). Toggling ``use_sim_time`` keeps working through
-        rclpy's own setter, which calls it. rclpy internals (7.1.6): if they
-        are not there, rclpy's subscription stays (the ``clock`` behaviour).
-        """
-        ts = getattr(self.node, "_time_source", None)
-        if ts is None or not all(hasattr(ts, a) for a in (
-                "_clock_sub", "_associated_clocks", "_last_time_set", "_subscribe_to_clock_topic",
-                "ros_time_is_active")):
-            return
-        from rclpy.clock import ClockType
-        from rclpy.qos import QoSProfile, ReliabilityPolicy
-        from rclpy.time import Time
-        from rclpy.time_source import CLOCK_TOPIC
-        from rosgraph_msgs.msg import Clock as ClockMsg
-
-        self._ros_time = (Time, ClockType.ROS_TIME, ClockMsg, ts)
-
-        def subscribe_raw():
-            if ts._clock_sub is None and self._sim_time_source() == "clock":
-                ts._clock_sub = self.node.create_subscription(
-                    ClockMsg, CLOCK_TOPIC, self._on_clock_raw,
-                    QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT), raw=True)
-
-        ts._subscribe_to_clock_topic = subscribe_raw
-        if ts._clock_sub is not None:                   # use_sim_time already: drop rclpy's
-            self.node.destroy_subscription(ts._clock_sub)
-            ts._clock_sub = None
-            subscribe_raw()
+        for key, text in state_reports(loop, status):
+            self._say(key, text, warn=True)
 
     def _sim_time_source(self) -> str | None:
         """``sim_time_source`` as accepted (``None`` while the parameters are being declared)."""
         return None if self.gate is None else self.gate.values["sim_time_source"]
-
-    def _apply_sim_time_source(self) -> None:
-        """Subscribe ``/clock`` or not, as ``use_sim_time`` and ``sim_time_source`` say."""
-        if self._ros_time is None:
-            return
-        ts = self._ros_time[3]
-        if self._sim_time_source() == "clock":
-            if ts.ros_time_is_active:
-                ts._subscribe_to_clock_topic()
-            return
-        if ts._clock_sub is not None:
-            self.node.destroy_subscription(ts._clock_sub)
-            ts._clock_sub = None
-        self._sync_sim_time()
-
-    def _sync_sim_time(self) -> None:
-        """``sim_time_source: joint_states``: set the ROS clock to the latest state's stamp.
-
-        Called by the 10 Hz watch timer and by the parameter gate before every
-        request (not per step: a ``Time`` and the override cost microseconds
-        of the 50 us step budget), so the clock lags the states by at most
-        0.1 s between those and a ``ParameterEvent`` (stamped by rclpy from
-        this clock) carries the sim time of the last state the node stepped
-        on. Set whether or not ``use_sim_time`` is on (without it the clock
-        reads the system time and ignores the override), so turning it on
-        reads the last state's time at once. Before the first state the
-        clock reads 0, rclpy's "not set yet".
-        """
-        if self._ros_time is None or self._sim_time_source() != "joint_states":
-            return
-        t = self.loop.last_t
-        if t is None:
-            return
-        self._set_ros_time(0, round(t * 1e9))
-
-    def _on_clock_raw(self, raw: bytes) -> None:
-        """``TimeSource.clock_callback`` on the serialised ``rosgraph_msgs/Clock``."""
-        msg_type = self._ros_time[2]
-        if raw[:2] == CDR_LE and len(raw) >= 12:
-            sec, nanosec = _CLOCK_STAMP(raw, 4)
-        else:                                           # another encoding: let rclpy read it
-            stamp = self._deserialize(raw, msg_type).clock
-            sec, nanosec = stamp.sec, stamp.nanosec
-        self._set_ros_time(sec, nanosec)
-
-    def _set_ros_time(self, sec: int, nanosec: int) -> None:
-        """What rclpy's ``TimeSource.clock_callback`` does with a time: every attached clock reads it."""
-        Time, ros_time, _msg_type, ts = self._ros_time
-        t = Time(seconds=sec, nanoseconds=nanosec, clock_type=ros_time)
-        ts._last_time_set = t
-        for clock in ts._associated_clocks:
-            clock.set_ros_time_override(t)
 
     def _latest_state(self):
         q, dq = self._last_q, self._last_dq
@@ -383,64 +217,32 @@ class ControllerNode:
     def _on_params(self, settings: Settings, changes: dict, rbf_changed: bool) -> None:
         resets = self.loop.set_settings(settings)       # one reference assignment
         if "sim_time_source" in changes:
-            self._apply_sim_time_source()
+            self.sim_time.apply()
         self._param_changes += 1
-        text = ", ".join(f"{k}: {_short(a)} -> {_short(b)}" for k, (a, b) in sorted(changes.items()))
         self._last_change = {"wall_time": time.time(), "changed": sorted(changes),
                              "rbf_reset": bool(rbf_changed and resets)}
-        self.log.info(f"parameters changed ({text}); effective at the next step")
-        if rbf_changed:
-            self.log.warning(f"RBF layout changed ({settings.law.rbf.size} neurons): the weights "
-                             "W_hat are reset to zero at the next step")
+        info, warn = params_changed_texts(settings, changes, rbf_changed)
+        self.log.info(info)
+        if warn:
+            self.log.warning(warn)
 
     # -- wall-clock watch: staleness and stats -----------------------------------------------
 
-    def _announce_parameters(self) -> None:
-        """Publish every parameter as one ``ParameterEvent`` when a new reader appears.
-
-        rclpy announces the declarations once, inside the constructor, before
-        DDS has matched any reader of ``/parameter_events``, so a recorder never
-        sees them. Re-announcing them (as ``new_parameters``) whenever the
-        number of readers grows puts the full initial set in every bag; the
-        replay (``ftc_tools.replay``) starts from it.
-        """
-        pub = getattr(self.node, "_parameter_event_publisher", None)
-        if pub is None:
-            return
-        readers = pub.get_subscription_count()
-        if readers <= self._announced_to:
-            self._announced_to = min(self._announced_to, readers)
-            return
-        from rcl_interfaces.msg import ParameterEvent
-
-        event = ParameterEvent()
-        event.stamp = self.node.get_clock().now().to_msg()
-        event.node = self.node.get_fully_qualified_name()
-        event.new_parameters = [p.to_parameter_msg()
-                                for p in self.node.get_parameters_by_prefix("").values()]
-        pub.publish(event)
-        self._announced_to = readers
-
     def _on_watch(self) -> None:
-        self._sync_sim_time()
-        self._announce_parameters()
+        self.sim_time.sync()
+        self._announcer.tick()
         if self.loop.check_stale(time.monotonic()):
-            self._say_gap()
+            self.log.warning(gap_text(self.loop))
         self._ticks += 1
         if self._ticks % round(_STATS_PERIOD / _WATCH_PERIOD) == 0:
             self.publish_stats()
 
     def stats(self, *, final: bool = False) -> dict:
-        out = {"node": names.NODE_CONTROLLER, "wall_time": round(time.time(), 3)}
-        out.update(self.loop.stats())
-        v = self.gate.values
-        out.update({"law": v["law"], "preset": v["preset"], "param_changes": self._param_changes,
-                    "last_param_change": self._last_change, "final": final})
-        return out
+        return stats_document(self.loop, self.gate.values, self._param_changes, self._last_change,
+                              final=final)
 
     def publish_stats(self, *, final: bool = False) -> None:
-        self._stats_msg.data = json.dumps(self.stats(final=final), allow_nan=False,
-                                          default=_json_default)
+        self._stats_msg.data = stats_json(self.stats(final=final))
         self.pub_stats.publish(self._stats_msg)
 
     # -- logging -----------------------------------------------------------------------------
@@ -454,138 +256,43 @@ class ControllerNode:
         self._throttle[key] = now
         (self.log.warning if warn else self.log.info)(text)
 
+    # -- the end (ftc_runtime.runner.run_node) ----------------------------------------------
+
+    def finish(self) -> None:
+        """Log and publish the final stats."""
+        self.log.info(final_summary(self.stats(final=True)))
+        self.publish_stats(final=True)
+
+    def reliable_publishers(self) -> dict:
+        """What a starved recorder has not received yet lives only in this process."""
+        return {names.TOPIC_COMMANDS: self.pub_cmd, names.TOPIC_DIAGNOSTICS: self.pub_diag,
+                names.TOPIC_CONTROLLER_STATS: self.pub_stats}
+
     def destroy(self) -> None:
         self.node.destroy_node()
 
 
-class RawFloat64Array:
-    """A ``std_msgs/Float64MultiArray`` kept serialised, its ``data`` writable in place.
+def _build(context, _stop):
+    """``run_node``'s builder: the node, or exit code 2 (said on stderr) for bad parameters."""
+    from .params import StartupError
 
-    rclpy converts a Python message to C on every ``publish``; for the
-    diagnostics that is the 30 labelled layout dimensions each step (about
-    20 us). Here the message is serialised once (layout included) and
-    ``values`` is a float64 view of the ``data`` doubles inside those bytes:
-    write them, then publish :meth:`wire` (rclpy publishes ``bytes`` as they
-    are). The data's place is found with a probe pattern and the round trip
-    checked once, so a different wire format fails at start-up, not silently.
-    """
-
-    def __init__(self, msg):
-        from rclpy.serialization import deserialize_message, serialize_message
-
-        n = len(msg.data)
-        probe = (np.arange(n, dtype=np.float64) + 1.0) * math.pi
-        msg.data = array.array("d", probe)
-        raw = serialize_message(msg)
-        at = raw.rfind(probe.tobytes())
-        if at < 0 or raw.find(probe.tobytes()) != at:
-            raise RuntimeError("cannot find the data of a serialised Float64MultiArray")
-        pad = (-at) % 8                                  # align the doubles in our buffer
-        self._buf = bytearray(pad) + bytearray(raw)
-        self._pad = pad
-        self._view = memoryview(self._buf)[pad:]
-        self.values = np.frombuffer(self._buf, dtype=np.float64, count=n, offset=pad + at)
-        self.values[:] = np.arange(n) + 0.5
-        back = deserialize_message(self.wire(), type(msg))
-        if list(back.data) != (np.arange(n) + 0.5).tolist() or back.layout != msg.layout:
-            raise RuntimeError("serialised Float64MultiArray does not round-trip")
-        self.values[:] = math.nan
-
-    def wire(self) -> bytes:
-        """The serialised message as it is now (a copy of a few hundred bytes)."""
-        return bytes(self._view)
-
-
-def _short(v) -> str:
-    s = repr(v)
-    return s if len(s) <= 60 else s[:57] + "..."
-
-
-def _json_default(o):
-    if isinstance(o, (np.floating, np.integer)):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    return str(o)
+    try:
+        return ControllerNode(context=context)
+    except StartupError as exc:
+        sys.stderr.write(f"[ftc_controller] error: invalid parameters: {exc}\n")
+        return 2
 
 
 def main(args=None) -> int:
-    """Console entry ``ftc_controller``: spin until SIGINT/SIGTERM; exit 2 on bad parameters."""
-    from ftc_msgs_py.dds import ensure_local_dds
+    """Console entry ``ftc_controller``: spin until SIGINT/SIGTERM; exit 2 on bad parameters.
 
-    ensure_local_dds()
-    import rclpy
-    from rclpy.experimental import EventsExecutor
-    from rclpy.signals import SignalHandlerOptions
-    from rclpy.task import Future
+    ``ftc_runtime.runner.run_node``: one executor call per ``_SPIN_SLICE`` s
+    (not one per message: measured with ``ftc_tools.bench.spin_cost``), the
+    start-up objects frozen out of the cyclic collector's generations.
+    """
+    from ftc_runtime.runner import run_node
 
-    from .params import StartupError
-
-    init_or_exit(names.NODE_CONTROLLER, args if args is not None else sys.argv,
-                 signal_handler_options=SignalHandlerOptions.NO)
-    stop = {"signal": None}
-
-    def on_signal(signum, _frame):
-        stop["signal"] = signum
-
-    signal.signal(signal.SIGINT, on_signal)
-    signal.signal(signal.SIGTERM, on_signal)
-    try:
-        controller = ControllerNode()
-    except StartupError as exc:
-        sys.stderr.write(f"[ftc_controller] error: invalid parameters: {exc}\n")
-        rclpy.try_shutdown()
-        return 2
-    executor = EventsExecutor()
-    executor.add_node(controller.node)
-    # One C++ call per _SPIN_SLICE seconds, not one per message: the executor runs every
-    # event (states, /clock, timers) inside it. A signal only sets stop["signal"] (a
-    # Python handler runs between the callbacks' bytecodes); the stop poller, a timer
-    # on the executor's own thread, then completes the slice's future, which ends the
-    # slice after the current callback (set_result from a signal handler could land
-    # inside the future's own lock; from another thread it deadlocks this executor).
-    slice_done = {"future": None}
-
-    def poll_stop():
-        fut = slice_done["future"]
-        if stop["signal"] is not None and fut is not None and not fut.done():
-            fut.set_result(stop["signal"])
-
-    stop_timer = controller.node.create_timer(_STOP_POLL, poll_stop, clock=controller._wall)
-    # everything built so far lives as long as the process: keep it out of the cyclic
-    # collector's generations, so that its collections during the 1 kHz loop stay short
-    gc.collect()
-    gc.freeze()
-    code = 0
-    try:
-        while stop["signal"] is None and rclpy.ok():
-            slice_done["future"] = Future()
-            executor.spin_until_future_complete(slice_done["future"], timeout_sec=_SPIN_SLICE)
-    except Exception as exc:  # pragma: no cover - logged, then a clean shutdown
-        controller.log.error(f"executor failed: {exc!r}")
-        code = 1
-    finally:
-        if stop["signal"] is not None:
-            controller.log.info(f"{signal.Signals(stop['signal']).name}: stopping")
-        try:
-            final = controller.stats(final=True)
-            controller.log.info("final stats: " + json.dumps(
-                {k: final[k] for k in ("received", "stepped", "dropped_total", "not_engaged",
-                                       "saturations", "floors", "violations", "stale_events",
-                                       "engagements", "step_us")}, default=_json_default))
-            controller.publish_stats(final=True)
-            # what a starved recorder has not received yet lives only in this process
-            late = qos.wait_for_acks({names.TOPIC_COMMANDS: controller.pub_cmd,
-                                      names.TOPIC_DIAGNOSTICS: controller.pub_diag,
-                                      names.TOPIC_CONTROLLER_STATS: controller.pub_stats})
-            if late:
-                controller.log.warning(qos.unacked_text(late))
-        except Exception:  # the context may already be gone
-            pass
-        executor.shutdown()
-        controller.destroy()
-        rclpy.try_shutdown()
-    return code
+    return run_node(names.NODE_CONTROLLER, _build, args=args, slice_s=_SPIN_SLICE, freeze_gc=True)
 
 
 if __name__ == "__main__":
