@@ -1,0 +1,221 @@
+"""Recovery law for states outside the paper's domain: a bounded, velocity-governed PD+ with gravity compensation.
+
+The paper's law (eqs. 7-17 of [1]) is defined only while every state is
+strictly inside its bounds (eq. 3: ``eps = ln((x - lo)/(hi - x))`` is finite
+there only). After an outage, a fall or any fault the state may be far
+outside; this law brings it back strictly inside with a margin, with the
+torque inside ``torque_limit``, and hands over (``ftc_controller.supervisor``).
+
+What it is
+----------
+A saturated PD with gravity compensation (Takegaki & Arimoto [2]; bounded
+inputs: Kelly [3], Zavala-Rio & Santibanez [4]), written in cascade form --
+a position loop giving a velocity set-point, a velocity loop giving an
+acceleration -- with the velocity set-point limited by a braking curve
+(the viability bound of Del Prete [5]). Per joint, on the bounds shrunk by
+``margin`` (fraction of the width: ``lo_m = lo + m (hi - lo)``, ``hi_m = hi - m (hi - lo)``)::
+
+    r      = clip(y_d, plo_m, phi_m)                     target: the reference clipped into the shrunk box
+    r'     = y_d' where y_d was inside, else the bound's rate; clipped into [vlo_m, vhi_m]
+    v_fb   = r' - kp (q - r)                             position loop
+    v*     = min(v_fb, -kp (q - phi_m))   if q > phi_m   (above the box: strictly inward)
+             max(v_fb,  kp (plo_m - q))   if q < plo_m   (below the box: strictly inward)
+    v*     = clip(v*, v_lo, v_hi)                        braking curve, see below
+    a*     = kv (v* - q')                                velocity loop
+    tau    = G(q) + s M(q) a*,  s = max{s in [0, 1]: |G_i + s (M a*)_i| <= L_i for all i}
+
+Braking curve (viability, [5]; ``alpha`` the deceleration reserved per joint):
+inside the box the velocity toward a side is limited to what can be braked
+to the side's own rate over the distance left,
+``v_hi = min(vhi_m, phi_m' + sqrt(2 alpha (phi_m - q)))`` (and the mirror
+for ``v_lo``); outside the box on the high side the joint may come back
+faster than the velocity bound, ``v_lo = -sqrt(vlo_m^2 + 2 alpha (q - phi_m))``
+(``vlo_m < 0``), so that braking at ``alpha`` brings the speed back to
+``|vlo_m|`` as the joint reaches the box: position and velocity re-enter
+together (the mirror for the low side).
+
+Model use. ``M(q)`` is allowed by Assumption 3 of [1]. **Gravity ``G(q)``
+from the model is a design choice of the recovery law only** (the paper's
+law does not use it): a fallen arm is back inside in about a second with it;
+without it the bounded torque fights an uncompensated load of up to
+``(p4 + p5) g`` (23 N m on joint 1 of the paper's arm, lc = 0.5 m). ``C`` is
+not used (the velocity loop dominates it at recovery speeds).
+
+Never pushes a joint further out. The torque is ``G + s M a*`` with one
+``s >= 0`` for all joints (scaling, not clipping per joint), so the
+*commanded acceleration* ``M^-1 (tau - G) = s a*`` has the sign of ``a*``
+joint by joint. For a joint outside (or at) its velocity bound,
+``q' > vhi >= v_hi >= v*``, so ``a* < 0`` (mirror below; the one exception
+by design: a joint outside its position box *coming back* inside the
+braking curve may exceed its velocity bound on the inward side, and is
+braked to it as it re-enters). For a joint
+outside its position box that is not already coming back (``q > phi_m``,
+``q' >= 0``): ``v* < 0 <= q'`` so ``a* < 0``. ``s > 0`` whenever gravity
+is inside the limits with room (``|G_i| < L_i``); then the commanded
+acceleration points inward. The acceleration the arm gets is ``s a* +
+M^-1 (d - C q')``: inward as well as long as the torque left after ``G``
+(``L_i - |G_i|``) covers the disturbance bound and ``C q'``, which is the
+assumption under which any bounded-torque recovery works (the tests check
+the commanded acceleration's sign per joint, and the plant's return).
+
+Bound the torque allows. With ``L`` the limit and ``g_max`` the largest
+gravity load, the joint can decelerate at about ``(L - g_max - |d|) /
+M_ii``: for the paper's arm (lc = 0.5) joint 1 ``(60 - 23 - 1) / 3.15 ~ 11
+rad/s^2``; that is the default ``alpha`` scale (``alpha = 8`` leaves room
+for coupling). A joint at speed ``v`` and distance ``x`` outside needs
+about ``v / alpha + x / v_ret + v_ret / (2 alpha)`` to come back, with
+``v_ret`` the return speed of the braking curve (``supervised.py`` reports
+the measured times).
+
+References
+----------
+[1] Lou, Wen, Shavetov, Mathematics 13(15) 2336, 2025, eqs. 3, 7; Assumption 3.
+[2] M. Takegaki, S. Arimoto, "A new feedback method for dynamic control of
+    manipulators", J. Dyn. Sys. Meas. Control 103(2), 1981.
+[3] R. Kelly, "PD control with desired gravity compensation of robotic
+    manipulators: a review", Int. J. Robotics Research 16(5), 1997.
+[4] A. Zavala-Rio, V. Santibanez, "A natural saturating extension of the PD-
+    with-desired-gravity-compensation control of robot manipulators with
+    bounded inputs", IEEE Trans. Robotics 23(2), 2007.
+[5] A. Del Prete, "Joint position and velocity bounds in discrete-time
+    acceleration/torque control of robot manipulators", IEEE RA-L 3(1), 2018.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from arm_scenario import model as _model
+
+__all__ = ["RecoveryGains", "RecoveryOutput", "shrunk_bounds", "recovery_torque", "torque_scale"]
+
+
+@dataclass(frozen=True)
+class RecoveryGains:
+    """Parameters of the recovery law (module doc).
+
+    Attributes
+    ----------
+    kp : float
+        Position-loop gain [1/s].
+    kv : float
+        Velocity-loop gain [1/s].
+    alpha : float
+        Deceleration of the braking curve [rad/s^2] (keep it below what
+        the torque left after gravity gives, module doc).
+    margin : float
+        Shrink of every bound toward its centre, as a fraction of its width
+        (the box the law aims into; > the supervisor's hand-over margin).
+    """
+
+    kp: float = 4.0
+    kv: float = 30.0
+    alpha: float = 8.0
+    margin: float = 0.1
+
+    def __post_init__(self):
+        for name in ("kp", "kv", "alpha"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v > 0):
+                raise ValueError(f"recovery.{name}: must be a positive number, got {v!r}")
+        if not (0.0 <= self.margin < 0.5):
+            raise ValueError(f"recovery.margin: must be in [0, 0.5), got {self.margin!r}")
+
+
+@dataclass
+class RecoveryOutput:
+    """One evaluation: ``tau`` (the torque), ``v_star`` (velocity set-point), ``a_star`` (the
+    acceleration the velocity loop asks for), ``a_cmd = scale * a_star`` (what the torque
+    commands after gravity), ``scale`` (``(...,)``), ``target`` (the clipped reference). Arrays ``(..., n)``."""
+
+    tau: np.ndarray
+    v_star: np.ndarray
+    a_star: np.ndarray
+    a_cmd: np.ndarray
+    scale: np.ndarray
+    target: np.ndarray
+
+
+def shrunk_bounds(lo, hi, margin):
+    """``(lo + m w, hi - m w)`` with ``w = hi - lo`` (arrays ``(..., n)``)."""
+    lo = np.asarray(lo, dtype=float)
+    hi = np.asarray(hi, dtype=float)
+    w = hi - lo
+    return lo + margin * w, hi - margin * w
+
+
+def torque_scale(g, b, limit):
+    """Largest ``s`` in ``[0, 1]`` with ``|g_i + s b_i| <= L_i`` for every joint ``i`` (``(..., n)`` -> ``(...)``).
+
+    ``s = 0`` where gravity alone exceeds a limit (then the caller clips ``g``).
+    """
+    g = np.asarray(g, dtype=float)
+    b = np.asarray(b, dtype=float)
+    L = np.broadcast_to(np.asarray(limit, dtype=float), g.shape)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        room = np.where(b > 0, L - g, L + g)                       # torque left in the direction of b
+        s_i = np.where(np.abs(b) > 0, room / np.abs(b), np.inf)
+    s = np.min(s_i, axis=-1)
+    return np.clip(np.nan_to_num(s, nan=0.0, posinf=1.0), 0.0, 1.0)
+
+
+def recovery_torque(q, dq, sample, model, limit, gains: RecoveryGains = RecoveryGains(),
+                    mass_matrix=None, gravity=None) -> RecoveryOutput:
+    """The recovery torque at one state (module doc), batched over leading axes.
+
+    Parameters
+    ----------
+    q, dq : array_like ``(..., n)``
+        Measured positions [rad] and velocities [rad/s] (any values, finite).
+    sample : Sample or SampleRow-like
+        The time signals at ``t``: ``yd, yd_dot, pos_lo, pos_hi, pos_dlo, pos_dhi,
+        vel_lo, vel_hi`` (``(n,)`` or ``(..., n)``).
+    model : ArmModel
+        The controller's model (``M`` and ``G``, module doc).
+    limit : array_like ``(n,)``
+        Torque limit per joint [N m] (``|tau_i| <= limit_i`` always holds).
+    gains : RecoveryGains
+    mass_matrix, gravity : callable, optional
+        ``(model, q) -> (..., n, n)`` and ``(model, q) -> (..., n)``; default
+        :mod:`arm_scenario.model`'s.
+
+    Returns
+    -------
+    RecoveryOutput
+    """
+    mass_matrix = mass_matrix or _model.mass_matrix
+    gravity = gravity or _model.gravity
+    q = np.asarray(q, dtype=float)
+    dq = np.asarray(dq, dtype=float)
+    f = lambda name: np.asarray(getattr(sample, name), dtype=float)   # noqa: E731
+    m = gains.margin
+    plo, phi = shrunk_bounds(f("pos_lo"), f("pos_hi"), m)
+    vlo, vhi = shrunk_bounds(f("vel_lo"), f("vel_hi"), m)
+    yd, yd_dot = f("yd"), f("yd_dot")
+    dlo, dhi = f("pos_dlo"), f("pos_dhi")
+    target = np.clip(yd, plo, phi)
+    r_dot = np.where(yd > phi, dhi, np.where(yd < plo, dlo, yd_dot))
+    r_dot = np.clip(r_dot, vlo, vhi)
+    kp, kv, alpha = gains.kp, gains.kv, gains.alpha
+    v = r_dot - kp * (q - target)
+    above, below = q > phi, q < plo
+    v = np.where(above, np.minimum(v, -kp * (q - phi)), v)
+    v = np.where(below, np.maximum(v, kp * (plo - q)), v)
+    # braking curve (viability, [5]): inside the box toward a side, outside back in with the bound's speed
+    v_hi = np.where(above, 0.0, np.minimum(vhi, dhi + np.sqrt(2.0 * alpha * np.maximum(phi - q, 0.0))))
+    v_lo = np.where(below, 0.0, np.maximum(vlo, dlo - np.sqrt(2.0 * alpha * np.maximum(q - plo, 0.0))))
+    v_lo = np.where(above, -np.sqrt(np.minimum(vlo, 0.0) ** 2 + 2.0 * alpha * np.maximum(q - phi, 0.0)), v_lo)
+    v_hi = np.where(below, np.sqrt(np.maximum(vhi, 0.0) ** 2 + 2.0 * alpha * np.maximum(plo - q, 0.0)), v_hi)
+    # above: v_hi = 0 keeps v* <= v_fb < 0 (the clip below cannot raise it); below: v_lo = 0 mirrors it
+    v_star = np.minimum(np.maximum(v, v_lo), v_hi)
+    a_star = kv * (v_star - dq)
+    M = mass_matrix(model, q)
+    G = gravity(model, q)
+    b = np.einsum("...ij,...j->...i", M, a_star)
+    L = np.broadcast_to(np.asarray(limit, dtype=float), G.shape)
+    s = torque_scale(G, b, L)
+    tau = np.clip(G + s[..., None] * b, -L, L)
+    return RecoveryOutput(tau=tau, v_star=v_star, a_star=a_star, a_cmd=s[..., None] * a_star, scale=s,
+                          target=target)

@@ -1,0 +1,299 @@
+"""Supervisor between the paper's law and the wire: explicit modes, transitions with reasons, counters.
+
+Pure and ROS-free (next to ``loop.py``); any number of joints ``n`` and any
+leading batch shape (one run: shape ``()``; offline batches: ``(B,)``).
+
+Modes (:data:`MODES`, the number is what the diagnostics publish)::
+
+    0 waiting     no state yet                                   torque: none
+    1 tracking    the paper's law (eqs. 7-18 of [1])             inside its domain only
+    2 recovering  core.recovery (bounded PD+ with gravity)       until back inside with a margin
+    3 holding     recovery law on the clipped reference (budget  the law disengaged
+                  spent) or zero torque (state/bounds unusable)
+
+The law's domain (eq. 3 and Remark 10 of [1]): every position and velocity
+strictly inside its bounds -- here with a margin, as a fraction of each
+bound's width -- and a tracking funnel that can be met (``core.funnel``
+re-plans it at every engagement). Hysteresis: the law is left when a
+margin falls below ``exit_margin`` and engaged again only once every
+margin is at least ``enter_margin > exit_margin`` for ``dwell`` seconds.
+
+Transitions (:data:`REASONS`; each one is counted, kept as a
+:class:`Transition` with a text, and its code is in the step record)::
+
+    waiting    -> tracking    engaged            first state inside with enter_margin
+    waiting    -> recovering  start_outside      first state outside (or within enter_margin of a bound)
+    tracking   -> recovering  position_bound     a position margin < exit_margin
+    tracking   -> recovering  velocity_bound     a velocity margin < exit_margin
+    tracking   -> recovering  time_gap           no state for > gap_timeout and not inside with enter_margin
+    tracking   -> tracking    gap_reengaged      no state for > gap_timeout, inside: the law restarts
+    tracking   -> tracking    funnel_left        e1 on/outside the funnel in use: re-engaged, funnel re-planned
+    recovering -> tracking    back_inside        every margin >= enter_margin for dwell
+    recovering -> holding     recovery_budget    more than max_recoveries in recovery_window
+    holding    -> recovering  hold_released      hold_time over / state and bounds usable again
+    any        -> holding     nonfinite_state    q or q' not finite
+    any        -> holding     bounds_invalid     a bound not finite or lo >= hi
+
+``engage`` in the record marks the rows where the caller must start the
+law again (``init_state``) with a re-planned funnel.
+
+References
+----------
+[1] Lou, Wen, Shavetov, Mathematics 13(15) 2336, 2025, eq. 3, Remark 10.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from .core.funnel import mapped_error
+
+__all__ = ["MODES", "REASONS", "WAITING", "TRACKING", "RECOVERING", "HOLDING", "SupervisorConfig",
+           "Transition", "StepRecord", "Supervisor", "margins"]
+
+WAITING, TRACKING, RECOVERING, HOLDING = 0, 1, 2, 3
+#: Mode number -> name.
+MODES = {WAITING: "waiting", TRACKING: "tracking", RECOVERING: "recovering", HOLDING: "holding"}
+#: Reason code -> name (0: no transition this step).
+REASONS = {0: "none", 1: "engaged", 2: "start_outside", 3: "position_bound", 4: "velocity_bound",
+           5: "time_gap", 6: "gap_reengaged", 7: "funnel_left", 8: "back_inside", 9: "recovery_budget",
+           10: "hold_released", 11: "nonfinite_state", 12: "bounds_invalid"}
+_R = {name: code for code, name in REASONS.items()}
+
+
+@dataclass(frozen=True)
+class SupervisorConfig:
+    """Thresholds of the transitions (module doc); margins are fractions of a bound's width, times in s."""
+
+    exit_margin: float = 0.01
+    enter_margin: float = 0.05
+    dwell: float = 0.02
+    gap_timeout: float = 0.1
+    max_recoveries: int = 5
+    recovery_window: float = 10.0
+    hold_time: float = 1.0
+    check_funnel: bool = True
+
+    def __post_init__(self):
+        if not (0.0 <= self.exit_margin < self.enter_margin < 0.5):
+            raise ValueError(f"supervisor: need 0 <= exit_margin < enter_margin < 0.5, got "
+                             f"exit_margin={self.exit_margin!r}, enter_margin={self.enter_margin!r}")
+        for name in ("dwell", "gap_timeout", "recovery_window", "hold_time"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v >= 0):
+                raise ValueError(f"supervisor.{name}: must be a non-negative number, got {v!r}")
+        if int(self.max_recoveries) < 0:
+            raise ValueError(f"supervisor.max_recoveries: must be >= 0, got {self.max_recoveries!r}")
+
+
+@dataclass(frozen=True)
+class Transition:
+    """One mode change: time, batch index (``()`` for one run), from/to mode, reason code and text."""
+
+    t: float
+    index: tuple
+    src: int
+    dst: int
+    reason: int
+    detail: str
+
+    def __str__(self):
+        where = f" run {self.index}" if self.index else ""
+        return (f"t={self.t:.3f}{where}: {MODES[self.src]} -> {MODES[self.dst]} ({REASONS[self.reason]}: "
+                f"{self.detail})")
+
+
+@dataclass
+class StepRecord:
+    """What one :meth:`Supervisor.update` decided (arrays of the batch shape).
+
+    ``mode`` (number, :data:`MODES`), ``reason`` (code of this step's
+    transition, 0 none), ``engage`` (start the law again here),
+    ``pos_margin``, ``vel_margin`` (smallest margin over the joints, fraction of width).
+    """
+
+    mode: np.ndarray
+    reason: np.ndarray
+    engage: np.ndarray
+    pos_margin: np.ndarray
+    vel_margin: np.ndarray
+
+
+def margins(x, lo, hi):
+    """Per-joint margin ``min(x - lo, hi - x) / (hi - lo)`` (``(..., n)``; < 0 outside, nan if not finite)."""
+    x, lo, hi = (np.asarray(v, dtype=float) for v in (x, lo, hi))
+    with np.errstate(all="ignore"):
+        return np.minimum(x - lo, hi - x) / (hi - lo)
+
+
+def _f(sample, name):
+    return np.asarray(getattr(sample, name), dtype=float)
+
+
+class Supervisor:
+    """The mode machine (module doc) for runs of batch shape ``shape``.
+
+    ``update(t, q, dq, sample)`` once per state; ``sample`` carries the
+    bounds at ``t`` and the tracking funnel *in use* (``trk_lo``, ``trk_hi``).
+    Counters: :attr:`transitions` (per reason code), :attr:`recoveries`,
+    :attr:`engagements`, per-mode step counts and time; :attr:`events` keeps
+    the last ``keep_events`` transitions.
+    """
+
+    def __init__(self, config: SupervisorConfig = SupervisorConfig(), shape=(), keep_events: int = 1000):
+        self.config = config
+        self.shape = tuple(shape)
+        self.mode = np.full(self.shape, WAITING, dtype=np.int64)
+        self.t_last = np.full(self.shape, np.nan)
+        self.inside_since = np.full(self.shape, np.nan)   # first time of the current run of states inside
+        self.mode_since = np.full(self.shape, np.nan)
+        self.hold_cause = np.zeros(self.shape, dtype=np.int64)
+        self.recovery_times = [deque() for _ in range(int(np.prod(self.shape, dtype=int)))]
+        self.transitions = {code: 0 for code in REASONS if code}
+        self.recoveries = np.zeros(self.shape, dtype=np.int64)
+        self.engagements = np.zeros(self.shape, dtype=np.int64)
+        self.steps = {m: np.zeros(self.shape, dtype=np.int64) for m in MODES}
+        self.time = {m: np.zeros(self.shape) for m in MODES}
+        self.events = deque(maxlen=keep_events)
+
+    # ------------------------------------------------------------------ the transition function
+    def update(self, t, q, dq, sample, active=None) -> StepRecord:
+        """Decide the mode for the state ``(q, dq)`` at ``t`` (module doc); returns the :class:`StepRecord`.
+
+        ``active`` (batch shape, default all): the runs that got a state at ``t``;
+        the others are left as they are (an outage: no state, no decision).
+        """
+        cfg = self.config
+        act = np.ones(self.shape, dtype=bool) if active is None else np.broadcast_to(np.asarray(active, bool),
+                                                                                     self.shape)
+        t = float(t)
+        q = np.asarray(q, dtype=float)
+        dq = np.asarray(dq, dtype=float)
+        pl, ph, vl, vh = (_f(sample, k) for k in ("pos_lo", "pos_hi", "vel_lo", "vel_hi"))
+        finite = np.all(np.isfinite(q) & np.isfinite(dq), axis=-1)
+        valid = np.all(np.isfinite(pl) & np.isfinite(ph) & np.isfinite(vl) & np.isfinite(vh)
+                       & (pl < ph) & (vl < vh), axis=-1)
+        valid = np.broadcast_to(valid, self.shape)
+        mp = np.min(margins(q, pl, ph), axis=-1)
+        mv = np.min(margins(dq, vl, vh), axis=-1)
+        mp = np.where(finite & valid, mp, -np.inf)
+        mv = np.where(finite & valid, mv, -np.inf)
+        m_all = np.minimum(mp, mv)
+        inside_enter = m_all >= cfg.enter_margin
+        self.inside_since = np.where(act, np.where(inside_enter, np.where(np.isnan(self.inside_since), t,
+                                                                            self.inside_since), np.nan),
+                                     self.inside_since)
+        dwelt = inside_enter & (t - self.inside_since >= cfg.dwell - 1e-12)
+        gap = (t - self.t_last) > cfg.gap_timeout          # nan (first state) compares False
+
+        if cfg.check_funnel:
+            e1 = mapped_error(q, _f(sample, "yd"), pl, ph)
+            tl, th = _f(sample, "trk_lo"), _f(sample, "trk_hi")
+            funnel_out = np.any(~((e1 > tl) & (e1 < th)), axis=-1)
+        else:
+            funnel_out = np.zeros(self.shape, dtype=bool)
+
+        mode = self.mode
+        new = mode.copy()
+        reason = np.zeros(self.shape, dtype=np.int64)
+        engage = np.zeros(self.shape, dtype=bool)
+
+        def go(mask, dst, why, eng=False):
+            mask = mask & (reason == 0) & act
+            new[mask] = dst
+            reason[mask] = _R[why]
+            if eng:
+                engage[mask] = True
+
+        bad_state, bad_bounds = ~finite, ~valid
+        go(bad_state & (self.hold_cause != _R["nonfinite_state"]), HOLDING, "nonfinite_state")
+        go(bad_bounds & ~bad_state & (self.hold_cause != _R["bounds_invalid"]), HOLDING, "bounds_invalid")
+        usable = finite & valid
+        w = mode == WAITING
+        go(w & usable & inside_enter, TRACKING, "engaged", True)
+        go(w & usable, RECOVERING, "start_outside")
+        tr = (mode == TRACKING) & usable
+        go(tr & gap & inside_enter, TRACKING, "gap_reengaged", True)
+        go(tr & gap, RECOVERING, "time_gap")
+        go(tr & (mp < cfg.exit_margin), RECOVERING, "position_bound")
+        go(tr & (mv < cfg.exit_margin), RECOVERING, "velocity_bound")
+        go(tr & funnel_out, TRACKING, "funnel_left", True)
+        rc = (mode == RECOVERING) & usable & dwelt
+        if np.any(rc):
+            over = np.zeros(self.shape, dtype=bool)
+            for idx in zip(*np.nonzero(rc)) if self.shape else [()]:
+                times = self.recovery_times[self._flat(idx)]
+                while times and t - times[0] > cfg.recovery_window:
+                    times.popleft()
+                over[idx] = len(times) > cfg.max_recoveries
+            go(rc & over, HOLDING, "recovery_budget")
+            go(rc, TRACKING, "back_inside", True)
+        ho = (mode == HOLDING) & usable
+        released = np.where(self.hold_cause == _R["recovery_budget"],
+                            t - self.mode_since >= cfg.hold_time, True)
+        go(ho & released, RECOVERING, "hold_released")
+
+        changed = reason != 0
+        if np.any(changed):
+            self._record(t, mode, new, reason, q, dq, pl, ph, vl, vh, mp, mv)
+        # bookkeeping
+        dt_last = np.where(np.isnan(self.t_last) | ~act | gap, 0.0, t - self.t_last)   # an outage counts in no mode
+        for m in MODES:
+            # the time since the last state is counted in the mode that was in force over it
+            self.time[m] += np.where(mode == m, dt_last, 0.0)
+            self.steps[m] += (new == m) & act
+        self.mode_since = np.where(changed & (new != mode) | np.isnan(self.mode_since), t, self.mode_since)
+        self.hold_cause = np.where(new == HOLDING, np.where(changed, reason, self.hold_cause), 0)
+        self.mode = new
+        self.t_last = np.where(act, t, self.t_last)
+        return StepRecord(mode=new.copy(), reason=reason, engage=engage, pos_margin=mp, vel_margin=mv)
+
+    # ------------------------------------------------------------------ bookkeeping
+    def _flat(self, idx) -> int:
+        return int(np.ravel_multi_index(idx, self.shape)) if self.shape else 0
+
+    def _record(self, t, src, dst, reason, q, dq, pl, ph, vl, vh, mp, mv):
+        for idx in (zip(*np.nonzero(reason)) if self.shape else [()]):
+            code = int(reason[idx])
+            self.transitions[code] += 1
+            if dst[idx] == RECOVERING and src[idx] != RECOVERING:
+                self.recoveries[idx] += 1
+                self.recovery_times[self._flat(idx)].append(t)
+            if dst[idx] == TRACKING:
+                self.engagements[idx] += 1
+            self.events.append(Transition(t, tuple(int(i) for i in idx), int(src[idx]), int(dst[idx]), code,
+                                          _detail(code, idx, q, dq, pl, ph, vl, vh, mp, mv)))
+
+    def summary(self) -> dict:
+        """Run summary: steps and time per mode, transitions per reason, recoveries, engagements.
+
+        Totals over the batch (one run: its own numbers), JSON-ready.
+        """
+        return {
+            "modes": {MODES[m]: {"steps": int(np.sum(self.steps[m])), "time_s": float(np.sum(self.time[m]))}
+                      for m in MODES},
+            "transitions": {REASONS[c]: n for c, n in self.transitions.items() if n},
+            "recoveries": int(np.sum(self.recoveries)),
+            "engagements": int(np.sum(self.engagements)),
+            "mode": MODES[int(self.mode)] if not self.shape else None,
+        }
+
+
+def _detail(code, idx, q, dq, pl, ph, vl, vh, mp, mv) -> str:
+    """A short text for the log: which joint and bound, the value and the margin."""
+    pick = lambda a: np.broadcast_to(a, q.shape)[idx]     # noqa: E731
+    if code in (_R["position_bound"], _R["start_outside"], _R["time_gap"], _R["velocity_bound"]):
+        use_vel = code == _R["velocity_bound"] or (code != _R["position_bound"] and mv[idx] < mp[idx])
+        x, lo, hi = (pick(dq), pick(vl), pick(vh)) if use_vel else (pick(q), pick(pl), pick(ph))
+        j = int(np.argmin(margins(x, lo, hi)))
+        kind = "velocity" if use_vel else "position"
+        margin = float(mv[idx] if use_vel else mp[idx])
+        return f"joint {j + 1} {kind} {x[j]:.4g} in ({lo[j]:.4g}, {hi[j]:.4g}), margin {margin:.3g}"
+    if code in (_R["nonfinite_state"],):
+        return "q or dq not finite"
+    if code in (_R["bounds_invalid"],):
+        return "a bound is not finite or lo >= hi"
+    return f"margins: position {float(mp[idx]):.3g}, velocity {float(mv[idx]):.3g}"
