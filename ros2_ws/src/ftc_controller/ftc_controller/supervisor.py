@@ -28,9 +28,10 @@ Transitions (:data:`REASONS`; each one is counted, kept as a
     tracking   -> recovering  time_gap           no state for > gap_timeout and not inside with enter_margin
     tracking   -> tracking    gap_reengaged      no state for > gap_timeout, inside: the law restarts
     tracking   -> tracking    funnel_left        e1 on/outside the funnel in use: re-engaged, funnel re-planned
-    recovering -> tracking    back_inside        every margin >= enter_margin for dwell
+    recovering -> tracking    back_inside        every margin >= enter_margin for dwell, recovery settled
     recovering -> holding     recovery_budget    more than max_recoveries in recovery_window
-    holding    -> recovering  hold_released      hold_time over / state and bounds usable again
+    holding    -> recovering  hold_released      hold_time over (the budget starts again) / state and
+                                                 bounds usable again
     any        -> holding     nonfinite_state    q or q' not finite
     any        -> holding     bounds_invalid     a bound not finite or lo >= hi
 
@@ -70,7 +71,7 @@ class SupervisorConfig:
 
     exit_margin: float = 0.01
     enter_margin: float = 0.05
-    dwell: float = 0.02
+    dwell: float = 0.1
     gap_timeout: float = 0.1
     max_recoveries: int = 5
     recovery_window: float = 10.0
@@ -160,11 +161,13 @@ class Supervisor:
         self.events = deque(maxlen=keep_events)
 
     # ------------------------------------------------------------------ the transition function
-    def update(self, t, q, dq, sample, active=None) -> StepRecord:
+    def update(self, t, q, dq, sample, active=None, ready=None) -> StepRecord:
         """Decide the mode for the state ``(q, dq)`` at ``t`` (module doc); returns the :class:`StepRecord`.
 
         ``active`` (batch shape, default all): the runs that got a state at ``t``;
         the others are left as they are (an outage: no state, no decision).
+        ``ready`` (batch shape, default all): the recovery law has settled (the
+        caller's judgement, e.g. near its target); a hand-over needs it as well.
         """
         cfg = self.config
         act = np.ones(self.shape, dtype=bool) if active is None else np.broadcast_to(np.asarray(active, bool),
@@ -221,7 +224,9 @@ class Supervisor:
         go(tr & (mp < cfg.exit_margin), RECOVERING, "position_bound")
         go(tr & (mv < cfg.exit_margin), RECOVERING, "velocity_bound")
         go(tr & funnel_out, TRACKING, "funnel_left", True)
-        rc = (mode == RECOVERING) & usable & dwelt
+        settled = np.ones(self.shape, dtype=bool) if ready is None else np.broadcast_to(np.asarray(ready, bool),
+                                                                                        self.shape)
+        rc = (mode == RECOVERING) & usable & dwelt & settled
         if np.any(rc):
             over = np.zeros(self.shape, dtype=bool)
             for idx in zip(*np.nonzero(rc)) if self.shape else [()]:
@@ -235,6 +240,8 @@ class Supervisor:
         released = np.where(self.hold_cause == _R["recovery_budget"],
                             t - self.mode_since >= cfg.hold_time, True)
         go(ho & released, RECOVERING, "hold_released")
+        for idx in zip(*np.nonzero((reason == _R["hold_released"]).reshape(self.shape or (1,)))):
+            self.recovery_times[self._flat(idx if self.shape else ())].clear()   # a hold spends the budget
 
         changed = reason != 0
         if np.any(changed):

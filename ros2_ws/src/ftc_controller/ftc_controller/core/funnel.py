@@ -28,8 +28,13 @@ t0))`` with ``e_bar = |e0| (1 + rel_margin) + abs_margin`` on the side of
 ``e0`` (``abs_margin`` on the other); the smallest excess with
 ``hi(t) >= E(t)`` on the horizon is
 ``c_hi = max(0, e_bar - min_tau hi_cfg(t0 + tau) e^(lam tau))``.
-So ``c = 0`` (the configured funnel, unchanged) when it already contains a
-feasible envelope of ``e0``: the paper's start keeps the paper's funnel.
+:func:`plan_funnel` keeps the configured funnel (``c = 0``) where it already
+contains the envelope built with the full headroom (``kappa = 1``): the
+paper's start keeps the paper's funnel (``lam = 4.6, 9.2`` there, ``c = 0``).
+Elsewhere it uses ``kappa = 0.3`` and ``e_bar = 2 |e0| + 0.02`` (measured:
+with ``kappa = 0.8`` and ``e_bar = 1.1 |e0|`` the law, re-engaged near a
+position bound after an outage, left the re-planned funnel within 10 ms at
+its torque limits and cycled between tracking and recovery).
 
 References
 ----------
@@ -44,7 +49,7 @@ import numpy as np
 
 from arm_scenario.signals import SAMPLE_FIELDS, Sample, SampleRow
 
-__all__ = ["FunnelPlan", "mapped_error", "plan_funnel", "with_funnel", "configured"]
+__all__ = ["FunnelPlan", "mapped_error", "plan_funnel", "replan_funnel", "with_funnel", "configured"]
 
 _TRK = tuple(SAMPLE_FIELDS.index(f) for f in ("trk_lo", "trk_hi", "trk_dlo", "trk_dhi"))
 
@@ -101,8 +106,26 @@ def configured(shape, n) -> FunnelPlan:
 
 
 
-def plan_funnel(t0, q0, signals, *, vel_margin=0.05, kappa=0.8, rel_margin=0.1, abs_margin=0.02,
-                lam_max=20.0, lam_min=0.2, horizon=4.0, dt=2e-3) -> FunnelPlan:
+def plan_funnel(t0, q0, signals, *, check_kappa=1.0, check_margin=0.1, **options) -> FunnelPlan:
+    """The configured funnel where it can be met, a re-planned one elsewhere (per joint).
+
+    The configured funnel is kept (no excess) where :func:`replan_funnel` with the
+    full velocity headroom (``kappa = check_kappa``, ``rel_margin = check_margin``)
+    needs no excess: the funnel can be met. Elsewhere the funnel is
+    :func:`replan_funnel` with ``options`` (a conservative ``kappa``, ``e0`` in the
+    middle of its half of the funnel: the law is not driven at its torque limits
+    by the map of a barely containing funnel).
+    """
+    check = replan_funnel(t0, q0, signals, **{**options, "kappa": check_kappa, "rel_margin": check_margin})
+    plan = replan_funnel(t0, q0, signals, **options)
+    keep = ~check.replanned
+    z = np.zeros_like(plan.c_lo)
+    return FunnelPlan(t0=plan.t0, lam=np.where(keep, check.lam, plan.lam), c_lo=np.where(keep, z, plan.c_lo),
+                      c_hi=np.where(keep, z, plan.c_hi))
+
+
+def replan_funnel(t0, q0, signals, *, vel_margin=0.05, kappa=0.3, rel_margin=1.0, abs_margin=0.02,
+                  lam_max=20.0, lam_min=0.2, horizon=4.0, dt=2e-3) -> FunnelPlan:
     """Re-plan the tracking funnel at ``t0`` for the position ``q0`` (module doc).
 
     Parameters

@@ -108,12 +108,15 @@ class RecoveryGains:
     margin : float
         Shrink of every bound toward its centre, as a fraction of its width
         (the box the law aims into; > the supervisor's hand-over margin).
+    settle : float
+        ``settled`` tolerance (fraction of the widths): the hand-over waits for it.
     """
 
     kp: float = 4.0
     kv: float = 30.0
     alpha: float = 8.0
     margin: float = 0.1
+    settle: float = 0.05
 
     def __post_init__(self):
         for name in ("kp", "kv", "alpha"):
@@ -128,7 +131,9 @@ class RecoveryGains:
 class RecoveryOutput:
     """One evaluation: ``tau`` (the torque), ``v_star`` (velocity set-point), ``a_star`` (the
     acceleration the velocity loop asks for), ``a_cmd = scale * a_star`` (what the torque
-    commands after gravity), ``scale`` (``(...,)``), ``target`` (the clipped reference). Arrays ``(..., n)``."""
+    commands after gravity), ``scale`` (``(...,)``), ``target`` (the clipped reference),
+    ``settled`` (``(...,)``: every joint within ``settle`` of its target, as a fraction of the
+    position width, and within ``settle`` of the velocity width of ``v*``). Arrays ``(..., n)``."""
 
     tau: np.ndarray
     v_star: np.ndarray
@@ -136,6 +141,7 @@ class RecoveryOutput:
     a_cmd: np.ndarray
     scale: np.ndarray
     target: np.ndarray
+    settled: np.ndarray
 
 
 def shrunk_bounds(lo, hi, margin):
@@ -217,5 +223,7 @@ def recovery_torque(q, dq, sample, model, limit, gains: RecoveryGains = Recovery
     L = np.broadcast_to(np.asarray(limit, dtype=float), G.shape)
     s = torque_scale(G, b, L)
     tau = np.clip(G + s[..., None] * b, -L, L)
+    wp, wv = f("pos_hi") - f("pos_lo"), f("vel_hi") - f("vel_lo")
+    settled = np.all((np.abs(q - target) <= gains.settle * wp) & (np.abs(dq - v_star) <= gains.settle * wv), axis=-1)
     return RecoveryOutput(tau=tau, v_star=v_star, a_star=a_star, a_cmd=s[..., None] * a_star, scale=s,
-                          target=target)
+                          target=target, settled=settled)

@@ -13,7 +13,11 @@ Per control period ``dt`` and run (batched over ``B`` runs)::
 
 Estimates at a re-engagement (``estimates``): ``"restart"`` (``init_state``:
 ``W_hat = 0``, ``D_hat = 0``) or ``"keep"`` (the weights ``W_hat`` learned
-before are kept, the observer, filters and compensators restart).
+before are kept, the observer, filters and compensators restart) or ``"seed"`` (restart,
+with the observer started at ``D_hat(t0) = -M^-1 G(q0)``: the gravity the recovery law was
+compensating, so the hand-over is bumpless; the model's ``G`` enters only this initial value,
+the observer of eq. 6 then runs as printed). The first engagement from ``waiting`` always
+uses ``init_state`` as it is (the paper's start is unchanged).
 
 References
 ----------
@@ -34,12 +38,15 @@ from .law import init_state, make_config, step
 from .offline import plant_params, plant_period
 from .rbf import grid_layout
 from .recovery import RecoveryGains, recovery_torque
-from ..supervisor import HOLDING, RECOVERING, TRACKING, Supervisor, SupervisorConfig
+from arm_scenario.model import gravity, mass_matrix
+from ..supervisor import HOLDING, REASONS, RECOVERING, TRACKING, Supervisor, SupervisorConfig
+
+REASON_CODES = {name: code for code, name in REASONS.items()}
 
 __all__ = ["Faults", "SupervisedResult", "simulate_supervised", "ESTIMATES"]
 
 #: Policies for the law's estimates at a re-engagement.
-ESTIMATES = ("restart", "keep")
+ESTIMATES = ("restart", "keep", "seed")
 
 
 @dataclass
@@ -100,7 +107,7 @@ def _plan_rows(plan: FunnelPlan, rows, t, q, signals, options) -> tuple:
 def simulate_supervised(scenario, *, q0=None, dq0=None, batch: int | None = None, preset=None, law=None,
                         gains=None, options=None, lc=None, duration=None, faults: Faults | None = None,
                         torque_limit=None, supervisor: SupervisorConfig = SupervisorConfig(),
-                        recovery: RecoveryGains = RecoveryGains(), estimates: str = "restart",
+                        recovery: RecoveryGains = RecoveryGains(), estimates: str = "seed",
                         funnel: dict | None = None, substeps: int = 2, record=False,
                         inside_margin: float = 0.0) -> SupervisedResult:
     """Run ``B`` supervised runs of ``scenario`` offline (module doc).
@@ -169,6 +176,7 @@ def simulate_supervised(scenario, *, q0=None, dq0=None, batch: int | None = None
     plan = configured((B,), n)
     state = None
     last_tau = np.zeros((B, n))
+    settled = np.zeros(B, dtype=bool)      # the recovery law settled at the last step it ran
     replans = np.zeros(B, dtype=np.int64)
     iae = np.zeros(B)
     viol = {k: np.zeros(B, dtype=np.int64) for k in ("position", "velocity", "tracking")}
@@ -184,7 +192,7 @@ def simulate_supervised(scenario, *, q0=None, dq0=None, batch: int | None = None
             s_cfg = grid[k]
             running = ~((f_start <= t) & (t < f_end))
             s_use = with_funnel(s_cfg, t, plan)
-            rec = sup.update(t, q, dq, s_use, active=running)
+            rec = sup.update(t, q, dq, s_use, active=running, ready=settled)
             eng = rec.engage
             if np.any(eng):
                 rows = np.nonzero(eng)[0]
@@ -192,6 +200,12 @@ def simulate_supervised(scenario, *, q0=None, dq0=None, batch: int | None = None
                 replans[rows] += got
                 s_use = with_funnel(s_cfg, t, plan)
                 fresh = init_state(t, q, dq, config, sample=s_use)
+                reengaged = eng & (rec.reason != REASON_CODES["engaged"])
+                if estimates == "seed" and np.any(reengaged) and config.ftc:
+                    # D_hat = gamma (dq - xi) (eq. 6): xi = dq - D_hat0 / gamma
+                    d0 = -np.linalg.solve(mass_matrix(config.model, q), gravity(config.model, q)[..., None])[..., 0]
+                    xi_seed = dq - d0 / np.asarray(config.gains["gamma"], dtype=float)
+                    fresh.xi = np.where(reengaged[:, None], xi_seed, fresh.xi)
                 if state is None:
                     state = fresh
                 else:
@@ -210,6 +224,7 @@ def simulate_supervised(scenario, *, q0=None, dq0=None, batch: int | None = None
                 out = recovery_torque(q, dq, s_cfg, config.model, L, recovery)
                 ok = np.all(np.isfinite(q) & np.isfinite(dq), axis=-1)
                 tau = np.where((rec_rows & ok)[:, None], out.tau, tau)
+                settled = np.where(running, out.settled, settled)
             tau = np.clip(np.nan_to_num(tau), -L, L)
             held = ~running & (t < f_start + faults.hold)
             applied = np.where(running[:, None], tau, np.where(held[:, None], last_tau, 0.0))
