@@ -61,9 +61,13 @@ def test_recovery_from_far_outside_returns_strictly_inside_within_limits(scenari
         above_v, below_v = dq >= s.vel_hi, dq <= s.vel_lo
         above_p = (q >= s.pos_hi) & (dq >= 0)
         below_p = (q <= s.pos_lo) & (dq <= 0)
-        # the documented exception: outside the shrunk box and coming back along the braking curve
+        # the documented exception: outside the position box and coming back along the braking curve
         plo, phi = shrunk_bounds(s.pos_lo, s.pos_hi, gains.margin)
         pos_out = (q > phi) | (q < plo)
+        # between the bound and the box the velocity set-point stays inside the velocity bounds
+        band = ((q > phi) & (q < s.pos_hi)) | ((q < plo) & (q > s.pos_lo))
+        assert np.all((out.v_star[band] > s.vel_lo[np.nonzero(band)[1]])
+                      & (out.v_star[band] < s.vel_hi[np.nonzero(band)[1]]))
         assert np.all(out.a_cmd[above_p] < 0) and np.all(out.a_cmd[below_p] > 0)
         assert np.all(out.a_cmd[above_v & ~pos_out] < 0) and np.all(out.a_cmd[below_v & ~pos_out] > 0)
         # the velocity set-point of a joint outside its position bound points inward

@@ -22,17 +22,22 @@ acceleration -- with the velocity set-point limited by a braking curve
              max(v_fb,  kp (plo_m - q))   if q < plo_m   (below the box: strictly inward)
     v*     = clip(v*, v_lo, v_hi)                        braking curve, see below
     a*     = kv (v* - q')                                velocity loop
-    tau    = G(q) + s M(q) a*,  s = max{s in [0, 1]: |G_i + s (M a*)_i| <= L_i for all i}
+    a_b    = kv (clip(q', v_lo, v_hi) - q'),  a_r = a* - a_b     braking part first, then the rest
+    tau    = G(q) + s1 M(q) a_b + s2 M(q) a_r
+    s1     = max{s in [0, 1]: |G_i + s (M a_b)_i| <= L_i for all i}, s2 likewise on what is left
 
 Braking curve (viability, [5]; ``alpha`` the deceleration reserved per joint):
 inside the box the velocity toward a side is limited to what can be braked
 to the side's own rate over the distance left,
 ``v_hi = min(vhi_m, phi_m' + sqrt(2 alpha (phi_m - q)))`` (and the mirror
 for ``v_lo``); outside the box on the high side the joint may come back
-faster than the velocity bound, ``v_lo = -sqrt(vlo_m^2 + 2 alpha (q - phi_m))``
-(``vlo_m < 0``), so that braking at ``alpha`` brings the speed back to
-``|vlo_m|`` as the joint reaches the box: position and velocity re-enter
-together (the mirror for the low side).
+faster than the velocity bound, ``v_lo = -sqrt(vlo_m^2 + 2 alpha (q - hi)^+)``
+(``vlo_m < 0``; ``hi`` the true bound), so that braking at ``alpha`` brings
+the speed back to ``|vlo_m|`` as the joint re-enters its bound: position and
+velocity re-enter together; between the true bound and the box the
+velocity stays inside its (shrunk) bounds (the mirror for the low side).
+Measured: with the extension measured from the box instead, starts inside
+the bounds but within the box margin crossed a velocity bound.
 
 Model use. ``M(q)`` is allowed by Assumption 3 of [1]. **Gravity ``G(q)``
 from the model is a design choice of the recovery law only** (the paper's
@@ -41,18 +46,22 @@ without it the bounded torque fights an uncompensated load of up to
 ``(p4 + p5) g`` (23 N m on joint 1 of the paper's arm, lc = 0.5 m). ``C`` is
 not used (the velocity loop dominates it at recovery speeds).
 
-Never pushes a joint further out. The torque is ``G + s M a*`` with one
-``s >= 0`` for all joints (scaling, not clipping per joint), so the
-*commanded acceleration* ``M^-1 (tau - G) = s a*`` has the sign of ``a*``
-joint by joint. For a joint outside (or at) its velocity bound,
+Never pushes a joint further out. The torque is ``G + s1 M a_b + s2 M a_r``
+with scales ``s1, s2 >= 0`` common to all joints (scaling, not clipping per
+joint), and ``a_b``, ``a_r`` have the sign of ``a*`` joint by joint (``v*``
+and ``clip(q')`` both lie in ``[v_lo, v_hi]``), so the *commanded
+acceleration* ``M^-1 (tau - G) = s1 a_b + s2 a_r`` has the sign of ``a*``
+joint by joint (measured: one common scale on ``a*`` let a joint far from
+its bound take the torque that a joint 1 mrad from its bound needed to
+brake, and the latter crossed). For a joint outside (or at) its velocity bound,
 ``q' > vhi >= v_hi >= v*``, so ``a* < 0`` (mirror below; the one exception
-by design: a joint outside its position box *coming back* inside the
+by design: a joint outside its position *bound* coming back inside the
 braking curve may exceed its velocity bound on the inward side, and is
 braked to it as it re-enters). For a joint
 outside its position box that is not already coming back (``q > phi_m``,
-``q' >= 0``): ``v* < 0 <= q'`` so ``a* < 0``. ``s > 0`` whenever gravity
+``q' >= 0``): ``v* < 0 <= q'`` so ``a* < 0``. ``s1 > 0`` whenever gravity
 is inside the limits with room (``|G_i| < L_i``); then the commanded
-acceleration points inward. The acceleration the arm gets is ``s a* +
+acceleration points inward. The acceleration the arm gets is ``s1 a_b + s2 a_r +
 M^-1 (d - C q')``: inward as well as long as the torque left after ``G``
 (``L_i - |G_i|``) covers the disturbance bound and ``C q'``, which is the
 assumption under which any bounded-torque recovery works (the tests check
@@ -113,7 +122,7 @@ class RecoveryGains:
     """
 
     kp: float = 4.0
-    kv: float = 30.0
+    kv: float = 100.0
     alpha: float = 8.0
     margin: float = 0.1
     settle: float = 0.05
@@ -130,8 +139,8 @@ class RecoveryGains:
 @dataclass
 class RecoveryOutput:
     """One evaluation: ``tau`` (the torque), ``v_star`` (velocity set-point), ``a_star`` (the
-    acceleration the velocity loop asks for), ``a_cmd = scale * a_star`` (what the torque
-    commands after gravity), ``scale`` (``(...,)``), ``target`` (the clipped reference),
+    acceleration the velocity loop asks for), ``a_cmd`` (what the torque commands after
+    gravity, ``s1 a_b + s2 a_r``), ``scale`` (``(...,)``: the smaller of ``s1, s2``), ``target`` (the clipped reference),
     ``settled`` (``(...,)``: every joint within ``settle`` of its target, as a fraction of the
     position width, and within ``settle`` of the velocity width of ``v*``). Arrays ``(..., n)``."""
 
@@ -197,7 +206,8 @@ def recovery_torque(q, dq, sample, model, limit, gains: RecoveryGains = Recovery
     dq = np.asarray(dq, dtype=float)
     f = lambda name: np.asarray(getattr(sample, name), dtype=float)   # noqa: E731
     m = gains.margin
-    plo, phi = shrunk_bounds(f("pos_lo"), f("pos_hi"), m)
+    pos_lo, pos_hi = f("pos_lo"), f("pos_hi")
+    plo, phi = shrunk_bounds(pos_lo, pos_hi, m)
     vlo, vhi = shrunk_bounds(f("vel_lo"), f("vel_hi"), m)
     yd, yd_dot = f("yd"), f("yd_dot")
     dlo, dhi = f("pos_dlo"), f("pos_dhi")
@@ -212,18 +222,25 @@ def recovery_torque(q, dq, sample, model, limit, gains: RecoveryGains = Recovery
     # braking curve (viability, [5]): inside the box toward a side, outside back in with the bound's speed
     v_hi = np.where(above, 0.0, np.minimum(vhi, dhi + np.sqrt(2.0 * alpha * np.maximum(phi - q, 0.0))))
     v_lo = np.where(below, 0.0, np.maximum(vlo, dlo - np.sqrt(2.0 * alpha * np.maximum(q - plo, 0.0))))
-    v_lo = np.where(above, -np.sqrt(np.minimum(vlo, 0.0) ** 2 + 2.0 * alpha * np.maximum(q - phi, 0.0)), v_lo)
-    v_hi = np.where(below, np.sqrt(np.maximum(vhi, 0.0) ** 2 + 2.0 * alpha * np.maximum(plo - q, 0.0)), v_hi)
+    v_lo = np.where(above, -np.sqrt(np.minimum(vlo, 0.0) ** 2 + 2.0 * alpha * np.maximum(q - pos_hi, 0.0)), v_lo)
+    v_hi = np.where(below, np.sqrt(np.maximum(vhi, 0.0) ** 2 + 2.0 * alpha * np.maximum(pos_lo - q, 0.0)), v_hi)
     # above: v_hi = 0 keeps v* <= v_fb < 0 (the clip below cannot raise it); below: v_lo = 0 mirrors it
     v_star = np.minimum(np.maximum(v, v_lo), v_hi)
     a_star = kv * (v_star - dq)
+    # priority: first the braking of velocities beyond the braking curve, then the rest
+    a_brake = kv * (np.minimum(np.maximum(dq, v_lo), v_hi) - dq)
+    a_rest = a_star - a_brake
     M = mass_matrix(model, q)
     G = gravity(model, q)
-    b = np.einsum("...ij,...j->...i", M, a_star)
     L = np.broadcast_to(np.asarray(limit, dtype=float), G.shape)
-    s = torque_scale(G, b, L)
-    tau = np.clip(G + s[..., None] * b, -L, L)
+    b1 = np.einsum("...ij,...j->...i", M, a_brake)
+    s1 = torque_scale(G, b1, L)
+    g1 = G + s1[..., None] * b1
+    b2 = np.einsum("...ij,...j->...i", M, a_rest)
+    s2 = torque_scale(g1, b2, L)
+    tau = np.clip(g1 + s2[..., None] * b2, -L, L)
+    a_cmd = s1[..., None] * a_brake + s2[..., None] * a_rest
     wp, wv = f("pos_hi") - f("pos_lo"), f("vel_hi") - f("vel_lo")
     settled = np.all((np.abs(q - target) <= gains.settle * wp) & (np.abs(dq - v_star) <= gains.settle * wv), axis=-1)
-    return RecoveryOutput(tau=tau, v_star=v_star, a_star=a_star, a_cmd=s[..., None] * a_star, scale=s,
+    return RecoveryOutput(tau=tau, v_star=v_star, a_star=a_star, a_cmd=a_cmd, scale=np.minimum(s1, s2),
                           target=target, settled=settled)
