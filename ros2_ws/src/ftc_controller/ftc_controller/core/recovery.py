@@ -98,7 +98,7 @@ import numpy as np
 
 from arm_scenario import model as _model
 
-__all__ = ["RecoveryGains", "RecoveryOutput", "shrunk_bounds", "recovery_torque", "torque_scale"]
+__all__ = ["RecoveryGains", "RecoveryOutput", "shrunk_bounds", "recovery_torque", "torque_scale", "braking_decel"]
 
 
 @dataclass(frozen=True)
@@ -111,9 +111,10 @@ class RecoveryGains:
         Position-loop gain [1/s].
     kv : float
         Velocity-loop gain [1/s].
-    alpha : float
-        Deceleration of the braking curve [rad/s^2] (keep it below what
-        the torque left after gravity gives, module doc).
+    alpha : float or tuple of float
+        Deceleration of the braking curve [rad/s^2], one for all joints or
+        one per joint (keep it below what the torque left after gravity
+        gives, module doc).
     margin : float
         Shrink of every bound toward its centre, as a fraction of its width
         (the box the law aims into; > the supervisor's hand-over margin).
@@ -129,9 +130,10 @@ class RecoveryGains:
 
     def __post_init__(self):
         for name in ("kp", "kv", "alpha"):
-            v = getattr(self, name)
-            if not (np.isfinite(v) and v > 0):
-                raise ValueError(f"recovery.{name}: must be a positive number, got {v!r}")
+            v = np.asarray(getattr(self, name), dtype=float)
+            if v.ndim > 1 or not np.all(np.isfinite(v) & (v > 0)):
+                raise ValueError(f"recovery.{name}: must be a positive number (alpha: or one per joint), "
+                                 f"got {getattr(self, name)!r}")
         if not (0.0 <= self.margin < 0.5):
             raise ValueError(f"recovery.margin: must be in [0, 0.5), got {self.margin!r}")
 
@@ -214,7 +216,7 @@ def recovery_torque(q, dq, sample, model, limit, gains: RecoveryGains = Recovery
     target = np.clip(yd, plo, phi)
     r_dot = np.where(yd > phi, dhi, np.where(yd < plo, dlo, yd_dot))
     r_dot = np.clip(r_dot, vlo, vhi)
-    kp, kv, alpha = gains.kp, gains.kv, gains.alpha
+    kp, kv, alpha = gains.kp, gains.kv, np.asarray(gains.alpha, dtype=float)
     v = r_dot - kp * (q - target)
     above, below = q > phi, q < plo
     v = np.where(above, np.minimum(v, -kp * (q - phi)), v)
@@ -244,3 +246,24 @@ def recovery_torque(q, dq, sample, model, limit, gains: RecoveryGains = Recovery
     settled = np.all((np.abs(q - target) <= gains.settle * wp) & (np.abs(dq - v_star) <= gains.settle * wv), axis=-1)
     return RecoveryOutput(tau=tau, v_star=v_star, a_star=a_star, a_cmd=a_cmd, scale=np.minimum(s1, s2),
                           target=target, settled=settled)
+
+
+def braking_decel(model, limit, d_max=0.0, kappa=0.7, samples=4096, seed=0, mass_matrix=None, gravity=None):
+    """Per-joint deceleration the torque limit leaves after gravity: the braking curve's ``alpha``.
+
+    Joint ``i`` braking alone at ``a`` needs the torque column ``M[:, i] a`` on
+    top of ``G``, so ``a_i <= min_j (L_j - |G_j| - d_j) / |M_ji|``, taken at
+    the worst ``q`` over ``samples`` positions in ``[-pi, pi]^n``; ``kappa``
+    keeps room for the other joints and the Coriolis terms. The paper's arm
+    (lc = 0.5, [60, 30] N m, ``|d| <= 0.86``) gives about ``(8.0, 31)`` rad/s^2.
+    """
+    mass_matrix = mass_matrix or _model.mass_matrix
+    gravity = gravity or _model.gravity
+    L = np.asarray(limit, dtype=float)
+    n = L.shape[-1]
+    q = np.random.default_rng(seed).uniform(-np.pi, np.pi, (samples, n))
+    room = L - np.max(np.abs(gravity(model, q)), axis=0) - np.broadcast_to(np.asarray(d_max, float), (n,))
+    M = np.max(np.abs(mass_matrix(model, q)), axis=0)                       # (n, n): worst |M_ji|
+    with np.errstate(divide="ignore"):
+        per = np.where(M > 0, room[:, None] / M, np.inf)                    # [j, i]
+    return kappa * np.maximum(np.min(per, axis=0), 0.0)

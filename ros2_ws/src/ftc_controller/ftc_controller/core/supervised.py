@@ -37,7 +37,7 @@ from .funnel import FunnelPlan, configured, mapped_error, plan_funnel, with_funn
 from .law import init_state, make_config, step
 from .offline import plant_params, plant_period
 from .rbf import grid_layout
-from .recovery import RecoveryGains, recovery_torque
+from .recovery import RecoveryGains, braking_decel, recovery_torque
 from arm_scenario.model import gravity, mass_matrix
 from ..supervisor import HOLDING, REASONS, RECOVERING, TRACKING, Supervisor, SupervisorConfig
 
@@ -107,7 +107,7 @@ def _plan_rows(plan: FunnelPlan, rows, t, q, signals, options) -> tuple:
 def simulate_supervised(scenario, *, q0=None, dq0=None, batch: int | None = None, preset=None, law=None,
                         gains=None, options=None, lc=None, duration=None, faults: Faults | None = None,
                         torque_limit=None, supervisor: SupervisorConfig = SupervisorConfig(),
-                        recovery: RecoveryGains = RecoveryGains(), estimates: str = "seed",
+                        recovery: RecoveryGains | None = None, estimates: str = "seed",
                         funnel: dict | None = None, substeps: int = 2, record=False,
                         inside_margin: float = 0.0) -> SupervisedResult:
     """Run ``B`` supervised runs of ``scenario`` offline (module doc).
@@ -120,6 +120,9 @@ def simulate_supervised(scenario, *, q0=None, dq0=None, batch: int | None = None
         ``B`` (default from ``q0``/``dq0``, else 1).
     faults : Faults, optional
         Controller outages.
+    recovery : RecoveryGains, optional
+        Default: ``alpha`` per joint from :func:`core.recovery.braking_decel` (the scenario's
+        disturbance bound over ten periods of ``2 pi``).
     torque_limit : array_like ``(n,)``
         Actuator limit [N m] (default: the preset's ``tau_limit`` if finite, else [60, 30]).
     estimates : {"restart", "keep"}
@@ -165,6 +168,10 @@ def simulate_supervised(scenario, *, q0=None, dq0=None, batch: int | None = None
     f_len = np.broadcast_to(np.asarray(faults.length, dtype=float), (B,))
     f_end = f_start + f_len
     funnel = dict(funnel or {})
+    if recovery is None:
+        # the braking curve from the torque the limits leave after gravity and the disturbance bound
+        d_max = np.max(np.abs(scenario.disturbance.value(np.linspace(0.0, 2.0 * np.pi * 10.0, 4001))), axis=0)
+        recovery = RecoveryGains(alpha=tuple(float(a) for a in braking_decel(model, L, d_max)))
 
     P = plant_params(model)
     h = dt / substeps
