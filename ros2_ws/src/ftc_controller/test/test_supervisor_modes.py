@@ -144,3 +144,16 @@ def test_config_checked():
     with pytest.raises(ValueError, match="enter_margin"):
         SupervisorConfig(exit_margin=0.1, enter_margin=0.05)
     assert set(MODES) == {0, 1, 2, 3}
+
+
+def test_supervisor_and_its_core_modules_import_no_ros():
+    import subprocess
+    import sys
+    mods = ("ftc_controller.supervisor", "ftc_controller.core.recovery", "ftc_controller.core.funnel",
+            "ftc_controller.core.supervised")
+    code = ("import sys, importlib\n"
+            f"for m in {mods!r}: importlib.import_module(m)\n"
+            "print(sorted(n for n in sys.modules if n.split('.')[0] in ('rclpy', 'pybullet', 'rclpy_message')))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "[]"
