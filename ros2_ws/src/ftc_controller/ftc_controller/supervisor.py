@@ -15,7 +15,9 @@ The law's domain (eq. 3 and Remark 10 of [1]): every position and velocity
 strictly inside its bounds -- here with a margin, as a fraction of each
 bound's width -- and a tracking funnel that can be met (``core.funnel``
 re-plans it at every engagement). Hysteresis: the law is left when a
-margin falls below ``exit_margin`` and engaged again only once every
+margin falls below ``exit_margin`` -- now, or ``lookahead`` states on at
+the trend of the last two states (measured: the law, driven to a velocity
+bound, crossed the 1 % band within one 1 ms step) -- and engaged again only once every
 margin is at least ``enter_margin > exit_margin`` for ``dwell`` seconds.
 
 Transitions (:data:`REASONS`; each one is counted, kept as a
@@ -23,8 +25,8 @@ Transitions (:data:`REASONS`; each one is counted, kept as a
 
     waiting    -> tracking    engaged            first state inside with enter_margin
     waiting    -> recovering  start_outside      first state outside (or within enter_margin of a bound)
-    tracking   -> recovering  position_bound     a position margin < exit_margin
-    tracking   -> recovering  velocity_bound     a velocity margin < exit_margin
+    tracking   -> recovering  position_bound     a position margin < exit_margin (now or lookahead states on)
+    tracking   -> recovering  velocity_bound     a velocity margin < exit_margin (now or lookahead states on)
     tracking   -> recovering  time_gap           no state for > gap_timeout and not inside with enter_margin
     tracking   -> tracking    gap_reengaged      no state for > gap_timeout, inside: the law restarts
     tracking   -> tracking    funnel_left        e1 on/outside the funnel in use: re-engaged, funnel re-planned
@@ -77,6 +79,7 @@ class SupervisorConfig:
     recovery_window: float = 10.0
     hold_time: float = 1.0
     check_funnel: bool = True
+    lookahead: float = 2.0
 
     def __post_init__(self):
         if not (0.0 <= self.exit_margin < self.enter_margin < 0.5):
@@ -149,6 +152,8 @@ class Supervisor:
         self.shape = tuple(shape)
         self.mode = np.full(self.shape, WAITING, dtype=np.int64)
         self.t_last = np.full(self.shape, np.nan)
+        self.q_last = np.full(self.shape + (1,), np.nan)
+        self.dq_last = np.full(self.shape + (1,), np.nan)
         self.inside_since = np.full(self.shape, np.nan)   # first time of the current run of states inside
         self.mode_since = np.full(self.shape, np.nan)
         self.hold_cause = np.zeros(self.shape, dtype=np.int64)
@@ -182,6 +187,13 @@ class Supervisor:
         valid = np.broadcast_to(valid, self.shape)
         mp = np.min(margins(q, pl, ph), axis=-1)
         mv = np.min(margins(dq, vl, vh), axis=-1)
+        # the margins ``lookahead`` states on, extrapolated from the last state (the law's trend)
+        k = cfg.lookahead
+        fresh = (np.isnan(self.t_last) | ((t - self.t_last) > cfg.gap_timeout))[..., None]
+        q_ahead = np.where(fresh, q, q + k * (q - self.q_last))
+        dq_ahead = np.where(fresh, dq, dq + k * (dq - self.dq_last))
+        mp_ahead = np.minimum(mp, np.min(margins(q_ahead, pl, ph), axis=-1))
+        mv_ahead = np.minimum(mv, np.min(margins(dq_ahead, vl, vh), axis=-1))
         mp = np.where(finite & valid, mp, -np.inf)
         mv = np.where(finite & valid, mv, -np.inf)
         m_all = np.minimum(mp, mv)
@@ -221,8 +233,8 @@ class Supervisor:
         tr = (mode == TRACKING) & usable
         go(tr & gap & inside_enter, TRACKING, "gap_reengaged", True)
         go(tr & gap, RECOVERING, "time_gap")
-        go(tr & (mp < cfg.exit_margin), RECOVERING, "position_bound")
-        go(tr & (mv < cfg.exit_margin), RECOVERING, "velocity_bound")
+        go(tr & (mp_ahead < cfg.exit_margin), RECOVERING, "position_bound")
+        go(tr & (mv_ahead < cfg.exit_margin), RECOVERING, "velocity_bound")
         go(tr & funnel_out, TRACKING, "funnel_left", True)
         settled = np.ones(self.shape, dtype=bool) if ready is None else np.broadcast_to(np.asarray(ready, bool),
                                                                                         self.shape)
@@ -256,6 +268,8 @@ class Supervisor:
         self.hold_cause = np.where(new == HOLDING, np.where(changed, reason, self.hold_cause), 0)
         self.mode = new
         self.t_last = np.where(act, t, self.t_last)
+        self.q_last = np.where(act[..., None], q, self.q_last)
+        self.dq_last = np.where(act[..., None], dq, self.dq_last)
         return StepRecord(mode=new.copy(), reason=reason, engage=engage, pos_margin=mp, vel_margin=mv)
 
     # ------------------------------------------------------------------ bookkeeping

@@ -89,3 +89,13 @@ def test_gains_checked():
         RecoveryGains(kp=0.0)
     with pytest.raises(ValueError, match="recovery.margin"):
         RecoveryGains(margin=0.6)
+
+
+def test_viability_of_a_start_near_a_bound(scenario):
+    from ftc_controller.core.recovery import braking_decel, viable
+    s = scenario.signals.sample(0.0)
+    cap = braking_decel(scenario.model, LIMIT, [0.86, 0.64], kappa=1.0)
+    assert cap[0] == pytest.approx(11.5, abs=0.5) and cap[1] > cap[0]
+    near = np.array([[s.pos_hi[0] - 0.001, 0.0], [s.pos_hi[0] - 0.2, 0.0], [s.pos_hi[0] - 0.001, 0.0]])
+    dq = np.array([[0.9, 0.0], [0.9, 0.0], [-0.3, 0.0]])
+    assert viable(near, dq, s, cap).tolist() == [False, True, True]

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from arm_scenario.scenario import load_scenario
+from ftc_controller.core.recovery import braking_decel, viable
 from ftc_controller.core.supervised import Faults, simulate_supervised
 
 SCENARIO = Path(__file__).resolve().parents[4] / "scenarios" / "paper.yaml"
@@ -51,10 +52,12 @@ def test_random_starts_inside_keep_position_and_velocity_bounds(sc):
     B = 48
     q0 = rng.uniform(s.pos_lo, s.pos_hi, (B, 2))
     dq0 = rng.uniform(s.vel_lo, s.vel_hi, (B, 2))
+    ok = viable(q0, dq0, s, braking_decel(sc.model, LIMIT, [0.86, 0.64], kappa=1.0))
+    assert np.sum(~ok) <= 2                     # a start the torque cannot keep in is rare
     r = simulate_supervised(sc, preset="robust_1khz", q0=q0, dq0=dq0, duration=3.0)
     m = r.metrics
-    assert int(np.sum(m["violations"]["position"])) == 0
-    assert int(np.sum(m["violations"]["velocity"])) == 0
+    assert int(np.sum(m["violations"]["position"][ok])) == 0
+    assert int(np.sum(m["violations"]["velocity"][ok])) == 0
     assert np.all(m["end_inside"]) and np.all(m["max_abs_tau"] <= LIMIT + 1e-9)
     assert int(np.sum(m["replans"] > 0)) > 0                      # some starts needed a re-planned funnel
 

@@ -20,7 +20,7 @@ def box(pos=(-1.0, 1.0), vel=(-2.0, 2.0), trk=(-10.0, 10.0), yd=0.0, n=2):
 
 
 CFG = SupervisorConfig(exit_margin=0.01, enter_margin=0.05, dwell=0.002, gap_timeout=0.1, max_recoveries=1,
-                       recovery_window=10.0, hold_time=0.5)
+                       recovery_window=10.0, hold_time=0.5, lookahead=0.0)
 
 
 def test_waiting_to_tracking_inside_and_counts():
@@ -157,3 +157,14 @@ def test_supervisor_and_its_core_modules_import_no_ros():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "[]"
+
+
+def test_lookahead_leaves_the_law_before_the_band_is_crossed():
+    cfg = SupervisorConfig(exit_margin=0.01, enter_margin=0.05, dwell=0.002, lookahead=2.0)
+    sup = Supervisor(cfg)
+    sup.update(0.0, [0.0, 0.0], [1.0, 0.0], box())               # velocity bounds (-2, 2): width 4
+    rec = sup.update(0.001, [0.0, 0.0], [1.2, 0.0], box())       # margin 0.2; two states on 1.6: 0.1
+    assert int(rec.mode) == TRACKING
+    rec = sup.update(0.002, [0.0, 0.0], [1.7, 0.0], box())       # margin 0.075; two states on 2.7: out
+    assert int(rec.mode) == RECOVERING and int(rec.reason) == R["velocity_bound"]
+    assert "margin 0.075" in sup.events[-1].detail

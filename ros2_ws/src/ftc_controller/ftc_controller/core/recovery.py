@@ -98,7 +98,7 @@ import numpy as np
 
 from arm_scenario import model as _model
 
-__all__ = ["RecoveryGains", "RecoveryOutput", "shrunk_bounds", "recovery_torque", "torque_scale", "braking_decel"]
+__all__ = ["RecoveryGains", "RecoveryOutput", "shrunk_bounds", "recovery_torque", "torque_scale", "braking_decel", "viable"]
 
 
 @dataclass(frozen=True)
@@ -222,11 +222,18 @@ def recovery_torque(q, dq, sample, model, limit, gains: RecoveryGains = Recovery
     v = np.where(above, np.minimum(v, -kp * (q - phi)), v)
     v = np.where(below, np.maximum(v, kp * (plo - q)), v)
     # braking curve (viability, [5]): inside the box toward a side, outside back in with the bound's speed
-    v_hi = np.where(above, 0.0, np.minimum(vhi, dhi + np.sqrt(2.0 * alpha * np.maximum(phi - q, 0.0))))
-    v_lo = np.where(below, 0.0, np.maximum(vlo, dlo - np.sqrt(2.0 * alpha * np.maximum(q - plo, 0.0))))
+    # outside the box: stop moving out (v_hi <= 0); near or past the true bound, also keep up with
+    # the bound's own rate along the braking curve
+    # (at alpha / 4 there: the first-order velocity loop lags a curve drawn at the full alpha;
+    # measured on starts 7 mm from a bound rising at 0.5 rad/s)
+    ab = 0.25 * alpha
+    v_hi = np.where(above, np.minimum(0.0, dhi + np.sqrt(2.0 * ab * np.maximum(pos_hi - q, 0.0))),
+                    np.minimum(vhi, dhi + np.sqrt(2.0 * alpha * np.maximum(phi - q, 0.0))))
+    v_lo = np.where(below, np.maximum(0.0, dlo - np.sqrt(2.0 * ab * np.maximum(q - pos_lo, 0.0))),
+                    np.maximum(vlo, dlo - np.sqrt(2.0 * alpha * np.maximum(q - plo, 0.0))))
     v_lo = np.where(above, -np.sqrt(np.minimum(vlo, 0.0) ** 2 + 2.0 * alpha * np.maximum(q - pos_hi, 0.0)), v_lo)
     v_hi = np.where(below, np.sqrt(np.maximum(vhi, 0.0) ** 2 + 2.0 * alpha * np.maximum(pos_lo - q, 0.0)), v_hi)
-    # above: v_hi = 0 keeps v* <= v_fb < 0 (the clip below cannot raise it); below: v_lo = 0 mirrors it
+    # above: v < 0 already, so the clip keeps v* < 0 whatever v_hi; below: mirrored
     v_star = np.minimum(np.maximum(v, v_lo), v_hi)
     a_star = kv * (v_star - dq)
     # priority: first the braking of velocities beyond the braking curve, then the rest
@@ -267,3 +274,21 @@ def braking_decel(model, limit, d_max=0.0, kappa=0.7, samples=4096, seed=0, mass
     with np.errstate(divide="ignore"):
         per = np.where(M > 0, room[:, None] / M, np.inf)                    # [j, i]
     return kappa * np.maximum(np.min(per, axis=0), 0.0)
+
+
+def viable(q, dq, sample, a_cap):
+    """Whether a state can still be kept inside its position bounds by braking at ``a_cap`` (``(..., n)`` -> ``(...)``).
+
+    Per joint and side, the velocity relative to the moving bound must be
+    brakeable over the distance left: ``hi - q > (q' - hi')^2 / (2 a_cap)`` when
+    ``q' > hi'`` (mirror below). A start that fails it crosses its bound
+    whatever the controller does, up to the coupling between the joints
+    (``a_cap``: :func:`braking_decel` with ``kappa = 1``, the physical room).
+    """
+    q, dq = np.asarray(q, dtype=float), np.asarray(dq, dtype=float)
+    f = lambda name: np.asarray(getattr(sample, name), dtype=float)   # noqa: E731
+    a = np.asarray(a_cap, dtype=float)
+    up = np.maximum(dq - f("pos_dhi"), 0.0)
+    down = np.maximum(f("pos_dlo") - dq, 0.0)
+    ok = (f("pos_hi") - q > up ** 2 / (2.0 * a)) & (q - f("pos_lo") > down ** 2 / (2.0 * a))
+    return np.all(ok, axis=-1)
