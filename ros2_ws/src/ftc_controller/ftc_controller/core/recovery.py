@@ -26,18 +26,19 @@ acceleration -- with the velocity set-point limited by a braking curve
     tau    = G(q) + s1 M(q) a_b + s2 M(q) a_r
     s1     = max{s in [0, 1]: |G_i + s (M a_b)_i| <= L_i for all i}, s2 likewise on what is left
 
-Braking curve (viability, [5]; ``alpha`` the deceleration reserved per joint):
-inside the box the velocity toward a side is limited to what can be braked
-to the side's own rate over the distance left,
-``v_hi = min(vhi_m, phi_m' + sqrt(2 alpha (phi_m - q)))`` (and the mirror
-for ``v_lo``); outside the box on the high side the joint may come back
-faster than the velocity bound, ``v_lo = -sqrt(vlo_m^2 + 2 alpha (q - hi)^+)``
-(``vlo_m < 0``; ``hi`` the true bound), so that braking at ``alpha`` brings
-the speed back to ``|vlo_m|`` as the joint re-enters its bound: position and
-velocity re-enter together; between the true bound and the box the
-velocity stays inside its (shrunk) bounds (the mirror for the low side).
-Measured: with the extension measured from the box instead, starts inside
-the bounds but within the box margin crossed a velocity bound.
+Braking curve (viability, [5]; ``alpha`` the deceleration reserved per joint,
+:func:`braking_decel`): inside the box the velocity toward a side is limited
+to what can be braked to the side's own rate over the distance left,
+``v_hi = min(vhi_m, phi_m' + sqrt(2 alpha (phi_m - q)))`` (mirror for
+``v_lo``). Above the box (``q > phi_m``): ``v_hi = min(0, hi' +
+sqrt(2 (alpha/4) (hi - q)^+))`` -- stop moving out, and keep up with a bound
+that comes down -- and ``v_lo = -sqrt(vlo_m^2 + 2 alpha (q - hi)^+)``: past
+the true bound ``hi`` the joint may come back faster than its velocity
+bound, braking to ``|vlo_m|`` as it re-enters, so position and velocity
+re-enter together; between ``hi`` and the box it stays inside its velocity
+bounds (mirror below the box). ``alpha / 4`` near a bound because the
+first-order velocity loop lags a curve drawn at the full ``alpha``
+(measured: starts 7 mm from a bound rising at 0.5 rad/s crossed it).
 
 Model use. ``M(q)`` is allowed by Assumption 3 of [1]. **Gravity ``G(q)``
 from the model is a design choice of the recovery law only** (the paper's
@@ -70,8 +71,8 @@ the commanded acceleration's sign per joint, and the plant's return).
 Bound the torque allows. With ``L`` the limit and ``g_max`` the largest
 gravity load, the joint can decelerate at about ``(L - g_max - |d|) /
 M_ii``: for the paper's arm (lc = 0.5) joint 1 ``(60 - 23 - 1) / 3.15 ~ 11
-rad/s^2``; that is the default ``alpha`` scale (``alpha = 8`` leaves room
-for coupling). A joint at speed ``v`` and distance ``x`` outside needs
+rad/s^2``; :func:`braking_decel` computes it per joint and keeps 0.7 of it
+(8.0, 31.6 rad/s^2 for the paper's arm) for the coupling. A joint at speed ``v`` and distance ``x`` outside needs
 about ``v / alpha + x / v_ret + v_ret / (2 alpha)`` to come back, with
 ``v_ret`` the return speed of the braking curve (``supervised.py`` reports
 the measured times).
