@@ -109,3 +109,31 @@ ftc_controller:
       I2: 0.0
       # gravity: the model of M(q) the law uses (Assumption 3) [m/s^2] (eqs. 1-2, section 4); -100.0 <= model.g <= 100.0; read-only
       g: 9.81
+    supervisor:
+      # the supervisor between the law and the wire (docs/supervisor.md): the paper's law only strictly inside its bounds with a funnel re-planned at every engagement (Remark 10), the recovery law outside; false: the law alone, as before issue 15
+      enabled: true
+      # the law is left when a position or velocity margin (fraction of the bound's width) falls below this, now or lookahead states on; 0.0 <= supervisor.exit_margin <= 0.5
+      exit_margin: 0.01
+      # the law is engaged again once every margin is at least this (fraction of the width) for dwell seconds; > exit_margin; 0.0 <= supervisor.enter_margin <= 0.5
+      enter_margin: 0.05
+      # time every margin must stay above enter_margin before the recovery law hands over [s]; 0.0 <= supervisor.dwell <= 60.0
+      dwell: 0.1
+      # a gap of the state stamps longer than this restarts the law (inside) or starts a recovery [s]; 0.0 < supervisor.gap_timeout <= 60.0
+      gap_timeout: 0.1
+      # more recoveries than this within recovery_window: holding (the recovery law on the clipped reference) for hold_time; 0 <= supervisor.max_recoveries <= 1000000
+      max_recoveries: 5
+      # window of the recovery budget [s]; 0.0 <= supervisor.recovery_window <= 3600.0
+      recovery_window: 10.0
+      # how long holding lasts once the recovery budget is spent [s]; 0.0 <= supervisor.hold_time <= 3600.0
+      hold_time: 1.0
+      # the margins are also checked this many states on, at the trend of the last two states; 0.0 <= supervisor.lookahead <= 100.0
+      lookahead: 2.0
+    recovery:
+      # position-loop gain of the recovery law (core.recovery: saturated PD+ with gravity compensation) [1/s]; 0.0 < recovery.kp <= 10000.0
+      kp: 4.0
+      # velocity-loop gain of the recovery law [1/s]; 0.0 < recovery.kv <= 100000.0
+      kv: 100.0
+      # the recovery law aims into the bounds shrunk by this fraction of their widths; 0.0 <= recovery.margin <= 0.49
+      margin: 0.1
+      # disturbance bound per joint the braking curve keeps torque for (core.recovery.braking_decel: alpha from the torque_limit left after gravity and d_max) [N m]; 0.0 <= recovery.d_max <= 10000.0
+      d_max: 1.0

@@ -52,8 +52,15 @@ import numpy as np
 
 from ftc_msgs_py.layouts import DIAGNOSTICS, FLAGS
 
+from arm_scenario.model import gravity, mass_matrix
+
+from .core.funnel import plan_funnel, with_funnel
 from .core.law import DIAG_JOINT_FIELDS, SAMPLE_FIELDS, init_state, step
+from .core.recovery import recovery_torque
 from .settings import Settings
+from .supervisor import REASONS, TRACKING, WAITING, Supervisor
+
+REASONS_BY_NAME = {name: code for code, name in REASONS.items()}
 
 __all__ = ["ControlLoop", "STEPPED", "NOT_ENGAGED", "DROPPED", "DROP_REASONS", "RESTART_JUMP_S"]
 
@@ -68,7 +75,9 @@ DROP_REASONS = ("missing_joint", "unknown_joint", "duplicated_joint", "wrong_len
 _F_ENGAGED = float(FLAGS["engaged"])
 _F_SATURATED = FLAGS["saturated"]
 _F_FLOORED = FLAGS["margin_floored"]
-_F_OUTSIDE = FLAGS["outside_bounds"]
+_F_OUTSIDE = float(FLAGS["outside_bounds"])
+_F_RECOVERING = float(FLAGS["recovering"])
+_ENGAGED = REASONS_BY_NAME["engaged"]
 
 #: A stamp more than this [s] before the last one, while engaged, is a restart of the
 #: source (a simulator reset goes back to t = 0), not a late or reordered message.
@@ -109,7 +118,8 @@ class ControlLoop:
             "received": 0, "stepped": 0, "dropped": {r: 0 for r in DROP_REASONS},
             "saturations": 0, "floors": 0, "violations": 0, "not_engaged": 0,
             "stale_events": 0, "engagements": 0, "rbf_resets": 0, "period_mismatch": 0,
-            "effort_ignored": 0, "restarts": 0,
+            "effort_ignored": 0, "restarts": 0, "transitions": 0, "recovery_steps": 0,
+            "funnel_replans": 0,
         }
         self.restart: tuple | None = None  # (last t, new t) of the latest restart, until read
         # (gap [s], t of the state that found it or None) of the latest stale episode, until read
@@ -131,6 +141,18 @@ class ControlLoop:
         self._sl_w = DIAGNOSTICS.slice("w_norm").start
         self._sl_us = DIAGNOSTICS.slice("compute_us").start
         self._sl_flags = DIAGNOSTICS.slice("flags").start
+        self._sl_q, self._sl_dq = DIAGNOSTICS.slice("q"), DIAGNOSTICS.slice("dq")
+        self._sl_mode = DIAGNOSTICS.slice("mode").start
+        self._sl_reason = DIAGNOSTICS.slice("reason").start
+        self._sl_use_lo, self._sl_use_hi = DIAGNOSTICS.slice("trk_use_lo"), DIAGNOSTICS.slice("trk_use_hi")
+        self._sl_trk_lo, self._sl_trk_hi = DIAGNOSTICS.slice("trk_lo"), DIAGNOSTICS.slice("trk_hi")
+        for k in ("mode", "reason", "trk_use_lo", "trk_use_hi"):
+            self.diag[DIAGNOSTICS.slice(k)] = np.nan         # without the supervisor they stay nan
+        self.supervisor: Supervisor | None = None   # created at the first supervised state
+        self.plan = None           # core.funnel.FunnelPlan in use (None: the configured funnel)
+        self._settled = False      # the recovery law settled at its last step (the hand-over waits)
+        self.transition = None     # the latest supervisor Transition, until read (the node logs it)
+        self.replanned: str | None = None   # the latest "funnel re-planned: ..." text, until read
         self._sample_slices = [(DIAGNOSTICS.slice(k), k) for k in
                                ("yd", "yd_dot", "pos_lo", "pos_hi", "vel_lo", "vel_hi",
                                 "trk_lo", "trk_hi")]
@@ -197,9 +219,12 @@ class ControlLoop:
         c["received"] += 1
         if not self.stale and self.last_wall is not None and now - self.last_wall > cfg.stale_timeout:
             self._go_stale(now - self.last_wall, t)
-        fresh = self.stale or self.state is None
+        # engaged: the law has a state, or the supervisor is past waiting (recovering has no law state)
+        engaged = self.state is not None or (self.supervisor is not None and self.supervisor.mode != WAITING
+                                             and cfg.supervisor is not None)
+        fresh = self.stale or not engaged
         last_t = self.last_t
-        if not self.stale and last_t is not None and self.state is not None:
+        if not self.stale and last_t is not None and engaged:
             if t < last_t:
                 if last_t - t <= RESTART_JUMP_S:
                     return self._drop("time_backwards")
@@ -221,6 +246,8 @@ class ControlLoop:
         q = q.tolist() if type(q) is not list else q
         dq = dq.tolist() if type(dq) is not list else dq
         outside = _outside(q, dq, sample, cfg.joints)
+        if cfg.supervisor is not None:
+            return self._supervised(t, q, dq, sample, fresh, outside, cfg, effort, started_ns)
         diag = self.diag
         if fresh:
             if outside is not None:
@@ -247,7 +274,107 @@ class ControlLoop:
         self.violation = outside
         if outside is not None:
             c["violations"] += 1
+        status = self._law_step(t, q, dq, sample, cfg, effort)
+        if status is STEPPED:
+            self._finish_step(started_ns)
+        return status
 
+    def _supervised(self, t, q, dq, sample, fresh, outside, cfg, effort, started_ns) -> str:
+        """One state under the supervisor (module doc): the law inside its domain, recovery outside."""
+        c = self.counters
+        sup = self.supervisor
+        if sup is None:
+            sup = self.supervisor = Supervisor(cfg.supervisor, keep_events=64)
+        elif sup.config is not cfg.supervisor:
+            sup.config = cfg.supervisor
+        if fresh:
+            sup.restart()                           # a stale gap or a restarted source: a time gap
+        plan = self.plan
+        use = sample if plan is None else with_funnel(sample, t, plan)
+        rec = sup.update(t, q, dq, use, ready=self._settled)
+        reason = rec.reason
+        law = cfg.law
+        if reason:
+            self.transition = sup.events[-1]
+            c["transitions"] += 1
+        self.violation = outside
+        if outside is not None:
+            c["violations"] += 1
+        if rec.engage or (rec.mode == TRACKING and self.state is None):
+            self._engage(t, q, dq, sample, cfg, reason)
+            plan = self.plan
+            use = sample if plan is None else with_funnel(sample, t, plan)
+        elif self.state is not None and cfg.rbf_key != self._state_rbf_key:
+            self.state = dataclasses.replace(self.state, W_hat=np.zeros((law.rbf.size, cfg.n)))
+            self._state_rbf_key = cfg.rbf_key
+            c["rbf_resets"] += 1
+        diag = self.diag
+        mode = rec.mode
+        if mode == TRACKING:
+            status = self._law_step(t, q, dq, use, cfg, effort)
+            if status is not STEPPED:
+                return status
+        else:
+            self.state = None
+            out = recovery_torque(q, dq, sample, law.model, cfg.torque_limit, cfg.recovery)
+            self._settled = out.settled
+            tau = out.tau if type(out.tau) is list else out.tau.tolist()
+            if not math.isfinite(sum(tau)):
+                return self._drop("nonfinite_torque")
+            c["recovery_steps"] += 1
+            diag.fill(np.nan)
+            diag[self._sl_t] = t
+            diag[self._sl_q] = q
+            diag[self._sl_dq] = dq
+            for sl, name in self._sample_slices:
+                diag[sl] = getattr(sample, name)
+            self.tau[:] = tau
+            diag[self._sl_tau] = tau
+            diag[self._sl_flags] = _F_RECOVERING + (_F_OUTSIDE if outside is not None else 0.0)
+        diag[self._sl_mode] = mode
+        diag[self._sl_reason] = reason
+        diag[self._sl_use_lo] = use.trk_lo
+        diag[self._sl_use_hi] = use.trk_hi
+        if plan is not None:                        # the configured funnel beside the one in use
+            diag[self._sl_trk_lo] = sample.trk_lo
+            diag[self._sl_trk_hi] = sample.trk_hi
+        self._finish_step(started_ns)
+        return STEPPED
+
+    def _engage(self, t, q, dq, sample, cfg, reason) -> None:
+        """Start the law at ``(t, q, dq)``: the funnel re-planned (Remark 10), the estimates restarted.
+
+        At a re-engagement the observer is seeded with the gravity the recovery law was
+        compensating, ``D_hat(t0) = -M^-1 G(q0)`` (``xi = q' - D_hat / gamma``, eq. 6; the
+        policy ``seed`` of docs/supervisor.md); the first engagement is ``init_state`` as is.
+        """
+        c = self.counters
+        law = cfg.law
+        plan = plan_funnel(t, q, law.signals)
+        self.plan = plan if np.any(plan.replanned) else None
+        use = sample
+        if self.plan is not None:
+            use = with_funnel(sample, t, self.plan)
+            c["funnel_replans"] += 1
+            self.replanned = (f"funnel re-planned: t={t:.3f} s, lam {np.round(plan.lam, 3).tolist()} 1/s, "
+                              f"excess lo {np.round(plan.c_lo, 4).tolist()}, hi {np.round(plan.c_hi, 4).tolist()} "
+                              f"(trk_lo {np.round(use.trk_lo, 4).tolist()}, trk_hi {np.round(use.trk_hi, 4).tolist()}"
+                              f" in use at t0)")
+        state = init_state(t, q, dq, law, use)
+        if reason != _ENGAGED and law.ftc:
+            qa = np.asarray(q, dtype=float)
+            d0 = -np.linalg.solve(mass_matrix(law.model, qa), gravity(law.model, qa))
+            state = dataclasses.replace(state, xi=np.asarray(dq, dtype=float) - d0 / np.asarray(law.gains["gamma"]))
+        self.state = state
+        self._state_rbf_key = cfg.rbf_key
+        self.outside = None
+        c["engagements"] += 1
+
+    def _law_step(self, t, q, dq, sample, cfg, effort, flags=_F_ENGAGED) -> str:
+        """One step of the paper's law from :attr:`state`: saturated torque and diagnostics."""
+        c = self.counters
+        law = cfg.law
+        diag = self.diag
         applied = None
         if effort is not None and law.options["applied_torque"]:
             applied = effort if type(effort) is list else list(effort)
@@ -267,7 +394,6 @@ class ControlLoop:
                 x, saturated = -lim, True
             tau.append(x)
         self.state = next_state
-        flags = _F_ENGAGED
         if saturated:
             c["saturations"] += 1
             flags += _F_SATURATED
@@ -281,11 +407,13 @@ class ControlLoop:
         diag[self._sl_tau] = tau
         diag[self._sl_w] = d["w_norm"]
         diag[self._sl_flags] = flags
-        c["stepped"] += 1
-        elapsed_us = (time.perf_counter_ns() - started_ns) * 1e-3
-        diag[self._sl_us] = elapsed_us
-        self.record_time(elapsed_us)
         return STEPPED
+
+    def _finish_step(self, started_ns: int) -> None:
+        self.counters["stepped"] += 1
+        elapsed_us = (time.perf_counter_ns() - started_ns) * 1e-3
+        self.diag[self._sl_us] = elapsed_us
+        self.record_time(elapsed_us)
 
     def _fill_law_diag(self, d: dict) -> None:
         """The law's per-joint fields into the diagnostics buffer.

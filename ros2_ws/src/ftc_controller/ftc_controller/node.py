@@ -55,7 +55,7 @@ from .joint_input import state_from_message
 from .loop import DROPPED, NOT_ENGAGED, STEPPED, ControlLoop
 from .param_events import ParameterAnnouncer
 from .reports import (classify_drop, final_summary, gap_text, params_changed_texts, state_reports,
-                      stats_document, stats_json)
+                      stats_document, stats_json, supervisor_reports)
 from .settings import Settings, build_settings
 from .sim_time import SimTimeSource
 
@@ -195,6 +195,9 @@ class ControllerNode(NodeApp):
         loop = self.loop
         if loop.gap is not None:
             self.log.warning(gap_text(loop))
+        if loop.transition is not None or loop.replanned is not None:
+            for text in supervisor_reports(loop):
+                self.log.warning(text)
         if status == STEPPED:
             self._send_cmd(self._cmd.wire())
             self._send_diag(self._diag.wire())

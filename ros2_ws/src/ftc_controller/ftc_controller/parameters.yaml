@@ -397,3 +397,90 @@ parameters:
     range: [-100.0, 100.0]
     read_only: true
     group: model
+  supervisor.enabled:
+    type: bool
+    default: true
+    description: "the supervisor between the law and the wire (docs/supervisor.md): the paper's law only strictly inside its bounds with a funnel re-planned at every engagement (Remark 10), the recovery law outside; false: the law alone, as before issue 15"
+    group: supervisor
+  supervisor.exit_margin:
+    type: double
+    default: 0.01
+    description: "the law is left when a position or velocity margin (fraction of the bound's width) falls below this, now or lookahead states on"
+    range: [0.0, 0.5]
+    group: supervisor
+  supervisor.enter_margin:
+    type: double
+    default: 0.05
+    description: "the law is engaged again once every margin is at least this (fraction of the width) for dwell seconds; > exit_margin"
+    range: [0.0, 0.5]
+    group: supervisor
+  supervisor.dwell:
+    type: double
+    default: 0.1
+    description: "time every margin must stay above enter_margin before the recovery law hands over"
+    unit: "s"
+    range: [0.0, 60.0]
+    group: supervisor
+  supervisor.gap_timeout:
+    type: double
+    default: 0.1
+    description: "a gap of the state stamps longer than this restarts the law (inside) or starts a recovery"
+    unit: "s"
+    range: [0.0, 60.0]
+    lo_open: true
+    group: supervisor
+  supervisor.max_recoveries:
+    type: integer
+    default: 5
+    description: "more recoveries than this within recovery_window: holding (the recovery law on the clipped reference) for hold_time"
+    range: [0, 1000000]
+    group: supervisor
+  supervisor.recovery_window:
+    type: double
+    default: 10.0
+    description: "window of the recovery budget"
+    unit: "s"
+    range: [0.0, 3600.0]
+    group: supervisor
+  supervisor.hold_time:
+    type: double
+    default: 1.0
+    description: "how long holding lasts once the recovery budget is spent"
+    unit: "s"
+    range: [0.0, 3600.0]
+    group: supervisor
+  supervisor.lookahead:
+    type: double
+    default: 2.0
+    description: "the margins are also checked this many states on, at the trend of the last two states"
+    range: [0.0, 100.0]
+    group: supervisor
+  recovery.kp:
+    type: double
+    default: 4.0
+    description: "position-loop gain of the recovery law (core.recovery: saturated PD+ with gravity compensation)"
+    unit: "1/s"
+    range: [0.0, 10000.0]
+    lo_open: true
+    group: supervisor
+  recovery.kv:
+    type: double
+    default: 100.0
+    description: "velocity-loop gain of the recovery law"
+    unit: "1/s"
+    range: [0.0, 100000.0]
+    lo_open: true
+    group: supervisor
+  recovery.margin:
+    type: double
+    default: 0.1
+    description: "the recovery law aims into the bounds shrunk by this fraction of their widths"
+    range: [0.0, 0.49]
+    group: supervisor
+  recovery.d_max:
+    type: double
+    default: 1.0
+    description: "disturbance bound per joint the braking curve keeps torque for (core.recovery.braking_decel: alpha from the torque_limit left after gravity and d_max)"
+    unit: "N m"
+    range: [0.0, 10000.0]
+    group: supervisor

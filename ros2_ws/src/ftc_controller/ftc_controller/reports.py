@@ -16,12 +16,13 @@ import numpy as np
 from ftc_msgs_py import names
 
 from .loop import NOT_ENGAGED, STEPPED
+from .supervisor import MODES
 
-__all__ = ["classify_drop", "gap_text", "state_reports", "params_changed_texts",
+__all__ = ["classify_drop", "gap_text", "supervisor_reports", "state_reports", "params_changed_texts",
            "stats_document", "stats_json", "final_summary"]
 
 _FINAL_KEYS = ("received", "stepped", "dropped_total", "not_engaged", "saturations", "floors",
-               "violations", "stale_events", "engagements", "step_us")
+               "violations", "stale_events", "engagements", "step_us", "supervisor")
 
 
 def classify_drop(error) -> str:
@@ -51,6 +52,19 @@ def gap_text(loop) -> str:
             "start again from it")
 
 
+def supervisor_reports(loop) -> list[str]:
+    """Every supervisor transition and funnel re-plan since the last call (consumed; not throttled:
+    transitions are rare and each one is what the run record must explain)."""
+    out = []
+    if loop.transition is not None:
+        out.append(f"supervisor: {loop.transition}")
+        loop.transition = None
+    if loop.replanned is not None:
+        out.append(loop.replanned)
+        loop.replanned = None
+    return out
+
+
 def state_reports(loop, status: str) -> list[tuple[str, str]]:
     """``(throttle key, warning)`` for what the state just stepped on showed (``restart`` consumed)."""
     out = []
@@ -62,9 +76,14 @@ def state_reports(loop, status: str) -> list[tuple[str, str]]:
                     "from this state"))
     if status == STEPPED:
         if loop.violation is not None:
-            out.append(("violation", f"constraint violation while engaged at t = "
-                        f"{loop.last_t:.4f} s: {loop.violation}; still publishing (the mapped "
-                        "law pushes back; margins floored and counted)"))
+            if loop.supervisor is not None:
+                mode = MODES[int(loop.supervisor.mode)]
+                out.append(("violation", f"constraint violation at t = {loop.last_t:.4f} s: "
+                            f"{loop.violation}; supervisor mode {mode} (counted)"))
+            else:
+                out.append(("violation", f"constraint violation while engaged at t = "
+                            f"{loop.last_t:.4f} s: {loop.violation}; still publishing (the mapped "
+                            "law pushes back; margins floored and counted)"))
     elif status == NOT_ENGAGED:
         out.append(("not_engaged", f"not engaged at t = {loop.last_t:.4f} s: {loop.outside}; "
                     "no command until the state is inside its position and velocity bounds "
@@ -92,6 +111,8 @@ def stats_document(loop, values: dict, param_changes: int, last_change, *, final
     """The JSON document of ``/ftc_controller/stats``: the loop's counters and the law in use."""
     out = {"node": names.NODE_CONTROLLER, "wall_time": round(time.time(), 3)}
     out.update(loop.stats())
+    if loop.supervisor is not None:
+        out["supervisor"] = loop.supervisor.summary()
     out.update({"law": values["law"], "preset": values["preset"], "param_changes": param_changes,
                 "last_param_change": last_change, "final": final})
     return out
@@ -103,7 +124,7 @@ def stats_json(doc: dict) -> str:
 
 def final_summary(doc: dict) -> str:
     """The log line of the final stats."""
-    return "final stats: " + json.dumps({k: doc[k] for k in _FINAL_KEYS}, default=_json_default)
+    return "final stats: " + json.dumps({k: doc[k] for k in _FINAL_KEYS if k in doc}, default=_json_default)
 
 
 def _short(v) -> str:

@@ -228,6 +228,14 @@ def rbf_box_is_ordered(v: dict, ctx: RuleContext) -> str | None:
     return None
 
 
+def supervisor_margins_ordered(v: dict, ctx: RuleContext) -> str | None:
+    """``supervisor.exit_margin < supervisor.enter_margin`` (the hysteresis of the supervisor)."""
+    lo, hi = v["supervisor.exit_margin"], v["supervisor.enter_margin"]
+    if not lo < hi:
+        return f"supervisor.exit_margin = {lo} must be below supervisor.enter_margin = {hi}"
+    return None
+
+
 def signals_build(v: dict, ctx: RuleContext) -> str | None:
     """The reference and the bounds build into time signals (expressions and their analytic
     derivatives)."""
@@ -329,7 +337,7 @@ def signals_hold_over_horizon(v: dict, ctx: RuleContext) -> str | None:
 
 RULES: tuple[Rule, ...] = tuple(
     Rule(f.__name__, " ".join((f.__doc__ or "").split()), f)
-    for f in (joint_vectors_match_joints, rbf_box_is_ordered, signals_build,
+    for f in (joint_vectors_match_joints, rbf_box_is_ordered, supervisor_margins_ordered, signals_build,
               bounds_ordered_now, reference_inside_position_bounds,
               state_inside_changed_bounds, signals_hold_over_horizon))
 
@@ -456,7 +464,8 @@ def markdown_text() -> str:
     """``doc/parameters.md``: every parameter, the rules, the preset rule."""
     groups = {"gains": "Gains", "options": "Discretisation options (core.presets)",
               "law": "Law and preset", "reference": "Reference", "constraints": "Constraints",
-              "rbf": "RBF network", "robot": "Robot, limits, timing", "model": "Model of M(q)"}
+              "rbf": "RBF network", "robot": "Robot, limits, timing", "model": "Model of M(q)",
+              "supervisor": "Supervisor and recovery law (docs/supervisor.md)"}
     out = [
         "# ftc_controller parameters",
         "",

@@ -17,6 +17,8 @@ from . import schema
 from .core.law import LawConfig, make_config
 from arm_scenario.model import ArmModel
 from .core.rbf import RBFLayout, grid_layout
+from .core.recovery import RecoveryGains, braking_decel
+from .supervisor import SupervisorConfig
 
 __all__ = ["Settings", "build_settings", "rbf_key", "model_from_values", "settings_from_defaults"]
 
@@ -37,6 +39,8 @@ class Settings:
     stale_timeout: float
     rbf_key: tuple
     values: dict
+    supervisor: SupervisorConfig | None = None    # None: the law alone (supervisor.enabled false)
+    recovery: RecoveryGains | None = None
 
     @property
     def n(self) -> int:
@@ -86,8 +90,37 @@ def build_settings(values: dict, *, signals=None, previous: Settings | None = No
     limit = np.array([float(v) for v in values["torque_limit"]], dtype=float)
     limit.setflags(write=False)
     snapshot = {k: (list(v) if schema.SPECS[k].is_array else v) for k, v in values.items()}
+    supervisor, recovery = _supervision(values, model, limit, previous)
     return Settings(law=law, joints=tuple(values["joints"]), torque_limit=limit,
-                    stale_timeout=float(values["stale_timeout"]), rbf_key=key, values=snapshot)
+                    stale_timeout=float(values["stale_timeout"]), rbf_key=key, values=snapshot,
+                    supervisor=supervisor, recovery=recovery)
+
+
+_SUP_KEYS = ("exit_margin", "enter_margin", "dwell", "gap_timeout", "max_recoveries", "recovery_window",
+             "hold_time", "lookahead")
+
+
+def _supervision(values: dict, model, limit, previous):
+    """The supervisor's thresholds and the recovery gains of the ``supervisor.*``/``recovery.*`` values.
+
+    The braking curve's ``alpha`` per joint is :func:`core.recovery.braking_decel` of the model,
+    ``torque_limit`` and ``recovery.d_max`` (kept from ``previous`` when those are unchanged).
+    """
+    if not values["supervisor.enabled"]:
+        return None, None
+    cfg = SupervisorConfig(**{k: (int if k == "max_recoveries" else float)(values[f"supervisor.{k}"])
+                              for k in _SUP_KEYS})
+    keys = [k for k in values if k.startswith("model.")] + ["torque_limit", "recovery.d_max"]
+    if (previous is not None and previous.recovery is not None
+            and all(previous.values.get(k) == (list(values[k]) if k == "torque_limit" else values[k]) for k in keys)):
+        alpha = previous.recovery.alpha
+    else:
+        # floored: a torque limit below gravity leaves no braking at all (the recovery law then
+        # does what the limit allows; RecoveryGains needs a positive alpha)
+        alpha = tuple(max(float(a), 0.1) for a in braking_decel(model, limit, float(values["recovery.d_max"])))
+    gains = RecoveryGains(kp=float(values["recovery.kp"]), kv=float(values["recovery.kv"]), alpha=alpha,
+                          margin=float(values["recovery.margin"]))
+    return cfg, gains
 
 
 def settings_from_defaults(**overrides) -> Settings:

@@ -47,10 +47,13 @@ References
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
+
+from arm_scenario.signals import SAMPLE_FIELDS, SampleRow
 
 from .core.funnel import mapped_error
 
@@ -150,6 +153,18 @@ class Supervisor:
     def __init__(self, config: SupervisorConfig = SupervisorConfig(), shape=(), keep_events: int = 1000):
         self.config = config
         self.shape = tuple(shape)
+        self.transitions = {code: 0 for code in REASONS if code}
+        self.events = deque(maxlen=keep_events)
+        self.recovery_times = [deque() for _ in range(int(np.prod(self.shape, dtype=int)))]
+        if not self.shape:
+            # one run (the node): plain Python numbers, the float path of :meth:`update`
+            nan = math.nan
+            self.mode, self.t_last, self.q_last, self.dq_last = WAITING, nan, None, None
+            self.inside_since, self.mode_since, self.hold_cause = nan, nan, 0
+            self.recoveries, self.engagements = 0, 0
+            self.steps = {m: 0 for m in MODES}
+            self.time = {m: 0.0 for m in MODES}
+            return
         self.mode = np.full(self.shape, WAITING, dtype=np.int64)
         self.t_last = np.full(self.shape, np.nan)
         self.q_last = np.full(self.shape + (1,), np.nan)
@@ -157,13 +172,10 @@ class Supervisor:
         self.inside_since = np.full(self.shape, np.nan)   # first time of the current run of states inside
         self.mode_since = np.full(self.shape, np.nan)
         self.hold_cause = np.zeros(self.shape, dtype=np.int64)
-        self.recovery_times = [deque() for _ in range(int(np.prod(self.shape, dtype=int)))]
-        self.transitions = {code: 0 for code in REASONS if code}
         self.recoveries = np.zeros(self.shape, dtype=np.int64)
         self.engagements = np.zeros(self.shape, dtype=np.int64)
         self.steps = {m: np.zeros(self.shape, dtype=np.int64) for m in MODES}
         self.time = {m: np.zeros(self.shape) for m in MODES}
-        self.events = deque(maxlen=keep_events)
 
     # ------------------------------------------------------------------ the transition function
     def update(self, t, q, dq, sample, active=None, ready=None) -> StepRecord:
@@ -174,6 +186,9 @@ class Supervisor:
         ``ready`` (batch shape, default all): the recovery law has settled (the
         caller's judgement, e.g. near its target); a hand-over needs it as well.
         """
+        if not self.shape:
+            return self._update_one(float(t), q, dq, sample, True if active is None else bool(active),
+                                    True if ready is None else bool(ready))
         cfg = self.config
         act = np.ones(self.shape, dtype=bool) if active is None else np.broadcast_to(np.asarray(active, bool),
                                                                                      self.shape)
@@ -223,37 +238,20 @@ class Supervisor:
             if eng:
                 engage[mask] = True
 
-        bad_state, bad_bounds = ~finite, ~valid
-        go(bad_state & (self.hold_cause != _R["nonfinite_state"]), HOLDING, "nonfinite_state")
-        go(bad_bounds & ~bad_state & (self.hold_cause != _R["bounds_invalid"]), HOLDING, "bounds_invalid")
-        usable = finite & valid
-        w = mode == WAITING
-        go(w & usable & inside_enter, TRACKING, "engaged", True)
-        go(w & usable, RECOVERING, "start_outside")
-        tr = (mode == TRACKING) & usable
-        go(tr & gap & inside_enter, TRACKING, "gap_reengaged", True)
-        go(tr & gap, RECOVERING, "time_gap")
-        go(tr & (mp_ahead < cfg.exit_margin), RECOVERING, "position_bound")
-        go(tr & (mv_ahead < cfg.exit_margin), RECOVERING, "velocity_bound")
-        go(tr & funnel_out, TRACKING, "funnel_left", True)
         settled = np.ones(self.shape, dtype=bool) if ready is None else np.broadcast_to(np.asarray(ready, bool),
                                                                                         self.shape)
+        usable = finite & valid
         rc = (mode == RECOVERING) & usable & dwelt & settled
+        over = np.zeros(self.shape, dtype=bool)
         if np.any(rc):
-            over = np.zeros(self.shape, dtype=bool)
-            for idx in zip(*np.nonzero(rc)) if self.shape else [()]:
-                times = self.recovery_times[self._flat(idx)]
-                while times and t - times[0] > cfg.recovery_window:
-                    times.popleft()
-                over[idx] = len(times) > cfg.max_recoveries
-            go(rc & over, HOLDING, "recovery_budget")
-            go(rc, TRACKING, "back_inside", True)
-        ho = (mode == HOLDING) & usable
-        released = np.where(self.hold_cause == _R["recovery_budget"],
-                            t - self.mode_since >= cfg.hold_time, True)
-        go(ho & released, RECOVERING, "hold_released")
-        for idx in zip(*np.nonzero((reason == _R["hold_released"]).reshape(self.shape or (1,)))):
-            self.recovery_times[self._flat(idx if self.shape else ())].clear()   # a hold spends the budget
+            for idx in zip(*np.nonzero(rc)):
+                over[idx] = self._over_budget(self._flat(idx), t)
+        released = np.where(self.hold_cause == _R["recovery_budget"], t - self.mode_since >= cfg.hold_time, True)
+        for mask, dst, why, eng in _table(cfg, mode, finite, valid, self.hold_cause, inside_enter, gap, mp_ahead,
+                                          mv_ahead, funnel_out, rc, over, released, np.logical_not):
+            go(mask, dst, why, eng)
+        for idx in zip(*np.nonzero(reason == _R["hold_released"])):
+            self.recovery_times[self._flat(idx)].clear()   # a hold spends the budget
 
         changed = reason != 0
         if np.any(changed):
@@ -271,6 +269,113 @@ class Supervisor:
         self.q_last = np.where(act[..., None], q, self.q_last)
         self.dq_last = np.where(act[..., None], dq, self.dq_last)
         return StepRecord(mode=new.copy(), reason=reason, engage=engage, pos_margin=mp, vel_margin=mv)
+
+
+    def restart(self) -> None:
+        """The next state comes after a gap (a stale input, a restarted source): decided as a ``time_gap``."""
+        if not self.shape:
+            if self.t_last == self.t_last:
+                self.t_last = -math.inf
+        else:
+            self.t_last = np.where(np.isnan(self.t_last), np.nan, -np.inf)
+
+    def _over_budget(self, flat: int, t: float) -> bool:
+        """More than ``max_recoveries`` recoveries within ``recovery_window`` (the window slides to ``t``)."""
+        times = self.recovery_times[flat]
+        while times and t - times[0] > self.config.recovery_window:
+            times.popleft()
+        return len(times) > self.config.max_recoveries
+
+    def _update_one(self, t, q, dq, sample, act, ready) -> StepRecord:
+        """:meth:`update` of one run (shape ``()``) in Python floats: the node's 1 kHz path.
+
+        The same conditions as the batch path, joint by joint, and the same
+        transition table (:func:`_table`); the record holds plain numbers.
+        """
+        cfg = self.config
+        q = q.tolist() if hasattr(q, "tolist") else list(q)
+        dq = dq.tolist() if hasattr(dq, "tolist") else list(dq)
+        if type(sample) is SampleRow:
+            c = sample.columns
+            yd, pl, ph, vl, vh, tl, th = c[0], c[2], c[3], c[6], c[7], c[10], c[11]
+        else:
+            yd, pl, ph, vl, vh, tl, th = (np.asarray(getattr(sample, k), dtype=float).tolist()
+                                          for k in ("yd", "pos_lo", "pos_hi", "vel_lo", "vel_hi", "trk_lo", "trk_hi"))
+        mode = self.mode
+        if not act:
+            return StepRecord(mode=mode, reason=0, engage=False, pos_margin=math.nan, vel_margin=math.nan)
+        t_last = self.t_last
+        gap = t - t_last > cfg.gap_timeout
+        fresh = not (t - t_last <= cfg.gap_timeout)                # nan (first state) is fresh
+        k = cfg.lookahead
+        q_last, dq_last = (q, dq) if fresh else (self.q_last, self.dq_last)
+        finite = valid = True
+        funnel_out = False
+        mp = mv = mp_ahead = mv_ahead = math.inf
+        isfinite, log = math.isfinite, math.log
+        # one pass over the joints: margins now and lookahead states on, the funnel (module doc)
+        for x, v, x0, v0, r, lo, hi, vlo, vhi, a, b in zip(q, dq, q_last, dq_last, yd, pl, ph, vl, vh, tl, th):
+            if not (isfinite(x) and isfinite(v)):
+                finite = False
+            if not (isfinite(lo) and isfinite(hi) and isfinite(vlo) and isfinite(vhi) and lo < hi and vlo < vhi):
+                valid = False
+                continue
+            w, wv = hi - lo, vhi - vlo
+            m = min(x - lo, hi - x) / w
+            mp = m if m < mp else mp
+            m = min(v - vlo, vhi - v) / wv
+            mv = m if m < mv else mv
+            xa, va = x + k * (x - x0), v + k * (v - v0)
+            m = min(xa - lo, hi - xa) / w
+            mp_ahead = m if m < mp_ahead else mp_ahead
+            m = min(va - vlo, vhi - va) / wv
+            mv_ahead = m if m < mv_ahead else mv_ahead
+            if cfg.check_funnel and not funnel_out:
+                if not (lo < x < hi and lo < r < hi):
+                    funnel_out = True
+                elif not (a < log((x - lo) / (hi - x)) - log((r - lo) / (hi - r)) < b):
+                    funnel_out = True
+        mp_ahead, mv_ahead = min(mp, mp_ahead), min(mv, mv_ahead)
+        if not (finite and valid):
+            mp = mv = -math.inf
+        inside_enter = min(mp, mv) >= cfg.enter_margin
+        if inside_enter:
+            if self.inside_since != self.inside_since:
+                self.inside_since = t
+        else:
+            self.inside_since = math.nan
+        dwelt = inside_enter and (t - self.inside_since >= cfg.dwell - 1e-12)
+        rc = mode == RECOVERING and finite and valid and dwelt and ready
+        over = rc and self._over_budget(0, t)
+        released = (t - self.mode_since >= cfg.hold_time) if self.hold_cause == _R["recovery_budget"] else True
+        new, reason, engage = mode, 0, False
+        for mask, dst, why, eng in _table(cfg, mode, finite, valid, self.hold_cause, inside_enter, gap,
+                                          mp_ahead, mv_ahead, funnel_out, rc, over, released, _not):
+            if mask:
+                new, reason, engage = dst, _R[why], eng
+                break
+        if reason == _R["hold_released"]:
+            self.recovery_times[0].clear()
+        if reason:
+            self.transitions[reason] += 1
+            if new == RECOVERING and mode != RECOVERING:
+                self.recoveries += 1
+                self.recovery_times[0].append(t)
+            if new == TRACKING:
+                self.engagements += 1
+            a = np.asarray
+            self.events.append(Transition(t, (), mode, new, reason,
+                                          _detail(reason, (), a(q), a(dq), a(pl), a(ph), a(vl), a(vh), a(mp),
+                                                  a(mv))))
+        dt_last = 0.0 if (self.t_last != self.t_last or gap) else t - self.t_last
+        self.time[mode] += dt_last
+        self.steps[new] += 1
+        if (reason and new != mode) or self.mode_since != self.mode_since:
+            self.mode_since = t
+        self.hold_cause = (reason if reason else self.hold_cause) if new == HOLDING else 0
+        self.mode = new
+        self.t_last, self.q_last, self.dq_last = t, q, dq
+        return StepRecord(mode=new, reason=reason, engage=engage, pos_margin=mp, vel_margin=mv)
 
     # ------------------------------------------------------------------ bookkeeping
     def _flat(self, idx) -> int:
@@ -318,3 +423,38 @@ def _detail(code, idx, q, dq, pl, ph, vl, vh, mp, mv) -> str:
     if code in (_R["bounds_invalid"],):
         return "a bound is not finite or lo >= hi"
     return f"margins: position {float(mp[idx]):.3g}, velocity {float(mv[idx]):.3g}"
+
+
+assert SAMPLE_FIELDS[:4] == ("yd", "yd_dot", "pos_lo", "pos_hi") and SAMPLE_FIELDS[6:8] == ("vel_lo", "vel_hi") \
+    and SAMPLE_FIELDS[10:12] == ("trk_lo", "trk_hi")    # the columns _update_one reads by index
+
+
+def _not(x: bool) -> bool:
+    return not x
+
+
+def _table(cfg, mode, finite, valid, hold_cause, inside_enter, gap, mp_ahead, mv_ahead, funnel_out, rc, over,
+           released, neg):
+    """The transitions in priority order: ``(condition, destination, reason, engage)`` (module doc).
+
+    The conditions are Python bools (one run) or boolean arrays of the batch
+    shape; ``neg`` is the matching negation. The first condition that holds
+    decides a run's step.
+    """
+    usable = finite & valid
+    w = (mode == WAITING) & usable
+    tr = (mode == TRACKING) & usable
+    return (
+        (neg(finite) & (hold_cause != _R["nonfinite_state"]), HOLDING, "nonfinite_state", False),
+        (neg(valid) & finite & (hold_cause != _R["bounds_invalid"]), HOLDING, "bounds_invalid", False),
+        (w & inside_enter, TRACKING, "engaged", True),
+        (w, RECOVERING, "start_outside", False),
+        (tr & gap & inside_enter, TRACKING, "gap_reengaged", True),
+        (tr & gap, RECOVERING, "time_gap", False),
+        (tr & (mp_ahead < cfg.exit_margin), RECOVERING, "position_bound", False),
+        (tr & (mv_ahead < cfg.exit_margin), RECOVERING, "velocity_bound", False),
+        (tr & funnel_out, TRACKING, "funnel_left", True),
+        (rc & over, HOLDING, "recovery_budget", False),
+        (rc, TRACKING, "back_inside", True),
+        ((mode == HOLDING) & usable & released, RECOVERING, "hold_released", False),
+    )

@@ -11,6 +11,10 @@ from ftc_msgs_py.layouts import DIAGNOSTICS, FLAGS
 Q0, DQ0 = np.array([0.2, 0.1]), np.array([0.4, 0.5])   # the paper's initial state (Section 4)
 
 
+#: the law alone, without the supervisor (the behaviour before issue 15; test_loop_supervised.py has it)
+LAW_ALONE = {"supervisor.enabled": False}
+
+
 def _loop(**overrides):
     return ControlLoop(settings_from_defaults(**overrides))
 
@@ -31,7 +35,7 @@ def test_engages_at_first_state_inside_and_steps_like_the_core():
 
 
 def test_outside_position_bound_does_not_engage_and_names_the_joint():
-    loop = _loop()
+    loop = _loop(**LAW_ALONE)
     # velocity upper bound at t = 0: 1 - 0.5 sin(0) = 1 rad/s (scenarios/paper.yaml)
     assert loop.on_state(0.0, Q0, np.array([0.4, 1.2]), now=0.0) == NOT_ENGAGED
     assert loop.outside.startswith("joint2 velocity 1.2 rad/s is not inside (")
@@ -91,7 +95,7 @@ def test_torque_saturated_at_the_limit_counted_and_flagged():
 
 
 def test_violation_while_engaged_keeps_stepping_floored_and_counted():
-    loop = _loop()
+    loop = _loop(**LAW_ALONE)
     assert loop.on_state(0.0, Q0, DQ0, now=0.0) == STEPPED
     # position upper bound at t = 0.001 is about 0.45: 0.6 is outside
     assert loop.on_state(0.001, np.array([0.6, 0.1]), DQ0, now=0.001) == STEPPED

@@ -53,6 +53,10 @@ DIAGNOSTIC_FIELDS = (
     ("w_norm", False, "Frobenius norm of W_hat"),
     ("compute_us", False, "wall time of the control step [us]"),
     ("flags", False, "bit field, see FLAGS"),
+    ("mode", False, "supervisor mode: 0 waiting, 1 tracking (the law), 2 recovering, 3 holding; nan without it"),
+    ("reason", False, "code of this step's supervisor transition (ftc_controller.supervisor.REASONS), 0 none"),
+    ("trk_use_lo", True, "tracking-error lower bound in use: trk_lo re-planned at the last engagement (Remark 10)"),
+    ("trk_use_hi", True, "tracking-error upper bound in use: trk_hi re-planned at the last engagement (Remark 10)"),
 )
 
 #: Bits of the ``flags`` field.
@@ -61,6 +65,7 @@ FLAGS = {
     "saturated": 1 << 1,        # a torque hit its limit this step
     "margin_floored": 1 << 2,   # a map margin was floored (state at a bound)
     "outside_bounds": 1 << 3,   # a state on/outside its bound: not engaged
+    "recovering": 1 << 4,       # the supervisor's recovery law ran and its torque was published
 }
 
 

@@ -93,13 +93,15 @@ References
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from arm_scenario import model as _model
+from arm_scenario.signals import SAMPLE_FIELDS, SampleRow
 
-__all__ = ["RecoveryGains", "RecoveryOutput", "shrunk_bounds", "recovery_torque", "torque_scale", "braking_decel", "viable"]
+__all__ = ["RecoveryGains", "RecoveryOutput", "shrunk_bounds", "recovery_torque", "joint_recovery", "torque_scale", "braking_decel", "viable"]
 
 
 @dataclass(frozen=True)
@@ -179,6 +181,65 @@ def torque_scale(g, b, limit):
     return np.clip(np.nan_to_num(s, nan=0.0, posinf=1.0), 0.0, 1.0)
 
 
+def _sel(c, a, b):
+    """``a`` where ``c`` else ``b``: a Python ``if`` on floats, ``np.where`` on arrays."""
+    return (a if c else b) if type(c) is bool else np.where(c, a, b)
+
+
+def _mn(a, b):
+    return (a if a < b else b) if type(a) is float and type(b) is float else np.minimum(a, b)
+
+
+def _mx(a, b):
+    return (a if a > b else b) if type(a) is float and type(b) is float else np.maximum(a, b)
+
+
+def _sqrt(x):
+    return math.sqrt(x) if type(x) is float else np.sqrt(x)
+
+
+def joint_recovery(q, dq, yd, yd_dot, pos_lo, pos_hi, dlo, dhi, vel_lo, vel_hi, kp, kv, alpha, margin, settle):
+    """The element-wise part of the recovery law (module doc), one joint's floats or ``(..., n)`` arrays.
+
+    Returns ``(v_star, a_star, a_brake, target, near)``: the velocity set-point, the
+    velocity loop's acceleration, its braking part, the clipped reference and whether
+    the joint is within ``settle`` of its target and of ``v*`` (fractions of the widths).
+    """
+    wp, wv = pos_hi - pos_lo, vel_hi - vel_lo
+    plo, phi = pos_lo + margin * wp, pos_hi - margin * wp
+    vlo, vhi = vel_lo + margin * wv, vel_hi - margin * wv
+    target = _mn(_mx(yd, plo), phi)
+    r_dot = _sel(yd > phi, dhi, _sel(yd < plo, dlo, yd_dot))
+    r_dot = _mn(_mx(r_dot, vlo), vhi)
+    v = r_dot - kp * (q - target)
+    above, below = q > phi, q < plo
+    v = _sel(above, _mn(v, -kp * (q - phi)), v)
+    v = _sel(below, _mx(v, kp * (plo - q)), v)
+    # braking curve (viability, [5]): inside the box toward a side, outside back in with the bound's speed
+    # outside the box: stop moving out (v_hi <= 0); near or past the true bound, also keep up with
+    # the bound's own rate along the braking curve
+    # (at alpha / 4 there: the first-order velocity loop lags a curve drawn at the full alpha;
+    # measured on starts 7 mm from a bound rising at 0.5 rad/s)
+    ab = 0.25 * alpha
+    v_hi = _sel(above, _mn(0.0, dhi + _sqrt(2.0 * ab * _mx(pos_hi - q, 0.0))),
+                _mn(vhi, dhi + _sqrt(2.0 * alpha * _mx(phi - q, 0.0))))
+    v_lo = _sel(below, _mx(0.0, dlo - _sqrt(2.0 * ab * _mx(q - pos_lo, 0.0))),
+                _mx(vlo, dlo - _sqrt(2.0 * alpha * _mx(q - plo, 0.0))))
+    v_lo = _sel(above, -_sqrt(_mn(vlo, 0.0) ** 2 + 2.0 * alpha * _mx(q - pos_hi, 0.0)), v_lo)
+    v_hi = _sel(below, _sqrt(_mx(vhi, 0.0) ** 2 + 2.0 * alpha * _mx(pos_lo - q, 0.0)), v_hi)
+    # above: v < 0 already, so the clip keeps v* < 0 whatever v_hi; below: mirrored
+    v_star = _mn(_mx(v, v_lo), v_hi)
+    a_star = kv * (v_star - dq)
+    # priority: first the braking of velocities beyond the braking curve, then the rest
+    a_brake = kv * (_mn(_mx(dq, v_lo), v_hi) - dq)
+    near = (abs(q - target) <= settle * wp) & (abs(dq - v_star) <= settle * wv)
+    return v_star, a_star, a_brake, target, near
+
+
+_RECOVERY_FIELDS = ("yd", "yd_dot", "pos_lo", "pos_hi", "pos_dlo", "pos_dhi", "vel_lo", "vel_hi")
+_RECOVERY_INDEX = tuple(SAMPLE_FIELDS.index(f) for f in _RECOVERY_FIELDS)
+
+
 def recovery_torque(q, dq, sample, model, limit, gains: RecoveryGains = RecoveryGains(),
                     mass_matrix=None, gravity=None) -> RecoveryOutput:
     """The recovery torque at one state (module doc), batched over leading axes.
@@ -202,43 +263,22 @@ def recovery_torque(q, dq, sample, model, limit, gains: RecoveryGains = Recovery
     Returns
     -------
     RecoveryOutput
+        One run given as lists of finite floats with a
+        :class:`~arm_scenario.signals.SampleRow` (the node's 1 kHz path) is
+        evaluated joint by joint in Python floats by the same
+        :func:`joint_recovery`; its fields are then lists (``scale`` and
+        ``settled`` plain numbers).
     """
     mass_matrix = mass_matrix or _model.mass_matrix
     gravity = gravity or _model.gravity
+    if type(q) is list and type(dq) is list and type(sample) is SampleRow and math.isfinite(sum(q) + sum(dq)):
+        return _recovery_one(q, dq, sample, model, limit, gains, mass_matrix, gravity)
     q = np.asarray(q, dtype=float)
     dq = np.asarray(dq, dtype=float)
-    f = lambda name: np.asarray(getattr(sample, name), dtype=float)   # noqa: E731
-    m = gains.margin
-    pos_lo, pos_hi = f("pos_lo"), f("pos_hi")
-    plo, phi = shrunk_bounds(pos_lo, pos_hi, m)
-    vlo, vhi = shrunk_bounds(f("vel_lo"), f("vel_hi"), m)
-    yd, yd_dot = f("yd"), f("yd_dot")
-    dlo, dhi = f("pos_dlo"), f("pos_dhi")
-    target = np.clip(yd, plo, phi)
-    r_dot = np.where(yd > phi, dhi, np.where(yd < plo, dlo, yd_dot))
-    r_dot = np.clip(r_dot, vlo, vhi)
-    kp, kv, alpha = gains.kp, gains.kv, np.asarray(gains.alpha, dtype=float)
-    v = r_dot - kp * (q - target)
-    above, below = q > phi, q < plo
-    v = np.where(above, np.minimum(v, -kp * (q - phi)), v)
-    v = np.where(below, np.maximum(v, kp * (plo - q)), v)
-    # braking curve (viability, [5]): inside the box toward a side, outside back in with the bound's speed
-    # outside the box: stop moving out (v_hi <= 0); near or past the true bound, also keep up with
-    # the bound's own rate along the braking curve
-    # (at alpha / 4 there: the first-order velocity loop lags a curve drawn at the full alpha;
-    # measured on starts 7 mm from a bound rising at 0.5 rad/s)
-    ab = 0.25 * alpha
-    v_hi = np.where(above, np.minimum(0.0, dhi + np.sqrt(2.0 * ab * np.maximum(pos_hi - q, 0.0))),
-                    np.minimum(vhi, dhi + np.sqrt(2.0 * alpha * np.maximum(phi - q, 0.0))))
-    v_lo = np.where(below, np.maximum(0.0, dlo - np.sqrt(2.0 * ab * np.maximum(q - pos_lo, 0.0))),
-                    np.maximum(vlo, dlo - np.sqrt(2.0 * alpha * np.maximum(q - plo, 0.0))))
-    v_lo = np.where(above, -np.sqrt(np.minimum(vlo, 0.0) ** 2 + 2.0 * alpha * np.maximum(q - pos_hi, 0.0)), v_lo)
-    v_hi = np.where(below, np.sqrt(np.maximum(vhi, 0.0) ** 2 + 2.0 * alpha * np.maximum(pos_lo - q, 0.0)), v_hi)
-    # above: v < 0 already, so the clip keeps v* < 0 whatever v_hi; below: mirrored
-    v_star = np.minimum(np.maximum(v, v_lo), v_hi)
-    a_star = kv * (v_star - dq)
-    # priority: first the braking of velocities beyond the braking curve, then the rest
-    a_brake = kv * (np.minimum(np.maximum(dq, v_lo), v_hi) - dq)
+    cols = [np.asarray(getattr(sample, name), dtype=float) for name in _RECOVERY_FIELDS]
+    v_star, a_star, a_brake, target, near = joint_recovery(q, dq, *cols, gains.kp, gains.kv,
+                                                           np.asarray(gains.alpha, dtype=float),
+                                                           gains.margin, gains.settle)
     a_rest = a_star - a_brake
     M = mass_matrix(model, q)
     G = gravity(model, q)
@@ -250,10 +290,42 @@ def recovery_torque(q, dq, sample, model, limit, gains: RecoveryGains = Recovery
     s2 = torque_scale(g1, b2, L)
     tau = np.clip(g1 + s2[..., None] * b2, -L, L)
     a_cmd = s1[..., None] * a_brake + s2[..., None] * a_rest
-    wp, wv = f("pos_hi") - f("pos_lo"), f("vel_hi") - f("vel_lo")
-    settled = np.all((np.abs(q - target) <= gains.settle * wp) & (np.abs(dq - v_star) <= gains.settle * wv), axis=-1)
     return RecoveryOutput(tau=tau, v_star=v_star, a_star=a_star, a_cmd=a_cmd, scale=np.minimum(s1, s2),
-                          target=target, settled=settled)
+                          target=target, settled=np.all(near, axis=-1))
+
+
+def _scale_one(g, b, limit) -> float:
+    """:func:`torque_scale` of one run in floats."""
+    s = 1.0
+    for gi, bi, L in zip(g, b, limit):
+        if bi != 0.0:
+            s = min(s, ((L - gi) if bi > 0 else (L + gi)) / abs(bi))
+    return s if s > 0.0 else 0.0
+
+
+def _recovery_one(q, dq, sample, model, limit, gains, mass_matrix, gravity) -> RecoveryOutput:
+    """:func:`recovery_torque` of one run on floats (joint by joint through :func:`joint_recovery`)."""
+    n = len(q)
+    alpha = gains.alpha
+    alphas = [float(alpha)] * n if not isinstance(alpha, (tuple, list)) else [float(a) for a in alpha]
+    cols = sample.columns
+    rows = zip(q, dq, *(cols[k] for k in _RECOVERY_INDEX), alphas)
+    per = [joint_recovery(float(a), float(b), *map(float, r[:-1]), gains.kp, gains.kv, r[-1], gains.margin,
+                          gains.settle) for a, b, *r in rows]
+    v_star, a_star, a_brake, target, near = (list(x) for x in zip(*per))
+    a_rest = [x - y for x, y in zip(a_star, a_brake)]
+    M = mass_matrix(model, np.array(q)).tolist()
+    G = gravity(model, np.array(q)).tolist()
+    L = [float(x) for x in np.broadcast_to(np.asarray(limit, dtype=float), (n,))]
+    b1 = [sum(m * a for m, a in zip(row, a_brake)) for row in M]
+    s1 = _scale_one(G, b1, L)
+    g1 = [g + s1 * b for g, b in zip(G, b1)]
+    b2 = [sum(m * a for m, a in zip(row, a_rest)) for row in M]
+    s2 = _scale_one(g1, b2, L)
+    tau = [min(max(g + s2 * b, -lim), lim) for g, b, lim in zip(g1, b2, L)]
+    a_cmd = [s1 * x + s2 * y for x, y in zip(a_brake, a_rest)]
+    return RecoveryOutput(tau=tau, v_star=v_star, a_star=a_star, a_cmd=a_cmd, scale=min(s1, s2), target=target,
+                          settled=all(near))
 
 
 def braking_decel(model, limit, d_max=0.0, kappa=0.7, samples=4096, seed=0, mass_matrix=None, gravity=None):
