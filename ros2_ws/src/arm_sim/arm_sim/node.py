@@ -53,6 +53,7 @@ from std_srvs.srv import Trigger
 
 from ftc_msgs_py import convert, names, qos
 from ftc_msgs_py.cdr import ClockWire, JointStateWire
+from ftc_msgs_py.source_lock import source_id
 from ftc_runtime.parameters import declare_specs
 from ftc_runtime.runner import NodeApp
 
@@ -93,7 +94,8 @@ class ArmSimNode(Node, NodeApp):
             raise ConfigError([str(exc)]) from exc
         self.sim.reset(cfg.q0, cfg.dq0)
         self.run = Stepper(cfg, self.sim, self._publish_state, self.get_logger(), d_fns)
-        self._js_wire = JointStateWire(cfg.joints)
+        # header.frame_id: this process's source id, which the controller's source lock follows
+        self._js_wire = JointStateWire(cfg.joints, source_id(self.get_name()))
         self._clock_wire = ClockWire()
         # deep publisher history: a reliable reader that stalled (a starved recorder) is
         # repaired from it instead of losing states (ftc_msgs_py.qos.publisher_profile)

@@ -51,6 +51,7 @@ import time
 import numpy as np
 
 from ftc_msgs_py.layouts import DIAGNOSTICS, FLAGS
+from ftc_msgs_py.source_lock import SourceLock, source_name
 
 from arm_scenario.model import gravity, mass_matrix
 
@@ -62,7 +63,7 @@ from .supervisor import REASONS, TRACKING, WAITING, Supervisor
 
 REASONS_BY_NAME = {name: code for code, name in REASONS.items()}
 
-__all__ = ["ControlLoop", "STEPPED", "NOT_ENGAGED", "DROPPED", "DROP_REASONS", "RESTART_JUMP_S"]
+__all__ = ["ControlLoop", "source_name", "STEPPED", "NOT_ENGAGED", "DROPPED", "DROP_REASONS", "RESTART_JUMP_S"]
 
 STEPPED = "stepped"
 NOT_ENGAGED = "not_engaged"
@@ -119,7 +120,7 @@ class ControlLoop:
             "saturations": 0, "floors": 0, "violations": 0, "not_engaged": 0,
             "stale_events": 0, "engagements": 0, "rbf_resets": 0, "period_mismatch": 0,
             "effort_ignored": 0, "restarts": 0, "transitions": 0, "recovery_steps": 0,
-            "funnel_replans": 0,
+            "funnel_replans": 0, "foreign": 0,
         }
         self.restart: tuple | None = None  # (last t, new t) of the latest restart, until read
         # (gap [s], t of the state that found it or None) of the latest stale episode, until read
@@ -148,6 +149,7 @@ class ControlLoop:
         self._sl_trk_lo, self._sl_trk_hi = DIAGNOSTICS.slice("trk_lo"), DIAGNOSTICS.slice("trk_hi")
         for k in ("mode", "reason", "trk_use_lo", "trk_use_hi"):
             self.diag[DIAGNOSTICS.slice(k)] = np.nan         # without the supervisor they stay nan
+        self.lock = SourceLock(settings.stale_timeout)   # the one /joint_states publisher followed
         self.supervisor: Supervisor | None = None   # created at the first supervised state
         self.plan = None           # core.funnel.FunnelPlan in use (None: the configured funnel)
         self._settled = False      # the recovery law settled at its last step (the hand-over waits)
@@ -185,6 +187,19 @@ class ControlLoop:
         self.stale = True
         self.state = None
         self.counters["stale_events"] += 1
+
+    # -- the source lock ---------------------------------------------------------------------
+
+    def admit(self, source, now: float) -> bool:
+        """Whether a state from ``source`` (its id, ``ftc_msgs_py.source_lock``) is from the followed
+        publisher; a refused one is counted (``received``, ``foreign``) and never reaches :meth:`on_state`."""
+        lock = self.lock
+        lock.timeout = self._settings.stale_timeout
+        if lock.admit(source, now):
+            return True
+        self.counters["received"] += 1
+        self.counters["foreign"] += 1
+        return False
 
     # -- dropping ----------------------------------------------------------------------------
 
@@ -474,6 +489,7 @@ class ControlLoop:
         out["stale"] = self.stale
         out["step_us"] = self.step_time_stats()
         out["last_t"] = self.last_t
+        out["source"] = self.lock.stats()
         return out
 
 

@@ -6,34 +6,21 @@ per-state logic (engagement, staleness, saturation, counters) is
 :mod:`ftc_controller.schema` on :mod:`ftc_controller.params`. This module
 converts messages and publishes.
 
-Topics (``ftc_msgs_py.names``; QoS ``ftc_msgs_py.qos``):
+Topics (``ftc_msgs_py.names``; QoS ``ftc_msgs_py.qos``): subscribes
+``/joint_states`` serialised (``raw=True``: the ordinary state is read from
+the CDR, ``ftc_msgs_py.cdr.JointStateReader``; anything else is deserialised
+and matched by name), from the one publisher the source lock follows
+(``ControlLoop.admit``); publishes ``/effort_controller/commands`` and
+``/ftc_controller/diagnostics`` (``ftc_msgs_py.layouts.DIAGNOSTICS``) per
+state it steps (diagnostics alone while not engaged), and
+``/ftc_controller/stats`` (JSON of the counters) once a second and at exit.
+With ``use_sim_time`` its clock reads sim time from the latest state's stamp
+(or ``/clock`` with ``sim_time_source: clock``, :mod:`ftc_controller.sim_time`).
 
-- subscribes ``/joint_states`` (``sensor_msgs/JointState``), matched by
-  joint name, any order (``ftc_msgs_py.convert.joint_state_arrays``); taken
-  serialised (``raw=True``): the ordinary state (names in the order of
-  ``joints``, all finite) is read from the CDR bytes
-  (``ftc_msgs_py.cdr.JointStateReader``), anything else is deserialised;
-- publishes ``/effort_controller/commands`` (``std_msgs/Float64MultiArray``,
-  ``data[i]`` = torque of ``joints[i]``) and ``/ftc_controller/diagnostics``
-  (labelled layout ``ftc_msgs_py.layouts.DIAGNOSTICS``, set once on a reused
-  message) for each state it steps; diagnostics alone (flag
-  ``outside_bounds``) while it waits for a state inside the bounds;
-- publishes ``/ftc_controller/stats`` (``std_msgs/String``, JSON of the
-  counters) once a second and at exit;
-- with ``use_sim_time`` its ROS clock reads sim time: by default
-  (``sim_time_source: joint_states``) the stamp of the latest state, set on
-  the watch timer and before each parameter request, with no ``/clock``
-  subscription; ``sim_time_source: clock`` subscribes ``/clock``
-  (serialised, :mod:`ftc_controller.sim_time`).
-
-Event-driven: the subscription callback validates, steps and publishes
-(no timer, no queue: the lowest latency). A wall-clock timer (10 Hz) only
-watches for stale input and sends the stats. ``main`` is
-``ftc_runtime.runner.run_node``: ``EventsExecutor`` in the main thread, one
-executor call per second (not one per message: measured with
-``ftc_tools.bench.spin_cost``); SIGINT/SIGTERM end the loop within about
-0.1 s; the final stats are published and acknowledged, then the node shuts
-down.
+Event-driven: the subscription callback validates, steps and publishes; a
+10 Hz wall-clock timer watches for stale input and sends the stats. ``main``
+is ``ftc_runtime.runner.run_node`` (``EventsExecutor``, one executor call
+per second, measured with ``ftc_tools.bench.spin_cost``).
 
 Run: ``ftc_controller [--ros-args --params-file config/ftc_controller.yaml]``.
 """
@@ -54,8 +41,8 @@ from ftc_runtime.runner import NodeApp
 from .joint_input import state_from_message
 from .loop import DROPPED, NOT_ENGAGED, STEPPED, ControlLoop
 from .param_events import ParameterAnnouncer
-from .reports import (classify_drop, final_summary, gap_text, params_changed_texts, state_reports,
-                      stats_document, stats_json, supervisor_reports)
+from .reports import (classify_drop, final_summary, foreign_text, gap_text, params_changed_texts,
+                      state_reports, stats_document, stats_json, supervisor_reports)
 from .settings import Settings, build_settings
 from .sim_time import SimTimeSource
 
@@ -162,7 +149,11 @@ class ControllerNode(NodeApp):
             loop.drop(reason)
             self._say(reason, f"dropping a JointState: {exc}", warn=True)
             return DROPPED
-        status = loop.on_state(t, q, dq, time.monotonic(), started_ns, effort)
+        now = time.monotonic()
+        if not loop.admit(msg.header.frame_id.encode(), now):
+            self._say("foreign", foreign_text(loop), warn=True)
+            return DROPPED
+        status = loop.on_state(t, q, dq, now, started_ns, effort)
         self._last_q, self._last_dq = q, dq
         return status
 
@@ -177,11 +168,15 @@ class ControllerNode(NodeApp):
         if state is None:          # not the ordinary message: deserialise, full path
             self._on_joint_state(self._deserialize(raw, self._js_type), started)
             return
+        now = time.monotonic()
+        if not loop.admit(reader.source, now):      # another publisher: not followed
+            self._say("foreign", foreign_text(loop), warn=True)
+            return
         t, pos, vel = state
-        q, dq = list(pos), list(vel)    # the loop steps on plain floats (ControlLoop.on_state)
         effort = reader.effort          # the applied torque, or None (option applied_torque)
-        status = loop.on_state(t, q, dq, time.monotonic(), started,
-                               None if effort is None else list(effort))
+        # the loop steps on plain floats (ControlLoop.on_state)
+        q, dq = list(pos), list(vel)
+        status = loop.on_state(t, q, dq, now, started, None if effort is None else list(effort))
         self._last_q, self._last_dq = q, dq
         self._publish(status)
 

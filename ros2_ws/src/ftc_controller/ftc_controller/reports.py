@@ -15,10 +15,10 @@ import numpy as np
 
 from ftc_msgs_py import names
 
-from .loop import NOT_ENGAGED, STEPPED
+from .loop import NOT_ENGAGED, STEPPED, source_name
 from .supervisor import MODES
 
-__all__ = ["classify_drop", "gap_text", "supervisor_reports", "state_reports", "params_changed_texts",
+__all__ = ["classify_drop", "gap_text", "foreign_text", "supervisor_reports", "state_reports", "params_changed_texts",
            "stats_document", "stats_json", "final_summary"]
 
 _FINAL_KEYS = ("received", "stepped", "dropped_total", "not_engaged", "saturations", "floors",
@@ -63,6 +63,15 @@ def supervisor_reports(loop) -> list[str]:
         out.append(loop.replanned)
         loop.replanned = None
     return out
+
+
+def foreign_text(loop) -> str:
+    """The (throttled) warning of a state refused by the source lock: who sent it, how many so far."""
+    lock = loop.lock
+    return (f"dropping {names.TOPIC_JOINT_STATES} from another publisher (source "
+            f"{source_name(lock.last_refused)}: {lock.dropped[lock.last_refused]} so far; following "
+            f"{source_name(lock.followed)} until it is silent for stale_timeout "
+            f"{loop.settings.stale_timeout:g} s)")
 
 
 def state_reports(loop, status: str) -> list[tuple[str, str]]:

@@ -137,19 +137,20 @@ def encode_clock(sec: int, nanosec: int) -> bytes:
 
 
 class JointStateWire:
-    """A ``sensor_msgs/JointState`` for ``joints`` (empty frame_id), refilled in place.
+    """A ``sensor_msgs/JointState`` for ``joints``, refilled in place.
 
     With fixed names the layout is fixed: the message is encoded once and
-    :meth:`fill` only overwrites the stamp and the doubles.
+    :meth:`fill` only overwrites the stamp and the doubles. ``frame_id``
+    (default empty): the publisher's source id (``ftc_msgs_py.source_lock``).
     """
 
-    def __init__(self, joints):
+    def __init__(self, joints, frame_id: str = ""):
         self.joints = tuple(joints)
         if not self.joints:
             raise ValueError("JointStateWire: joints is empty")
         n = self._n = len(self.joints)
         zero = [0.0] * n
-        self._buf, self._stamp, (p, v, e) = _joint_state(0, 0, self.joints, zero, zero, zero, "")
+        self._buf, self._stamp, (p, v, e) = _joint_state(0, 0, self.joints, zero, zero, zero, frame_id)
         self._offsets = [p + 8 * j for j in range(n)] + [v + 8 * j for j in range(n)] + [
             e + 8 * j for j in range(n)]
         self._pack = _F64.pack_into
@@ -232,6 +233,9 @@ class JointStateReader:
         self._doubles = struct.Struct(f"<{self._n}d").unpack_from
         #: the ``effort`` of the last message :meth:`read` accepted (``n`` finite floats) or None
         self.effort = None
+        #: the ``header.frame_id`` bytes of the last message :meth:`read` accepted (its source id,
+        #: ``ftc_msgs_py.source_lock``)
+        self.source = b""
 
     def read(self, raw: bytes):
         """The stamp [s], positions and velocities of ``raw``, or ``None`` (take the full path)."""
@@ -245,7 +249,8 @@ class JointStateReader:
             return None
         n = self._n
         sec, nanosec = _I32U32.unpack_from(raw, 4)
-        p = 16 + _U32.unpack_from(raw, 12)[0]         # past frame_id
+        flen = _U32.unpack_from(raw, 12)[0]
+        p = 16 + flen                                 # past frame_id
         p += -p % 4
         if _U32.unpack_from(raw, p)[0] != n:
             return None
@@ -263,6 +268,7 @@ class JointStateReader:
             return None
         # effort is optional (a robot may send none; a bad one must not drop the state)
         self.effort, _ = self._array(raw, p)
+        self.source = raw[16:15 + flen] if flen else b""
         return sec + nanosec * 1e-9, pos, vel
 
     def _array(self, raw: bytes, p: int):
