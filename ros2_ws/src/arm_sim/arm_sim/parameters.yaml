@@ -19,6 +19,10 @@ parameters:
     default: 0.1
     description: "zero torque once no valid command came for this long, counted in sim steps in both clocks; 0 disables. 0.1 s: a controller stall of 50-80 ms on this loaded 2-core machine turned into zero torque at 0.05 s and lost the arm (docs/timing_model.md)"
     unit: "s"
+  command_timeout_action:
+    type: string
+    default: "zero"
+    description: "what the arm does once the command is older than command_timeout. 'zero': zero torque (the arm falls; the default, as before). 'brake': a holding brake, as an arm's brakes engage on a communication loss: each joint held at zero velocity by pybullet's velocity motor (VELOCITY_CONTROL, target 0) with its force limited to torque_limit -- the constraint solver holds the joint where it is, against gravity and the disturbance up to that torque, stable at any step size (a large damping torque in explicit torque control would need c dt / M < 2 and would still creep under gravity); released at the next valid command"
   lockstep_timeout:
     type: double
     default: 0.5

@@ -59,6 +59,9 @@ SCHEMA_FILE = Path(__file__).resolve().parent / "parameters.yaml"
 PARAMETERS: tuple[ParamSpec, ...] = load_specs(SCHEMA_FILE)
 _BY_NAME = {p.name: p for p in PARAMETERS}
 
+#: What the arm does once the command timed out (parameter ``command_timeout_action``).
+TIMEOUT_ACTIONS = ("zero", "brake")
+
 #: d(t) of Section 4 of the paper (the ``disturbance`` default, from the scenario file).
 PAPER_DISTURBANCE = tuple(_BY_NAME["disturbance"].default)
 
@@ -72,6 +75,7 @@ class SimConfig:
     clock: str
     command_timeout: float
     lockstep_timeout: float
+    command_timeout_action: str
     wait_for_controller: float
     wait_for_start: bool
     wait_for_readers: int
@@ -177,6 +181,7 @@ def load_config(values: dict) -> SimConfig:
          "needs 2 distinct non-empty names (the model is a two-link arm)")
     need("rate_hz", lambda r: 0 < r <= 10000, "must be in (0, 10000]")
     need("clock", lambda c: c in CLOCKS, f"must be one of {list(CLOCKS)}")
+    need("command_timeout_action", lambda c: c in TIMEOUT_ACTIONS, f"must be one of {list(TIMEOUT_ACTIONS)}")
     for name in ("command_timeout", "lockstep_timeout", "wait_for_controller", "duration",
                  "first_answer_timeout"):
         need(name, lambda x: x >= 0, "must be >= 0")
@@ -206,6 +211,7 @@ def load_config(values: dict) -> SimConfig:
     return SimConfig(
         joints=v["joints"], rate_hz=v["rate_hz"], clock=v["clock"],
         command_timeout=v["command_timeout"], lockstep_timeout=v["lockstep_timeout"],
+        command_timeout_action=v["command_timeout_action"],
         wait_for_controller=v["wait_for_controller"], wait_for_start=v["wait_for_start"],
         wait_for_readers=v["wait_for_readers"], first_answer_timeout=v["first_answer_timeout"],
         disturbance=v["disturbance"],

@@ -171,6 +171,19 @@ class Sim:
         s0, s1 = p.getJointStates(self._robot, _JOINT_IDS, physicsClientId=cid)
         return np.array((s0[0], s1[0])), np.array((s0[1], s1[1]))
 
+    def step_braked(self, force) -> tuple[np.ndarray, np.ndarray]:
+        """One ``dt`` with the holding brake: each joint's velocity motor at target 0, force <= ``force``.
+
+        The next :meth:`step` puts the joints back under torque control (the brake released).
+        """
+        cid = self._cid
+        p.setJointMotorControlArray(self._robot, _JOINT_IDS, p.VELOCITY_CONTROL, targetVelocities=[0.0, 0.0],
+                                    forces=[float(f) for f in force], physicsClientId=cid)
+        p.stepSimulation(physicsClientId=cid)
+        self.steps += 1
+        s0, s1 = p.getJointStates(self._robot, _JOINT_IDS, physicsClientId=cid)
+        return np.array((s0[0], s1[0])), np.array((s0[1], s1[1]))
+
     # -- what pybullet's own dynamics say (for the model cross-check) --------------------------
 
     def mass_matrix(self, q) -> np.ndarray:

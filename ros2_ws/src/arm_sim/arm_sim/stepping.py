@@ -40,6 +40,8 @@ from .stats import RunStats
 
 __all__ = ["Stepper", "disturbance_functions"]
 
+_BRAKE = ("brake",)   # what _torque_locked returns while the holding brake is engaged
+
 _WAIT_SLICE_S = 0.05      # how soon the wait for the first answer sees a stop
 _WARN_THROTTLE_S = 1.0
 
@@ -69,6 +71,7 @@ class Stepper:
         self.lockstep = cfg.clock == "lockstep"
         self._limit = tuple(float(x) for x in cfg.torque_limit)
         self._zero = (0.0,) * cfg.n
+        self._brake = cfg.command_timeout_action == "brake"
         self.stats = RunStats(cfg.n, cfg.clock, cfg.rate_hz)
         self.lock = threading.Lock()
         self.running = False
@@ -132,22 +135,26 @@ class Stepper:
                 self._timed_out = True
                 self.stats.timeout_episodes += 1
                 self.log.warning(f"no valid command on {names.TOPIC_COMMANDS} for {timeout:g} s: "
-                                 "applying zero torque")
+                                 + ("holding brake engaged" if self._brake else "applying zero torque"))
             self.stats.timed_out_steps += 1
-            return self._zero
+            return _BRAKE if self._brake else self._zero
         return tau
 
     def _advance_locked(self, tau) -> None:
         """One physics step with ``tau + d(t_k)``; publish state ``k + 1``."""
         t = self.k * self._dt
-        total = list(tau)
-        for i, fn in enumerate(self._d_fns):
-            di = fn(t)
-            if math.isfinite(di):
-                total[i] += di
-            else:
-                self.stats.disturbance_nonfinite += 1
-        q, dq = self.sim.step(total)
+        if tau is _BRAKE:           # command_timeout_action brake: held, no torque, no disturbance
+            q, dq = self.sim.step_braked(self.cfg.torque_limit)
+            tau = self._zero
+        else:
+            total = list(tau)
+            for i, fn in enumerate(self._d_fns):
+                di = fn(t)
+                if math.isfinite(di):
+                    total[i] += di
+                else:
+                    self.stats.disturbance_nonfinite += 1
+            q, dq = self.sim.step(total)
         self._last_step_at = time.monotonic()
         self.k += 1
         self.stats.steps = self.k

@@ -12,6 +12,8 @@ arm_sim:
     clock: "realtime"
     # zero torque once no valid command came for this long, counted in sim steps in both clocks; 0 disables. 0.1 s: a controller stall of 50-80 ms on this loaded 2-core machine turned into zero torque at 0.05 s and lost the arm (docs/timing_model.md) [s]
     command_timeout: 0.1
+    # what the arm does once the command is older than command_timeout. 'zero': zero torque (the arm falls; the default, as before). 'brake': a holding brake, as an arm's brakes engage on a communication loss: each joint held at zero velocity by pybullet's velocity motor (VELOCITY_CONTROL, target 0) with its force limited to torque_limit -- the constraint solver holds the joint where it is, against gravity and the disturbance up to that torque, stable at any step size (a large damping torque in explicit torque control would need c dt / M < 2 and would still creep under gravity); released at the next valid command
+    command_timeout_action: "zero"
     # lockstep only: wall time to wait for the answer to a state before stepping with the held command (counted); 0 waits forever [s]
     lockstep_timeout: 0.5
     # before state 0, wait up to this long for a controller (a node publishing commands and reading JointStates) with every JointState and /clock reader and command writer in the graph matched (counted from ~/start with wait_for_start); then start anyway. 0 starts at once [s]
