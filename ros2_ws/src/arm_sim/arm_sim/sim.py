@@ -80,6 +80,7 @@ class Sim:
         self.joints = tuple(joints)
         text = urdf_text(self.model, joints=self.joints, damping=damping, friction=friction)
         self._friction = [float(f) for f in friction]
+        self._braked = False
         self._damping = [float(b) for b in damping]
         if gui:
             problem = _display_problem()
@@ -164,6 +165,10 @@ class Sim:
         forces[0] = float(tau[0])
         forces[1] = float(tau[1])
         cid = self._cid
+        if self._braked:    # release the brake: the velocity motors back to off (or Coulomb friction)
+            self._braked = False
+            p.setJointMotorControlArray(self._robot, _JOINT_IDS, p.VELOCITY_CONTROL, targetVelocities=[0.0, 0.0],
+                                        forces=self._friction, physicsClientId=cid)
         p.setJointMotorControlArray(self._robot, _JOINT_IDS, p.TORQUE_CONTROL, forces=forces,
                                     physicsClientId=cid)
         p.stepSimulation(physicsClientId=cid)
@@ -177,6 +182,7 @@ class Sim:
         The next :meth:`step` puts the joints back under torque control (the brake released).
         """
         cid = self._cid
+        self._braked = True
         p.setJointMotorControlArray(self._robot, _JOINT_IDS, p.VELOCITY_CONTROL, targetVelocities=[0.0, 0.0],
                                     forces=[float(f) for f in force], physicsClientId=cid)
         p.stepSimulation(physicsClientId=cid)
