@@ -44,7 +44,7 @@ from ftc_msgs_py.layouts import FLAGS
 from .run_record import Diagnostics, JointStates, RunRecord, read_run
 
 __all__ = ["AnalysisError", "analyze", "summary", "format_summary", "compare_table", "figures",
-           "loop_statistics", "violation_intervals", "parameter_events", "label_of",
+           "loop_statistics", "violation_intervals", "supervision", "parameter_events", "label_of",
            "figures_dir_for", "SUMMARY_KEYS"]
 
 #: Keys of :func:`summary` beyond the metrics (system.md "JSON metrics", system summary).
@@ -93,6 +93,40 @@ def violation_intervals(trace: dict) -> dict:
             sides = [s for s, m in (("lo", below), ("hi", above)) if np.any(m[a:b])]
             entry["intervals"].append({"start": float(t[a]), "end": float(t[b - 1]),
                                        "steps": int(b - a), "joints": joints, "sides": sides})
+    return out
+
+
+def supervision(trace: dict) -> dict | None:
+    """What the controller's supervisor did (issue 15), from the diagnostics' ``mode`` and ``reason``.
+
+    ``{"modes": {name: steps}, "recoveries", "transitions": {reason: count}, "first_recovery_at",
+    "tracking_in_use"}`` (the last: steps with the tracking error on or outside the funnel *in
+    use*, ``trk_use_lo/hi``, beside ``violations.tracking`` against the configured one); None for
+    a run without the supervisor (no ``mode`` column, or all NaN).
+    """
+    mode = np.asarray(trace.get("mode", np.zeros(0)), dtype=float).reshape(-1)
+    ok = np.isfinite(mode)
+    if not mode.size or not ok.any():
+        return None
+    try:
+        from ftc_controller.supervisor import MODES, REASONS
+    except ImportError:                                   # a reader without the controller package
+        MODES, REASONS = {}, {}
+    m = mode[ok].astype(np.int64)
+    reason = np.nan_to_num(np.asarray(trace.get("reason", np.zeros(mode.size)), dtype=float).reshape(-1)[ok])
+    t = np.asarray(trace["t"], dtype=float).reshape(-1)[ok]
+    entering = (m == 2) & np.concatenate(([True], m[:-1] != 2))
+    codes, counts = np.unique(reason[reason > 0].astype(np.int64), return_counts=True)
+    out = {"modes": {MODES.get(int(k), str(int(k))): int(np.sum(m == k)) for k in np.unique(m)},
+           "recoveries": int(np.sum(entering)),
+           "first_recovery_at": float(t[entering][0]) if entering.any() else None,
+           "transitions": {REASONS.get(int(c), str(int(c))): int(n) for c, n in zip(codes, counts)},
+           "tracking_in_use": None}
+    if all(k in trace for k in ("e1", "trk_use_lo", "trk_use_hi")):
+        e1 = np.asarray(trace["e1"], dtype=float)[ok]
+        with np.errstate(invalid="ignore"):
+            bad = (e1 <= np.asarray(trace["trk_use_lo"])[ok]) | (e1 >= np.asarray(trace["trk_use_hi"])[ok])
+        out["tracking_in_use"] = int(np.sum(np.any(bad, axis=-1) & (m == 1)))
     return out
 
 
@@ -333,6 +367,7 @@ def analyze(run, *, rebuild_metadata: bool = True, tau_rated=None) -> dict:
     else:
         report["metrics"] = None
     report["violations"] = violation_intervals(trace) if trace else {}
+    report["supervisor"] = supervision(trace) if trace else None
     report["loop"] = loop_statistics(run)
     params = parameter_events(run)
     report["parameters"] = params
@@ -374,6 +409,7 @@ def summary(report: dict) -> dict:
         "truncated": report.get("truncated"),
         "topics": report.get("topics"),
         "violation_intervals": {k: v["intervals"][:20] for k, v in report.get("violations", {}).items()},
+        "supervisor": report.get("supervisor"),
         "retunes": [{k: p[k] for k in ("t_sim", "node", "name", "value")}
                     for p in report.get("retunes", [])[:100]],
     })
@@ -412,6 +448,12 @@ def format_summary(report: dict) -> str:
                 shown = ", ".join(f"{i['start']:.3f}-{i['end']:.3f} s" for i in iv[:5])
                 more = f" (+{len(iv) - 5} more)" if len(iv) > 5 else ""
                 lines.append(f"  {name}: {shown}{more}")
+    sup = report.get("supervisor")
+    if sup:
+        lines.append(f"supervisor: modes {sup['modes']}, recoveries {sup['recoveries']}"
+                     + (f" (first at {sup['first_recovery_at']:.3f} s)" if sup["first_recovery_at"] is not None else "")
+                     + f", transitions {sup['transitions']}, tracking outside the funnel in use "
+                     f"{sup['tracking_in_use']}")
     if loop.get("diagnostics_missed"):
         lines.append(f"warning: {loop['diagnostics_missed']} of the controller's diagnostics did not "
                      "reach the launcher (no bag): the metrics miss those steps")
