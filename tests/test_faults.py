@@ -130,11 +130,12 @@ def test_killed_controller_gets_zero_torque_and_a_new_one_reengages_within_limit
     print(f"last command {held} held for {held_steps} steps (bound {bound})")
     assert 1 <= held_steps <= bound
 
-    # a new controller: the arm has fallen out of its bounds, so it waits (Assumption 1);
+    # a new controller: the arm has fallen out of its bounds, so the law alone waits
+    # (Assumption 1; under the supervisor it would begin in recovery, test_supervised_faults);
     # the simulator's reset brings the arm back and it engages with fresh estimates
     limit = [20.0, 5.0]
     n_cmd = len(probe.snapshot("commands"))
-    second = system.controller(torque_limit=limit)
+    second = system.controller(torque_limit=limit, **{"supervisor.enabled": False})
     try:
         probe.wait_for(lambda p: any(s["_recv"] > killed_at and s.get("received", 0) > 0
                                      for s in p.controller_stats),

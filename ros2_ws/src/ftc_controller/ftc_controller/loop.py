@@ -153,6 +153,7 @@ class ControlLoop:
         self.supervisor: Supervisor | None = None   # created at the first supervised state
         self.plan = None           # core.funnel.FunnelPlan in use (None: the configured funnel)
         self._settled = False      # the recovery law settled at its last step (the hand-over waits)
+        self._fresh = True         # no engagement since the first state / a stale gap / a restart
         self.transition = None     # the latest supervisor Transition, until read (the node logs it)
         self.replanned: str | None = None   # the latest "funnel re-planned: ..." text, until read
         self._sample_slices = [(DIAGNOSTICS.slice(k), k) for k in
@@ -304,6 +305,7 @@ class ControlLoop:
             sup.config = cfg.supervisor
         if fresh:
             sup.restart()                           # a stale gap or a restarted source: a time gap
+            self._fresh = True                      # the next engagement is a fresh start
         plan = self.plan
         use = sample if plan is None else with_funnel(sample, t, plan)
         rec = sup.update(t, q, dq, use, ready=self._settled)
@@ -361,7 +363,9 @@ class ControlLoop:
 
         At a re-engagement the observer is seeded with the gravity the recovery law was
         compensating, ``D_hat(t0) = -M^-1 G(q0)`` (``xi = q' - D_hat / gamma``, eq. 6; the
-        policy ``seed`` of docs/supervisor.md); the first engagement is ``init_state`` as is.
+        policy ``seed`` of docs/supervisor.md); the first engagement of a fresh start (the first
+        state, after a stale gap or a restart of the source) is ``init_state`` as is, counted
+        in ``engagements``.
         """
         c = self.counters
         law = cfg.law
@@ -376,14 +380,16 @@ class ControlLoop:
                               f"(trk_lo {np.round(use.trk_lo, 4).tolist()}, trk_hi {np.round(use.trk_hi, 4).tolist()}"
                               f" in use at t0)")
         state = init_state(t, q, dq, law, use)
-        if reason != _ENGAGED and law.ftc:
+        fresh, self._fresh = self._fresh, False
+        if not fresh and law.ftc:
             qa = np.asarray(q, dtype=float)
             d0 = -np.linalg.solve(mass_matrix(law.model, qa), gravity(law.model, qa))
             state = dataclasses.replace(state, xi=np.asarray(dq, dtype=float) - d0 / np.asarray(law.gains["gamma"]))
         self.state = state
         self._state_rbf_key = cfg.rbf_key
         self.outside = None
-        c["engagements"] += 1
+        if fresh:       # a run of the law from a fresh start (the supervisor counts its re-engagements)
+            c["engagements"] += 1
 
     def _law_step(self, t, q, dq, sample, cfg, effort, flags=_F_ENGAGED) -> str:
         """One step of the paper's law from :attr:`state`: saturated torque and diagnostics."""

@@ -22,7 +22,9 @@ STALE = 0.4
 
 @pytest.fixture
 def running(ros_env, tmp_path):
-    proc = ControllerProcess(ros_env, params={"stale_timeout": STALE},
+    # the law alone (supervisor.enabled false): these tests compare the node's message path with
+    # core.law.step on hand-made states; the supervised node is tests/test_supervised_faults.py's
+    proc = ControllerProcess(ros_env, params={"stale_timeout": STALE, "supervisor.enabled": False},
                              log_path=tmp_path / "controller.log")
     probe = Probe(ros_env)
     try:
