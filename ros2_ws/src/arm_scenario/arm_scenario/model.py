@@ -137,13 +137,19 @@ class ArmModel:
 
 
 def mass_matrix(model: ArmModel, q: np.ndarray) -> np.ndarray:
-    """Inertia matrix ``M(q)`` of Section 4 of [1], shape ``(..., 2, 2)``."""
+    """Inertia matrix ``M(q)`` of Section 4 of [1], shape ``(..., 2, 2)``.
+
+    ``q`` a list of floats (one configuration, a controller's single-run
+    path): ``M`` as a list of rows of floats, for :func:`mass_times` and
+    :func:`mass_solve` on lists.
+    """
     p1, p2, p3, _, _ = model.p
-    if np.ndim(q) == 1:                   # one configuration: float arithmetic, one array
+    if type(q) is list or np.ndim(q) == 1:   # one configuration: float arithmetic
         q2 = float(q[1])
         c2 = math.cos(q2) if abs(q2) != math.inf else math.nan
         m12 = p2 + p3 * c2
-        return np.array(((p1 + p2 + 2.0 * p3 * c2, m12), (m12, p2)))
+        rows = [[p1 + p2 + 2.0 * p3 * c2, m12], [m12, p2]]
+        return rows if type(q) is list else np.array(rows)
     c2 = np.cos(q[..., 1])
     m11 = p1 + p2 + 2.0 * p3 * c2
     m12 = p2 + p3 * c2
@@ -159,19 +165,25 @@ def mass_times(M, x):
     """``M x`` for ``M`` ``(..., n, n)`` and ``x`` ``(..., n)`` (eq. 17's ``tau = M(q) u``).
 
     Row ``i`` is ``M_i0 x_0 + M_i1 x_1 + ...`` summed in index order; two
-    joints in closed form (cheaper than a reduction on small arrays).
+    joints in closed form (cheaper than a reduction on small arrays). ``M``
+    a list of rows and ``x`` a list or tuple of floats (one run): a list of
+    floats, the same sums in float arithmetic.
 
     >>> M = mass_matrix(ArmModel(), np.array([0.0, 0.0]))
     >>> np.allclose(mass_times(M, np.array([1.0, 0.0])), M[:, 0])
     True
     """
+    if type(M) is list:                      # one run (M's rows, x a sequence of floats): a list
+        if len(x) == 2:
+            x1, x2 = x
+            (m11, m12), (m21, m22) = M
+            return [m11 * x1 + m12 * x2, m21 * x1 + m22 * x2]
+        return [_row_dot(row, x) for row in M]
     x = np.asarray(x, dtype=float)
     if M.shape[-1] != 2:
         return np.add.reduce(M * x[..., None, :], axis=-1)
     if M.ndim == 2 and x.ndim == 1:          # one run: scalar arithmetic, one array
-        (m11, m12), (m21, m22) = M.tolist()
-        x1, x2 = x.tolist()
-        return np.array((m11 * x1 + m12 * x2, m21 * x1 + m22 * x2))
+        return np.array(mass_times(M.tolist(), x.tolist()))
     return M[..., :, 0] * x[..., 0, None] + M[..., :, 1] * x[..., 1, None]
 
 
@@ -180,20 +192,27 @@ def mass_solve(M, x):
 
     Two joints in closed form (``det = m11 m22 - m12^2``; cheaper than a
     LAPACK call on small arrays), any other ``n`` by ``numpy.linalg.solve``.
+    ``M`` a list of rows and ``x`` a list or tuple of floats (one run): a
+    list of floats (two joints in float arithmetic).
 
     >>> M = mass_matrix(ArmModel(), np.array([0.3, -0.2]))
     >>> np.allclose(mass_solve(M, mass_times(M, np.array([1.0, 2.0]))), [1.0, 2.0])
     True
     """
+    if type(M) is list:                      # one run (M's rows, x a sequence of floats): a list
+        if len(x) == 2:
+            (m11, m12), (_, m22) = M
+            t1, t2 = x
+            det = m11 * m22 - m12 * m12
+            if det != 0.0:                    # (a singular M: numpy's inf/nan below)
+                return [(m22 * t1 - m12 * t2) / det, (m11 * t2 - m12 * t1) / det]
+        with np.errstate(all="ignore"):
+            return mass_solve(np.array(M, dtype=float)[None], np.array(x, dtype=float)[None])[0].tolist()
     x = np.asarray(x, dtype=float)
     if M.shape[-1] != 2:
         return np.linalg.solve(M, x[..., None])[..., 0]
     if M.ndim == 2 and x.ndim == 1:          # one run: scalar arithmetic, one array
-        (m11, m12), (_, m22) = M.tolist()
-        t1, t2 = x.tolist()
-        det = m11 * m22 - m12 * m12
-        if det != 0.0:                        # (a singular M: numpy's inf/nan below)
-            return np.array(((m22 * t1 - m12 * t2) / det, (m11 * t2 - m12 * t1) / det))
+        return np.array(mass_solve(M.tolist(), x.tolist()))
     m11, m12, m22 = M[..., 0, 0], M[..., 0, 1], M[..., 1, 1]
     t1, t2 = x[..., 0], x[..., 1]
     det = m11 * m22 - m12 * m12
@@ -202,6 +221,14 @@ def mass_solve(M, x):
     out[..., 0] = r1
     out[..., 1] = (m11 * t2 - m12 * t1) / det
     return out
+
+
+def _row_dot(row, x):
+    """``sum_j row_j x_j`` in index order (floats)."""
+    acc = row[0] * x[0]
+    for j in range(1, len(x)):
+        acc = acc + row[j] * x[j]
+    return acc
 
 
 def coriolis_matrix(model: ArmModel, q: np.ndarray, dq: np.ndarray) -> np.ndarray:

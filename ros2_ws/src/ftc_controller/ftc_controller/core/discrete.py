@@ -54,10 +54,13 @@ References
 from __future__ import annotations
 
 import functools
+import operator
 
 import numpy as np
 
 from arm_scenario.model import mass_solve
+
+from .per_joint import per_joint
 
 __all__ = ["filter_time_constant", "boundary_layer_rate", "saturate", "applied_correction",
            "elapsed_correction", "MAX_GAP_S"]
@@ -111,26 +114,33 @@ def saturate(tau, limit, M):
 
     Parameters
     ----------
-    tau : array_like ``(..., n)``
+    tau : list of n floats (one run, with ``M`` as lists) or array_like ``(..., n)``
         The law's torque per joint.
     limit : sequence of n floats
         Actuator limit per joint [N m] (``inf``: no limit on that joint).
-    M : ndarray ``(..., n, n)``
+    M : list of rows of floats (one run) or ndarray ``(..., n, n)``
         The controller's ``M(q)`` (Assumption 3).
 
     Returns
     -------
-    tau_sat : ndarray ``(..., n)``
+    tau_sat : list (one run: ``tau`` and ``M`` lists) or ndarray ``(..., n)``
         The clipped torque.
-    minv_tau : ndarray ``(..., n)``
+    minv_tau : list or ndarray ``(..., n)``
         ``M^-1 tau_sat`` (``arm_scenario.model.mass_solve``), what the observer integrates.
-    clipped : ndarray of bool ``(..., n)``
+    clipped : list or ndarray of bool ``(..., n)``
         True where a joint's torque was clipped.
     """
-    tau = np.asarray(tau, dtype=float)
-    lo, hi = _bounds(limit if type(limit) is tuple else tuple(float(v) for v in limit))
-    tau_sat = np.minimum(np.maximum(tau, lo), hi)          # np.clip, without its overhead
-    return tau_sat, mass_solve(M, tau_sat), tau_sat != tau
+    limit = limit if type(limit) is tuple else tuple(float(v) for v in limit)
+    if type(tau) is list and type(M) is list:               # one run: floats (M as its rows)
+        # min(max(x, -hi), hi) per joint, as np.minimum(np.maximum(..)) (nan stays nan)
+        tau_sat = list(map(min, map(max, tau, map(operator.neg, limit)), limit))
+        clipped = list(map(operator.ne, tau_sat, tau))
+    else:
+        tau = np.asarray(tau, dtype=float)
+        lo, hi = _bounds(limit)
+        tau_sat = np.minimum(np.maximum(tau, lo), hi)      # np.clip, without its overhead
+        clipped = tau_sat != tau
+    return tau_sat, mass_solve(M, tau_sat), clipped
 
 
 @functools.lru_cache(maxsize=64)
@@ -156,11 +166,11 @@ def applied_correction(xi, applied, tau_prev, M_prev, elapsed, dt):
 
     Parameters
     ----------
-    xi : array_like ``(..., n)``
+    xi : list of floats (one run) or array_like ``(..., n)``
         Observer state at the new measurement (after any elapsed-time correction).
-    applied, tau_prev : array_like ``(..., n)``
+    applied, tau_prev : lists of floats (one run) or array_like ``(..., n)``
         Reported and assumed torque over the interval [N m].
-    M_prev : ndarray ``(..., n, n)``
+    M_prev : list of rows of floats (one run) or ndarray ``(..., n, n)``
         The controller's ``M(q)`` at the step that assumed ``tau_prev``.
     elapsed, dt : float
         Time since the measurement that assumed ``tau_prev`` and the control period [s].
@@ -170,11 +180,21 @@ def applied_correction(xi, applied, tau_prev, M_prev, elapsed, dt):
         difference over the whole gap counted e.g. 1 ms of zero torque 50 times
         after a 50 ms stall (docs/timing_model.md, stall sweep).
     """
-    if type(applied) is list and np.ndim(tau_prev) == 1 and applied == tau_prev.tolist():
-        return xi                           # the command acted as sent (the node's usual step): + 0
+    if type(applied) is list and type(tau_prev) is not list and np.ndim(tau_prev) == 1:
+        tau_prev = tau_prev.tolist()
+    if type(applied) is list and type(tau_prev) is list:
+        if applied == tau_prev:
+            return xi                       # the command acted as sent (the node's usual step): + 0
+        if type(xi) is not list or type(M_prev) is not list:
+            return applied_correction(np.asarray(xi, dtype=float), np.array(applied, dtype=float),
+                                      np.array(tau_prev), M_prev, elapsed, dt)
+    else:
+        xi = np.asarray(xi, dtype=float)
+        applied = np.asarray(applied, dtype=float)
+        tau_prev = np.asarray(tau_prev, dtype=float)
     h = min(max(float(elapsed), 0.0), dt)
-    diff = np.asarray(applied, dtype=float) - np.asarray(tau_prev, dtype=float)
-    return np.asarray(xi, dtype=float) + h * mass_solve(M_prev, diff)
+    diff = per_joint(operator.sub, applied, tau_prev)
+    return per_joint(lambda x, c: x + h * c, xi, mass_solve(M_prev, diff))
 
 
 def elapsed_correction(xi, xi_rate, h, dt, max_gap=MAX_GAP_S):
@@ -182,9 +202,9 @@ def elapsed_correction(xi, xi_rate, h, dt, max_gap=MAX_GAP_S):
 
     Parameters
     ----------
-    xi : array_like ``(..., n)``
+    xi : list of floats (one run) or array_like ``(..., n)``
         The observer state one nominal period ``dt`` after the last answered measurement.
-    xi_rate : array_like
+    xi_rate : list of floats (with a list ``xi``) or array_like
         The rate ``xi'`` of eq. 6 used then.
     h : float
         Time between the last answered measurement and this one [s]; clipped to
@@ -196,4 +216,7 @@ def elapsed_correction(xi, xi_rate, h, dt, max_gap=MAX_GAP_S):
     h = min(max(float(h), 0.0), float(max_gap))
     if h == dt:
         return xi
-    return np.asarray(xi, dtype=float) + (h - dt) * np.asarray(xi_rate, dtype=float)
+    c = h - dt
+    if type(xi) is not list or type(xi_rate) is not list:
+        xi, xi_rate = np.asarray(xi, dtype=float), np.asarray(xi_rate, dtype=float)
+    return per_joint(lambda x, r: x + c * r, xi, xi_rate)

@@ -64,6 +64,7 @@ from .discrete import applied_correction, elapsed_correction, filter_time_consta
 from .gain_specs import checked_gains, checked_options
 from .mapping import _invert
 from .observer import estimate, initial_xi, sig, xi_rate
+from .per_joint import per_joint
 from .presets import GAIN_NAMES, OPTION_DEFAULTS, OPTIONS, preset as _preset
 from .rbf import RBFLayout, features
 
@@ -113,6 +114,7 @@ class LawConfig:
     options: dict = field(default_factory=lambda: dict(OPTION_DEFAULTS))
     preset: str = "paper"
     _fast: bool = field(init=False, repr=False, compare=False)
+    _joint_options: tuple = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
         if self.law not in LAWS:
@@ -126,6 +128,9 @@ class LawConfig:
         if not isinstance(self.rbf, RBFLayout) or self.rbf.dim != 2 * _N:
             raise ValueError(f"rbf: need an RBFLayout with centres of dimension {2 * _N} (Z = [q, dq])")
         object.__setattr__(self, "_fast", all(type(v) is float for v in self.gains.values()))
+        opts = self.options                         # what joint_law reads, once per joint and step
+        object.__setattr__(self, "_joint_options", (self.ftc, self.tracking_map, opts["inv_je_max"],
+                                                    opts["margin_floor"], opts["omega_rate"], opts["filter"]))
 
     @property
     def ftc(self) -> bool:
@@ -265,41 +270,66 @@ def step(t, q, dq, state: ControllerState, config: LawConfig, sample=None, out=N
     """
     if sample is None:
         sample = config.signals.sample(t)
-    q_a = np.asarray(q, dtype=float)
-    dq_a = np.asarray(dq, dtype=float)
-    if config._fast and q_a.ndim == 1 and state.xi.ndim == 1:
-        q = q if type(q) is list else q_a.tolist()
-        dq = dq if type(dq) is list else dq_a.tolist()
-        if math.isfinite(sum(q) + sum(dq)):         # one run, finite: no overflow to silence
-            return _step(t, q, dq, q_a, dq_a, state, config, sample, out, applied)
+    if config._fast and state.xi.ndim == 1:
+        try:
+            qc = q if type(q) is list else np.asarray(q, dtype=float).tolist()
+            dqc = dq if type(dq) is list else np.asarray(dq, dtype=float).tolist()
+            n = state.xi.shape[0]
+            if len(qc) == n and len(dqc) == n and math.isfinite(sum(qc) + sum(dqc)):   # inf - inf is nan too
+                return _step(t, qc, dqc, state, config, sample, out, applied)
+        except (ArithmeticError, ValueError, TypeError):
+            pass    # degenerate numbers (or not one run's floats): numpy turns them into inf/nan instead
     with np.errstate(all="ignore"):                 # a blow-up is reported as inf/nan, not warned
-        return _step(t, q, dq, q_a, dq_a, state, config, sample, out, applied)
+        return _step(t, np.asarray(q, dtype=float), np.asarray(dq, dtype=float), state, config, sample, out,
+                     applied)
 
 
-def _step(t, q, dq, q_a, dq_a, state, config, sample, out, applied):
-    """:func:`step`'s body (the equations in order; ``q``, ``dq`` as given, ``q_a``, ``dq_a`` as arrays)."""
+def _step(t, q, dq, state, config, sample, out, applied):
+    """:func:`step`'s body, the equations in order, on one representation of the per-joint vectors.
+
+    ``q``, ``dq`` lists of floats: one run (every ``(n,)`` vector a list of
+    floats, numpy for the network and the arrays of the next state only);
+    arrays: ``(..., n)`` (a batch, per-run gains, non-finite numbers). The
+    same functions either way (:func:`.per_joint.per_joint`).
+    """
     g = config.gains
     opts = config.options
     dt = config.dt
-    xi = observer_at_measurement(t, state, applied, config)                   # eq. 6, corrected
-    phi = features(config.rbf, np.concatenate((q_a, dq_a), axis=-1))          # eq. 4
+    run = type(q) is list
+    xi = observer_at_measurement(t, state, applied, config, state.xi.tolist() if run else state.xi)  # eq. 6
+    phi = features(config.rbf, q + dq if run else np.concatenate((q, dq), axis=-1))   # eq. 4
     Wphi = network_output(phi, state.W_hat)                                   # eq. 4
-    terms = joint_terms(config, q_a, dq_a, sample, xi, state, Wphi, q, dq)   # eqs. 7-16, 13-14
-    M = mass_matrix(config.model, q_a)                                        # Assumption 3
+    if run:
+        Wphi = Wphi.tolist()
+        z1, z2, a_d = state.zeta1.tolist(), state.zeta2.tolist(), state.a_d.tolist()
+    else:
+        z1, z2, a_d = state.zeta1, state.zeta2, state.a_d
+    terms = joint_terms(config, q, dq, sample, xi, z1, z2, a_d, Wphi)        # eqs. 7-16, 13-14
+    M = mass_matrix(config.model, q)                                          # Assumption 3
     tau, minv_tau = torque(M, terms.u, opts["tau_limit"])                     # eq. 17
     xi_n = observer_next(xi, terms, minv_tau, dt, config.ftc)                  # eq. 6, one period on
     W_n = weights_next(state.W_hat, phi, terms.rate_w, g, dt)                  # eq. 18
 
-    next_state = ControllerState(W_n, xi_n, terms.zeta1_next, terms.zeta2_next, terms.a_d_next)
+    vectors = [xi_n, terms.zeta1_next, terms.zeta2_next, terms.a_d_next]
+    if opts["elapsed_dt"]:
+        vectors.append(per_joint(lambda a, b: (a - b) / dt, xi_n, xi))
+    applied_torque = opts["applied_torque"] and config.ftc
+    if run:                         # the next state's (n,) vectors: rows of one array (views, never written)
+        if applied_torque:
+            vectors.append(tau)
+        vectors = np.array(vectors)
+        M = np.array(M) if applied_torque else None
+    next_state = ControllerState(W_n, *vectors[:4])
     if opts["elapsed_dt"]:
         next_state.t = t
-        next_state.xi_rate = (xi_n - xi) / dt
-    if opts["applied_torque"] and config.ftc:
+        next_state.xi_rate = vectors[4]
+    block = _diag_block(out, q, dq, sample, terms.diag, tau)
+    if run:
+        tau = np.array(tau)
+    if applied_torque:
         next_state.t = t
-        next_state.tau_prev = tau
+        next_state.tau_prev = vectors[-1] if run else tau
         next_state.m_prev = M
-    block = _diag_block(out, q if type(q) is list else q_a, dq if type(dq) is list else dq_a, sample,
-                        terms.diag, tau)
     return tau, next_state, StepDiag(block, _norm(state.W_hat), t, terms.floored)
 
 
@@ -431,15 +461,17 @@ def compensators_next(z1, z2, a, a_d, v1, v2, k2, k3, k4, k5, p, dt):
 
 
 class JointTerms(NamedTuple):
-    """Everything of a step that is element-wise per joint: ``(..., n)`` arrays by name.
+    """Everything of a step that is element-wise per joint, by name.
 
-    ``diag`` ``(14, ..., n)``: the law's diagnostics ``eps1 ... Wphi`` (rows
-    10-23 of :data:`DIAG_JOINT_FIELDS`, also by name: ``terms.e1``); ``u``
-    the bracket of eq. 17 (``tau = M u``); ``xi_dot`` the rate of eq. 6
-    with ``M^-1 tau = u``; ``zeta1_next``, ``zeta2_next``, ``a_d_next`` eqs.
-    13-15 one period on; ``rate_w`` the ``v2 / J2`` of eq. 18. ``floored``:
-    True where a map margin was floored (a bool for one run, the batch shape
-    for a batch: any joint).
+    ``diag``: the law's diagnostics ``eps1 ... Wphi`` (rows 10-23 of
+    :data:`DIAG_JOINT_FIELDS`, also by name: ``terms.e1``), ``(14, ..., n)``
+    for a batch, and for one run per joint: ``n`` tuples, each of
+    :func:`joint_law`'s values, the 14 first (``terms.e1`` is then a list);
+    ``u`` the bracket of eq. 17 (``tau = M u``); ``xi_dot`` the rate of eq.
+    6 with ``M^-1 tau = u``; ``zeta1_next``, ``zeta2_next``, ``a_d_next``
+    eqs. 13-15 one period on; ``rate_w`` the ``v2 / J2`` of eq. 18:
+    ``(..., n)`` arrays for a batch, tuples of ``n`` floats for one run. ``floored``: True where a map margin
+    was floored (a bool for one run, the batch shape for a batch: any joint).
     """
 
     diag: np.ndarray
@@ -453,9 +485,12 @@ class JointTerms(NamedTuple):
 
     def __getattr__(self, name):
         try:
-            return self.diag[_TERM_INDEX[name]]
+            k = _TERM_INDEX[name]
         except KeyError:
             raise AttributeError(name) from None
+        if type(self.diag) is list:                 # one run: per-joint tuples
+            return [joint[k] for joint in self.diag]
+        return self.diag[k]
 
 
 #: The diagnostics of :class:`JointTerms` (``diag`` rows), in :data:`DIAG_JOINT_FIELDS` order.
@@ -467,6 +502,10 @@ _TERM_INDEX = {name: k for k, name in enumerate(TERM_DIAG_FIELDS)}
 _N_DIAG_TERMS = len(TERM_DIAG_FIELDS)  # values of joint_law that are diagnostics (eps1 ... Wphi)
 
 
+#: The gains :func:`joint_law` uses, in the order it unpacks them.
+_JOINT_GAINS = itemgetter("k1", "k2", "k3", "k4", "k5", "omega", "gamma", "p")
+
+
 def joint_law(config, g, q, dq, s, xi, z1, z2, a_d, Wphi) -> tuple:
     """Eqs. 6-17 element-wise: one joint's floats, or ``(..., n)`` arrays of every joint.
 
@@ -474,54 +513,48 @@ def joint_law(config, g, q, dq, s, xi, z1, z2, a_d, Wphi) -> tuple:
     zeta2_next, a_d_next, rate_w, floored`` (one plain tuple: one joint of one
     run is evaluated in Python floats, see :func:`joint_terms`).
     """
-    opts = config.options
+    ftc, tracking_map, inv_je_max, floor, kappa, kind = config._joint_options
+    k1, k2, k3, k4, k5, omega, gamma, p = _JOINT_GAINS(g)
     dt = config.dt
-    m = mapped_states(q, dq, s, config.tracking_map, opts["inv_je_max"], opts["margin_floor"])
-    a = virtual_control(g["k2"], m)                                        # eq. 16
-    omega = filter_omega(g["omega"], m, dt, opts["omega_rate"])             # eq. 15, stretched
-    a_d_dot, a_d_n = command_filter(a, a_d, omega, dt, opts["filter"])      # eq. 15
+    m = mapped_states(q, dq, s, tracking_map, inv_je_max, floor)          # eqs. 7-9
+    a = virtual_control(k2, m)                                             # eq. 16
+    omega = filter_omega(omega, m, dt, kappa)                              # eq. 15, stretched
+    a_d_dot, a_d_n = command_filter(a, a_d, omega, dt, kind)               # eq. 15
     e2 = m.eps2 - a_d                                                       # eq. 10
     v1 = m.eps_e - z1                                                       # eq. 11
     v2 = e2 - z2                                                            # eq. 12
-    if config.ftc:
-        D_hat = estimate(dq, xi, g["gamma"])                                # eq. 6
+    if ftc:
+        D_hat = estimate(dq, xi, gamma)                                     # eq. 6
     else:
         D_hat = 0.0 * m.eps2                                                # NPCSC: no observer
-    u = -Wphi - D_hat + m.Phi2_t + m.J2 * (a_d_dot - v1 - g["k4"] * e2)     # eq. 17: tau = M u
-    xi_dot = xi_rate(Wphi, u, D_hat, g["k1"], g["gamma"], g["p"]) if config.ftc else D_hat   # eq. 6
-    z1_n, z2_n = compensators_next(z1, z2, a, a_d, v1, v2, g["k2"], g["k3"], g["k4"], g["k5"], g["p"], dt)
+    u = -Wphi - D_hat + m.Phi2_t + m.J2 * (a_d_dot - v1 - k4 * e2)          # eq. 17: tau = M u
+    xi_dot = xi_rate(Wphi, u, D_hat, k1, gamma, p) if ftc else D_hat       # eq. 6
+    z1_n, z2_n = compensators_next(z1, z2, a, a_d, v1, v2, k2, k3, k4, k5, p, dt)
     return (m.eps1, m.eps2, m.eps_r, m.e1, m.eps_e, e2, v1, v2, z1, z2, a, a_d, D_hat, Wphi,
             u, xi_dot, z1_n, z2_n, a_d_n, v2 / m.J2, m.floored)
 
 
-def joint_terms(config, q, dq, sample, xi, state, Wphi, q_in=None, dq_in=None) -> JointTerms:
-    """:func:`joint_law` for every joint: the :class:`JointTerms` as ``(..., n)`` arrays.
+def joint_terms(config, q, dq, sample, xi, z1, z2, a_d, Wphi) -> JointTerms:
+    """:func:`joint_law` for every joint: the :class:`JointTerms`.
 
-    One run with float gains evaluates each joint in Python floats (about
-    ten times cheaper than numpy on ``(n,)`` arrays: this is the node's
-    1 kHz path) and stacks the joints; anything else (a batch, per-run
-    gains, a non-finite state) is one evaluation on the arrays. Both are
-    the same function on the same numbers.
+    ``q`` a list of floats (one run with float gains, the node's 1 kHz
+    path; every vector a list of floats): each joint is evaluated in
+    Python floats (about ten times cheaper than numpy on ``(n,)`` arrays)
+    and the terms are per-joint lists (``diag``: 14 sequences of ``n``
+    floats); arrays (a batch, per-run gains, a non-finite state): one
+    evaluation on the arrays, ``(..., n)`` arrays. The same function on the
+    same numbers.
     """
-    if config._fast and q.ndim == 1 and xi.ndim == 1:
-        try:
-            qc = q_in if type(q_in) is list else q.tolist()
-            dqc = dq_in if type(dq_in) is list else dq.tolist()
-            if math.isfinite(sum(qc) + sum(dqc)):          # inf - inf is nan too
-                rows = sample.joints if type(sample) is SampleRow else list(zip(*_sample_columns(sample, True)))
-                g = config.gains
-                per_joint = [joint_law(config, g, *args) for args in
-                             zip(qc, dqc, rows, xi.tolist(), state.zeta1.tolist(), state.zeta2.tolist(),
-                                 state.a_d.tolist(), Wphi.tolist())]
-                columns = np.array(per_joint).T             # (21, n): one conversion for every value
-                u, xi_dot, z1_n, z2_n, a_d_n, rate_w = columns[_N_DIAG_TERMS:-1]
-                return JointTerms(columns[:_N_DIAG_TERMS], u, xi_dot, z1_n, z2_n, a_d_n, rate_w,
-                                  any(j[-1] for j in per_joint))
-        except (ArithmeticError, ValueError):
-            pass    # degenerate numbers: numpy turns them into inf/nan instead
+    if type(q) is list:
+        rows = sample.joints if type(sample) is SampleRow else list(zip(*_sample_columns(sample, True)))
+        g = config.gains
+        joints = [joint_law(config, g, q_i, dq_i, s_i, xi_i, z1_i, z2_i, a_d_i, Wphi_i)
+                  for q_i, dq_i, s_i, xi_i, z1_i, z2_i, a_d_i, Wphi_i in zip(q, dq, rows, xi, z1, z2, a_d, Wphi)]
+        u, xi_dot, z1_n, z2_n, a_d_n, rate_w, floored = list(zip(*joints))[_N_DIAG_TERMS:]
+        return JointTerms(joints, u, xi_dot, z1_n, z2_n, a_d_n, rate_w, any(floored))
     g = {name: _expand(value, 1) for name, value in config.gains.items()}
     with np.errstate(all="ignore"):                 # a blow-up is reported as inf/nan, not warned
-        values = joint_law(config, g, q, dq, _sample_columns(sample), xi, state.zeta1, state.zeta2, state.a_d, Wphi)
+        values = joint_law(config, g, q, dq, _sample_columns(sample), xi, z1, z2, a_d, Wphi)
     shape = np.broadcast_shapes(*(np.shape(v) for v in values))
     full = [np.broadcast_to(v, shape) for v in values[:-1]]
     return JointTerms(np.stack(full[:_N_DIAG_TERMS]), *full[_N_DIAG_TERMS:], np.any(values[-1], axis=-1))
@@ -539,6 +572,8 @@ def torque(M, u, limit):
 
     Returns ``(tau, minv_tau)``: ``minv_tau`` is ``M^-1`` of the clipped
     torque, what the observer of eq. 6 integrates, or None without a limit.
+    One run: ``M`` a list of rows, ``u`` and the results lists of floats
+    (``arm_scenario.model.mass_times`` in float arithmetic); a batch: arrays.
     """
     tau = mass_times(M, u)
     if limit.count(math.inf) == len(limit):
@@ -547,22 +582,33 @@ def torque(M, u, limit):
     return tau, minv_tau
 
 
-def observer_at_measurement(t, state, applied, config):
+def observer_at_measurement(t, state, applied, config, xi=None):
     """Eq. 6's state ``xi`` at the measurement ``t``, with the discrete corrections of the interval that ended.
 
     ``elapsed_dt``: integrated over the time that really elapsed since the
     last answered measurement (:func:`.discrete.elapsed_correction`);
     ``applied_torque``: re-integrated with the torque the plant reports as
     applied (:func:`.discrete.applied_correction`). The paper: ``state.xi``.
+    ``xi``: ``state.xi`` as the step carries it (a list of floats for one
+    run: the result is one too; default ``state.xi``).
     """
     opts = config.options
-    xi = state.xi
+    if xi is None:
+        xi = state.xi
     if state.t is None:
         return xi
+    run = type(xi) is list
     if opts["elapsed_dt"] and state.xi_rate is not None:
-        xi = elapsed_correction(xi, state.xi_rate, t - state.t, config.dt)
+        xi = elapsed_correction(xi, state.xi_rate.tolist() if run else state.xi_rate, t - state.t, config.dt)
     if opts["applied_torque"] and config.ftc and applied is not None and state.tau_prev is not None:
-        xi = applied_correction(xi, applied, state.tau_prev, state.m_prev, t - state.t, config.dt)
+        if run:
+            applied = applied if type(applied) is list else np.asarray(applied, dtype=float).tolist()
+            tau_prev = state.tau_prev.tolist()
+            if applied == tau_prev:
+                return xi                   # the command acted as sent (the node's usual step): + 0
+            xi = applied_correction(xi, applied, tau_prev, state.m_prev.tolist(), t - state.t, config.dt)
+        else:
+            xi = applied_correction(xi, applied, state.tau_prev, state.m_prev, t - state.t, config.dt)
     return xi
 
 
@@ -572,14 +618,13 @@ def observer_next(xi, terms: JointTerms, minv_tau, dt, ftc):
     ``xi'`` takes ``M^-1 tau = u`` (eq. 17 with the controller's own ``M``);
     when the law clipped ``tau``, ``dt (M^-1 tau_clipped - u)`` is added:
     the observer integrates the torque that is sent (no windup). NPCSC has
-    no observer (``xi`` unchanged).
+    no observer (``xi`` unchanged). Lists of floats (one run) or arrays.
     """
     if not ftc:
         return xi
-    xi_n = xi + dt * terms.xi_dot
-    if minv_tau is not None:
-        xi_n = xi_n + dt * (minv_tau - terms.u)
-    return xi_n
+    if minv_tau is None:
+        return per_joint(lambda x, rate: x + dt * rate, xi, terms.xi_dot)
+    return per_joint(lambda x, rate, minv, u: x + dt * rate + dt * (minv - u), xi, terms.xi_dot, minv_tau, terms.u)
 
 
 def weights_next(W_hat, phi, rate_w, g, dt):
@@ -587,14 +632,22 @@ def weights_next(W_hat, phi, rate_w, g, dt):
 
     Computed on the ``(..., n, l)`` memory layout (``W_hat`` is handed out
     as its ``(..., l, n)`` view): a row per joint runs along ``l``.
+    ``rate_w`` (``v2 / J2``): a list of floats (one run) or ``(..., n)``.
     """
     eta, k6, k7 = g["eta"], g["k6"], g["k7"]
     Wm = W_hat.swapaxes(-1, -2)
     c_eta = dt * eta
-    Wm_n = np.multiply(Wm, 1.0 - _expand(c_eta * k6, 2), order="C")     # (..., n, l) rows: W_hat^T phi as before
-    Wm_n += (_expand(c_eta, 1) * rate_w)[..., :, None] * phi[..., None, :]
+    decay = 1.0 - _expand(c_eta * k6, 2)
+    Wm_n = Wm * decay if Wm.flags.c_contiguous else np.multiply(Wm, decay, order="C")   # (..., n, l) rows
+    rate = np.multiply(_expand(c_eta, 1), rate_w)                            # dt eta v2_i / J2_i
+    if rate.ndim == 1:                                                       # one run: rows rate_i phi
+        Wm_n += np.multiply.outer(rate, phi)
+    else:
+        Wm_n += rate[..., :, None] * phi[..., None, :]
     if (k7 != 0.0) if type(k7) is float else np.count_nonzero(k7):
-        Wm_n -= sig(Wm, _expand(g["p"], 2)) * _expand(c_eta * k7, 2)
+        leak = sig(Wm, _expand(g["p"], 2))
+        leak *= _expand(c_eta * k7, 2)
+        Wm_n -= leak
     return Wm_n.swapaxes(-1, -2)
 
 
@@ -610,18 +663,25 @@ def _norm(W_hat):
 
 
 def _diag_block(out, q, dq, sample, diag_rows, tau):
-    """The ``(25, ..., n)`` diagnostics in :data:`DIAG_JOINT_FIELDS` order (into ``out`` if given)."""
+    """The ``(25, ..., n)`` diagnostics in :data:`DIAG_JOINT_FIELDS` order (into ``out`` if given).
+
+    One run (``q`` a list, ``diag_rows`` per joint, :class:`JointTerms`): a joint's 25 floats
+    are a column, the block one conversion of ``n`` tuples.
+    """
+    if type(q) is list:
+        joints = sample.joints if type(sample) is SampleRow else list(zip(*_sample_columns(sample, True)))
+        if out is None:
+            out = np.empty((len(DIAG_JOINT_FIELDS), len(q)))
+        out.T[...] = [(q_i, dq_i) + _sample_diag(s_i) + d_i[:_N_DIAG_TERMS] + (tau_i,)
+                      for q_i, dq_i, s_i, d_i, tau_i in zip(q, dq, joints, diag_rows, tau)]
+        return out
     if out is None:
         out = np.empty((len(DIAG_JOINT_FIELDS),) + tau.shape)
-    if type(sample) is SampleRow and type(q) is list and type(dq) is list:
-        out[:10] = (q, dq) + _sample_diag(sample.columns)      # one conversion of the floats
-    elif type(sample) is SampleRow:
-        out[0] = q
-        out[1] = dq
+    out[0] = q
+    out[1] = dq
+    if type(sample) is SampleRow:
         out[2:10] = _sample_diag(sample.columns)
     else:
-        out[0] = q
-        out[1] = dq
         for row, k in enumerate(_SAMPLE_DIAG, start=2):
             out[row] = getattr(sample, SAMPLE_FIELDS[k])
     out[10:10 + _N_DIAG_TERMS] = diag_rows

@@ -107,15 +107,18 @@ def features(layout: RBFLayout, Z) -> np.ndarray:
     ----------
     layout : RBFLayout
     Z : array_like, shape ``(..., 2n)``
-        ``[q, q']``, any leading batch axes.
+        ``[q, q']``, any leading batch axes (a list of floats: one input).
 
     Returns
     -------
     ndarray, shape ``(..., l)``; every entry in ``(0, 1]``.
     """
-    Z = np.asarray(Z, dtype=float)
-    if Z.ndim == 1:                        # one input: float arithmetic, one array
-        z = Z.tolist()
+    if type(Z) is list and Z and type(Z[0]) is float:   # one input as floats (a single run's path)
+        z = Z
+    else:
+        Z = np.asarray(Z, dtype=float)
+        z = Z.tolist() if Z.ndim == 1 else None
+    if z is not None:                      # one input: float arithmetic, one array
         zz = 0.0
         for v in z:                        # |Z|^2 summed in index order (as accumulate below)
             zz += v * v
