@@ -261,6 +261,10 @@ def _odd_integer(y: float) -> bool:
 
 
 def _f_pow(x: float, y: float) -> float:
+    """``x**y`` as the array path computes it (:func:`_array_pow`): a negative base, ``-inf``
+    included, to a non-integer power is NaN (C's ``pow(-inf, 0.5)`` is ``+inf``)."""
+    if x == -_INF and y != math.floor(y):
+        return _NAN
     try:
         return math.pow(x, y)
     except OverflowError:
@@ -803,9 +807,26 @@ def _compile_array(n: _Node):
     if tn is _Neg:
         g = _compile_array(n.a)
         return lambda t: np.negative(g(t))
+    if n.op == "**" and type(n.b) is _Const and n.b.value != math.floor(n.b.value):
+        c = n.b.value
+        f = _compile_array(n.a)
+        return lambda t: _array_pow(f(t), c)
     ufunc = _ARRAY_OP[n.op]
     f, g = _compile_array(n.a), _compile_array(n.b)
     return lambda t: ufunc(f(t), g(t))
+
+
+def _array_pow(base, c: float):
+    """``base**c`` for a non-integer constant ``c``, as :func:`_f_pow` computes it per element.
+
+    ``numpy.power`` takes ``c = 0.5`` as ``sqrt``: ``sqrt(-0.0) = -0.0`` where
+    ``pow`` gives ``+0.0`` (``+ 0.0`` turns it into that: exact for every other
+    value), and ``sqrt(-inf) = nan`` where ``pow`` gives ``+inf`` for other
+    ``c``: a negative base, ``-inf`` included, to a non-integer power is NaN
+    on both paths (as the constant folding refuses it).
+    """
+    out = np.power(base, c) + 0.0
+    return np.where(base == -np.inf, np.nan, out)
 
 
 # ---------------------------------------------------------------------------

@@ -5,6 +5,7 @@ import random
 import time
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
@@ -84,6 +85,22 @@ def test_float_path_equals_array_path(text):
                     near = [expr(math.nextafter(float(ti), d)) for d in (-math.inf, math.inf)]
                     assert any(not math.isclose(fi, v, rel_tol=1e-9, abs_tol=1e-12) for v in near), \
                         (text, ti, fi, ai)
+
+
+@pytest.mark.parametrize("text", ["-((-((t)**-1))**0.5)", "(-(t**-1))**0.3", "1/((-t)**0.5)", "(-t)**2.5"])
+def test_negative_infinite_base_to_a_fractional_power_is_nan_on_both_paths(text):
+    # hypothesis found -((-((t)**-1))**0.5) at t = 0: the float path gave -inf (C's pow(-inf, 0.5)
+    # is +inf), the array path nan (numpy takes **0.5 as sqrt); and sqrt(-0.0) = -0.0 against
+    # pow's +0.0 turned 1/(-t)**0.5 into -inf against +inf
+    ts = np.array([-3.0, -1.0, -0.0, 0.0, 0.3, 1.0])
+    e = parse(text)
+    for expr in (e, e.diff()):
+        arr = expr(ts)
+        for ti, ai in zip(ts, arr):
+            fi = expr(float(ti))
+            assert (math.isnan(fi) and math.isnan(ai)) or fi == ai, (str(expr), ti, fi, ai)
+    assert math.isnan(parse("(-(t**-1))**0.5")(0.0)) and math.isnan(parse("(-(t**-1))**0.5")(np.array([0.0]))[0])
+    assert parse("1/((-t)**0.5)")(0.0) == math.inf and parse("1/((-t)**0.5)")(np.array([-0.0]))[0] == math.inf
 
 
 @settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
