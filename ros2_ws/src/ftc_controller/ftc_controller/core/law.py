@@ -36,11 +36,15 @@ One path, one function per equation (:func:`mapped_states` eqs. 7-9,
 discrete corrections, :func:`weights_next` eq. 18), on ``(..., n)`` arrays:
 a leading batch axis runs many scenarios at once (``q``, ``dq`` of shape
 ``(..., n)``, the state with the same leading axes, gains either floats or
-arrays of the batch shape: per-run gains). The element-wise part
-(:func:`joint_law`: eqs. 6-17 per joint) of a single run with float gains
-is evaluated joint by joint in Python floats, the node's 1 kHz path (numpy
-on ``(2,)`` arrays costs about ten times as much); it is the same function.
-The results travel by name (:class:`JointTerms`).
+arrays of the batch shape: per-run gains). A single run with float gains
+(the node's 1 kHz path; numpy on ``(2,)`` arrays costs about ten times as
+much per operation) carries every ``(n,)`` vector as a list of floats: the
+element-wise part (:func:`joint_law`: eqs. 6-17 per joint) is evaluated
+joint by joint, the rest (observer corrections, eq. 17's ``M(q) u`` and
+clip through ``arm_scenario.model``, the Euler steps) by the same functions
+on lists (:func:`.per_joint.per_joint`); numpy only for the network (eqs.
+4, 18) and the arrays handed out (next state, diagnostics: one conversion
+each). The results travel by name (:class:`JointTerms`).
 
 References
 ----------
