@@ -59,14 +59,17 @@ def outages(sc, args):
 
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("what", choices=("starts", "outages"))
-    p.add_argument("--scenario", default="scenarios/paper.yaml")
-    p.add_argument("--preset", default="robust_1khz")
-    p.add_argument("--runs", type=int, default=1000)
-    p.add_argument("--seed", type=int, default=1)
-    p.add_argument("--duration", type=float, default=None)
-    p.add_argument("--lengths", type=float, nargs="+", default=[0.15, 0.3, 1.0, 3.0])
-    p.add_argument("--phases", type=float, nargs="+", default=[1.0, 2.5, 4.0, 5.5])
+    p.add_argument("what", choices=("starts", "outages"),
+                   help="starts: random starts inside the bounds; outages: controller outages at phases")
+    p.add_argument("--scenario", default="scenarios/paper.yaml", help="scenario YAML (default: the paper's)")
+    p.add_argument("--preset", default="robust_1khz", help="controller preset (default robust_1khz)")
+    p.add_argument("--runs", type=int, default=1000, help="random starts to run (starts; default 1000)")
+    p.add_argument("--seed", type=int, default=1, help="seed of the random starts (default 1)")
+    p.add_argument("--duration", type=float, default=None, help="simulated time per run [s] (default: per check)")
+    p.add_argument("--lengths", type=float, nargs="+", default=[0.15, 0.3, 1.0, 3.0],
+                   help="outage lengths [s] (outages)")
+    p.add_argument("--phases", type=float, nargs="+", default=[1.0, 2.5, 4.0, 5.5],
+                   help="times the outages start at [s] (outages)")
     args = p.parse_args(argv)
     if args.duration is None:
         args.duration = 5.0 if args.what == "starts" else 12.0

@@ -85,7 +85,7 @@ def test_the_help_walker_finds_an_argument_without_help():
 def test_every_command_is_found():
     mods = _command_modules()
     for expected in ("simulate", "reproduce_paper", "ftc_tools.param_client", "ftc_tools.analyze_bag",
-                     "ftc_tools.player", "ftc_tools.launcher", "studies.robustness", "studies.timing_study",
+                     "ftc_tools.play_cli", "ftc_tools.launcher", "studies.robustness", "studies.timing_study",
                      "studies.bench.run"):
         assert expected in mods, f"{expected} not found among {mods}"
 

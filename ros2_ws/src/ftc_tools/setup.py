@@ -36,7 +36,7 @@ setup(
             'recorder = ftc_tools.recorder:main',
             'analyze_bag = ftc_tools.analyze_bag:main',
             'start_system = ftc_tools.launcher:main',
-            'play_bag = ftc_tools.player:main',
+            'play_bag = ftc_tools.play_cli:main',
             'ftc_param = ftc_tools.param_client:main',
             'replay_controller = ftc_tools.replay:main',
         ],

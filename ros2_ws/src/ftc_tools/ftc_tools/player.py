@@ -48,7 +48,7 @@ from .recorded_qos import qos_from_offers, qos_text
 
 __all__ = ["PlayError", "PlayOptions", "PlayStats", "BagMessages", "load_messages",
            "qos_from_offers", "message_class", "parse_remaps", "Player", "add_arguments",
-           "options_from_args", "main", "DEFAULT_CLOCK_HZ", "DEFAULT_REALTIME_PRIORITY",
+           "options_from_args", "DEFAULT_CLOCK_HZ", "DEFAULT_REALTIME_PRIORITY",
            "NODE_NAME"]
 
 NODE_NAME = "ftc_bag_player"
@@ -267,10 +267,3 @@ def _precise_sleeps() -> bool:
         return libc.prctl(29, _TIMER_SLACK_NS, 0, 0, 0) == 0   # 29 = PR_SET_TIMERSLACK
     except (OSError, AttributeError):
         return False
-
-
-def main(argv: list[str] | None = None) -> int:
-    """``python scripts/play_bag.py BAG [options]`` (:mod:`ftc_tools.play_cli`)."""
-    from .play_cli import main as play_main
-
-    return play_main(argv)
