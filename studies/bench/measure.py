@@ -38,6 +38,7 @@ from pathlib import Path
 from . import procs
 
 __all__ = ["WORKLOAD", "machine_info", "controller_step", "offline_runs", "closed_loop",
+           "BusyLoops", "closed_loop_loaded",
            "closed_loop_recorded", "lockstep", "recorder_throughput", "bare_pingpong", "Ticker"]
 
 #: The controller workload of every part: the project's 1 kHz preset (issue 7), which keeps
@@ -296,7 +297,46 @@ def closed_loop(seconds: float = 10.0, *, params: dict | None = None, env=None, 
                        "step_us": ctl.get("step_us")},
         "exit_codes": run["exit_codes"], "params": params, "seconds": seconds,
     }
+    steps = s["steps"] or 0
+    out["unanswered"] = max(0, steps - s["commands"])
+    out["unanswered_pct"] = round(100.0 * out["unanswered"] / steps, 3) if steps else None
     out["notes"] = _loop_notes(s)
+    return out
+
+
+class BusyLoops:
+    """``n`` busy loops (``python3 -c 'while 1: pass'``) at normal priority while inside ``with``.
+
+    What a busy machine does beside the loop (issue 16): each takes a full
+    core unless something of higher priority needs it.
+    """
+
+    def __init__(self, n: int):
+        self.n = int(n)
+        self._procs: list[subprocess.Popen] = []
+
+    def __enter__(self):
+        for _ in range(self.n):
+            self._procs.append(subprocess.Popen([sys.executable, "-c", "while 1: pass"],
+                                                stdin=subprocess.DEVNULL))
+        return self
+
+    def __exit__(self, *_exc):
+        for p in self._procs:
+            p.kill()
+        for p in self._procs:
+            p.wait()
+        self._procs.clear()
+        return False
+
+
+def closed_loop_loaded(seconds: float = 10.0, busy: int = 2, *, params: dict | None = None,
+                       env=None, say=_noop) -> dict:
+    """:func:`closed_loop` with ``busy`` :class:`BusyLoops` beside it (started before the nodes)."""
+    say(f"closed loop with {busy} busy loop(s) beside it")
+    with BusyLoops(busy):
+        out = closed_loop(seconds, params=params, env=env, say=say)
+    out["busy_loops"] = busy
     return out
 
 

@@ -67,6 +67,9 @@ def bench_rows(r: dict) -> list[tuple]:
         rows.append(("closed loop: late steps", f"{_fmt(loop['late_pct'], '.2f')} %",
                      f"{loop['late_steps']} steps > 0.5 ms past their deadline; worst "
                      f"{_fmt(loop.get('max_late_us'), '.0f')} us"))
+        if loop.get("unanswered_pct") is not None:
+            rows.append(("closed loop: unanswered states", f"{_fmt(loop['unanswered_pct'], '.2f')} %",
+                         f"{loop.get('unanswered')} of {loop['steps']} states got no command"))
         rows.append(("closed loop: JointState -> command latency", _pq(loop["latency_us"]),
                      f"bare ping-pong {_pq(r.get('bare_pingpong_us'))}; max "
                      f"{_fmt(loop['latency_us'].get('max'), '.0f')} us"))
@@ -79,6 +82,18 @@ def bench_rows(r: dict) -> list[tuple]:
         rows.append(("closed loop: controller step in the loop", _pq(c.get("step_us")),
                      f"stepped {c.get('stepped')}, dropped {c.get('dropped_total')}, "
                      f"violations {c.get('violations')}; unanswered steps {loop.get('stale_steps')}"))
+    ll = r.get("loop_loaded")
+    if ll:
+        tag = f"closed loop, {ll['busy_loops']} busy loops"
+        q = loop or {}
+        rows.append((f"{tag}: achieved rate", f"{_fmt(ll['rate_hz'], '.2f')} Hz",
+                     f"quiet {_fmt(q.get('rate_hz'), '.2f')} Hz"))
+        rows.append((f"{tag}: late steps", f"{_fmt(ll['late_pct'], '.2f')} %",
+                     f"quiet {_fmt(q.get('late_pct'), '.2f')} %"))
+        rows.append((f"{tag}: unanswered states", f"{_fmt(ll['unanswered_pct'], '.2f')} %",
+                     f"quiet {_fmt(q.get('unanswered_pct'), '.2f')} %"))
+        rows.append((f"{tag}: JointState -> command latency", _pq(ll["latency_us"]),
+                     f"quiet {_pq(q.get('latency_us'))}"))
     lr = r.get("loop_recorded")
     if lr:
         rows.append(("closed loop + recorder: latency paired in the bag", _pq(lr["latency_us"]),

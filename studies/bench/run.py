@@ -1,6 +1,7 @@
 """Benchmarks of the system, each beside its baseline, in one run.
 
     python scripts/bench.py [--json FILE] [--seconds S] [--parts step,offline,pingpong,loop,...]
+                            [--load N]
 
 In order: the controller step (the node's real per-message path in process,
 the paper's 81-neuron layout, beside ``core.law.step`` alone), the offline
@@ -11,7 +12,11 @@ command latency as the simulator measures it, CPU per node), the same loop
 recorded (the latency paired state by state in the bag, as a cross-check,
 and the recorder's CPU), lockstep
 against the real controller (beside an echo controller) and the recorder's
-throughput without loss. Progress goes to stderr; every figure is printed as
+throughput without loss. With ``--load N`` the closed loop runs a second
+time, with N busy loops (``python3 -c 'while 1: pass'``, normal priority)
+beside it, in the same run: ``loop_loaded`` (the ``loop`` keys plus
+``unanswered_pct`` and ``busy_loops``) and ``loaded_ratios`` (loaded over
+quiet). Progress goes to stderr; every figure is printed as
 a table at the end; ``--json`` writes system.md's keys (``controller_step_us``,
 ``offline_run_s``, ``batched_256_s``, ``loop``, ``lockstep_realtime_factor``,
 ``bare_pingpong_us``, ``latency_ratio_p50``) plus ``machine``,
@@ -45,6 +50,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--preset", default=None, help="controller preset (default robust_1khz)")
     p.add_argument("-p", action="append", default=[], metavar="NAME:=VALUE",
                    help="controller parameter for every part, e.g. -p tracking_map:=false")
+    p.add_argument("--load", type=int, default=0, metavar="N",
+                   help="also run the closed loop with N busy loops beside it (default 0: not)")
     p.add_argument("--recorder-rates", default="1000,2000,4000,8000",
                    help="ticks/s of the recorder phases (4 messages per tick)")
     return p
@@ -56,6 +63,9 @@ def main(argv: list[str]) -> int:
     bad = [x for x in parts if x not in PARTS]
     if bad:
         sys.stderr.write(f"bench.py: --parts: unknown {bad} (known: {', '.join(PARTS)})\n")
+        return 2
+    if a.load < 0:
+        sys.stderr.write(f"bench.py: --load must be >= 0 (got {a.load})\n")
         return 2
     if not a.seconds > 0:
         sys.stderr.write(f"bench.py: --seconds must be > 0 (got {a.seconds})\n")
@@ -82,6 +92,7 @@ def main(argv: list[str]) -> int:
         "offline": lambda: measure.offline_runs(a.batch, params=params, say=say),
         "pingpong": lambda: measure.bare_pingpong(a.seconds, say=say),
         "loop": lambda: measure.closed_loop(a.seconds, params=params, say=say),
+        "loop_loaded": lambda: measure.closed_loop_loaded(a.seconds, a.load, params=params, say=say),
         "loop_recorded": lambda: measure.closed_loop_recorded(a.seconds, params=params, say=say),
         "lockstep": lambda: measure.lockstep(a.seconds, params=params, say=say),
         "recorder": lambda: measure.recorder_throughput(
@@ -89,7 +100,7 @@ def main(argv: list[str]) -> int:
     }
     names = {"step": "controller_step", "offline": "offline", "pingpong": "pingpong",
              "loop": "loop", "loop_recorded": "loop_recorded", "lockstep": "lockstep",
-             "recorder": "recorder"}
+             "recorder": "recorder", "loop_loaded": "loop_loaded"}
     if "pingpong" in parts and "loop" in parts:
         # the floor once more after the loops: the machine's load drifts (it is shared), so
         # the loop is bracketed and the lower (faster) of the two floors is the one used
@@ -97,6 +108,9 @@ def main(argv: list[str]) -> int:
         parts.insert(last + 1, "pingpong_after")
         steps["pingpong_after"] = steps["pingpong"]
         names["pingpong_after"] = "pingpong_after"
+    if a.load and "loop" in parts:
+        at = parts.index("pingpong_after") if "pingpong_after" in parts else parts.index("loop")
+        parts.insert(at + 1, "loop_loaded")
     failures = {}
     for i, part in enumerate(parts, start=1):
         say(f"({i}/{len(parts)}) {part}")
@@ -142,6 +156,16 @@ def _contract(res: dict, a) -> dict:
                        "latency_us": {"p50": loop["latency_us"]["p50"],
                                       "p99": loop["latency_us"]["p99"]},
                        "cpu_pct": loop["cpu_pct"]}
+    ll = res.get("loop_loaded")
+    if ll:
+        out["loop_loaded"] = {"busy_loops": ll["busy_loops"], "rate_hz": ll["rate_hz"],
+                              "late_pct": ll["late_pct"], "unanswered_pct": ll["unanswered_pct"],
+                              "latency_us": {"p50": ll["latency_us"]["p50"],
+                                             "p99": ll["latency_us"]["p99"]},
+                              "cpu_pct": ll["cpu_pct"]}
+        if loop:
+            out["loop_unanswered_pct"] = loop["unanswered_pct"]
+            out["loaded_ratios"] = _ratios(loop, ll)
     ls = res.get("lockstep")
     if ls:
         out["lockstep_realtime_factor"] = ls["realtime_factor"]
@@ -161,6 +185,18 @@ def _contract(res: dict, a) -> dict:
         out["recorder_msgs_per_s"] = rec["recorder_msgs_per_s"]
     out["details"] = {k: v for k, v in res.items() if k != "machine"}
     return out
+
+
+def _ratios(quiet: dict, loaded: dict) -> dict:
+    """Loaded over quiet, per figure (``None`` where the quiet figure is 0 or missing)."""
+    def r(a, b):
+        return round(b / a, 3) if a and b is not None else None
+
+    return {"rate_hz": r(quiet["rate_hz"], loaded["rate_hz"]),
+            "late_pct": r(quiet["late_pct"], loaded["late_pct"]),
+            "unanswered_pct": r(quiet["unanswered_pct"], loaded["unanswered_pct"]),
+            "latency_p50": r(quiet["latency_us"]["p50"], loaded["latency_us"]["p50"]),
+            "latency_p99": r(quiet["latency_us"]["p99"], loaded["latency_us"]["p99"])}
 
 
 if __name__ == "__main__":

@@ -78,6 +78,7 @@ class ArmSimNode(Node, NodeApp):
         self.cfg: SimConfig = load_config(declare_specs(self, PARAMETERS, read_only=True,
                                                       dynamic_typing=True))
         cfg = self.cfg
+        self.realtime_priority = cfg.realtime_priority   # run_node: executor + DDS threads
         try:
             d_fns = disturbance_functions(cfg.disturbance, cfg.n)
         except ValueError as exc:  # SignalError names the key, the item and the position

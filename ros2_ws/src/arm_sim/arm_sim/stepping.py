@@ -28,12 +28,12 @@ Clocks (``clock`` parameter):
 from __future__ import annotations
 
 import math
-import os
 import threading
 import time
 
 from arm_scenario.signals import VectorSignal
 from ftc_msgs_py import names
+from ftc_runtime.realtime import set_fifo
 
 from .pacing import Pacer, tighten_timer_slack
 from .stats import RunStats
@@ -163,11 +163,9 @@ class Stepper:
     def _realtime_loop(self) -> None:
         tighten_timer_slack()
         prio = self.cfg.realtime_priority
-        if prio > 0:
-            try:
-                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(prio))
-            except (OSError, AttributeError) as exc:
-                self.log.info(f"realtime_priority {prio} not permitted ({exc}): normal scheduling")
+        refused = set_fifo(prio, name="the stepping thread")
+        if refused is not None:
+            self.log.warning(f"realtime_priority {prio}: {refused}; normal scheduling")
         stats = self.stats
         stop = self._stop
         if self._handshake and self.cfg.first_answer_timeout > 0:

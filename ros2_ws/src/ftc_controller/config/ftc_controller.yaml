@@ -86,6 +86,8 @@ ftc_controller:
     torque_limit: [60.0, 30.0]
     # wall-clock gap of /joint_states after which the controller disengages; the next state re-initialises the estimates [s]; 0.0 < stale_timeout <= 3600.0
     stale_timeout: 0.5
+    # SCHED_FIFO priority (1-99) of the executor's thread (the loop's callback) and the Fast DDS threads, with memory locked, when the OS permits (a refusal is logged: thread, call, errno; normal scheduling); 50 as ros2_control's controller_manager; 0 keeps the normal scheduler (ftc_runtime.realtime); 0 <= realtime_priority <= 99; read-only
+    realtime_priority: 50
     # the node's ROS clock reads sim time, taken where sim_time_source says (declared by rclpy; the node makes true its default)
     use_sim_time: true
     # where the ROS clock takes sim time from when use_sim_time is true. joint_states: the header stamp of the latest /joint_states state, set on the 10 Hz watch and just before each parameter request (so a ParameterEvent is stamped with the sim time of the last state); no /clock subscription, so no second wake-up per step at 1 kHz. clock: subscribe /clock (rclpy's TimeSource, read from the serialised message). The law steps on the state stamps either way

@@ -94,6 +94,7 @@ class ControllerNode(NodeApp):
         self.sim_time = SimTimeSource(self.node, self._sim_time_source, lambda: self.loop.last_t)
         values = params.declare_all(self.node)
         signals = values.pop("__signals__")
+        self.realtime_priority = values["realtime_priority"]   # run_node: executor + DDS threads
         settings = build_settings(values, signals=signals)
         n = settings.n
 

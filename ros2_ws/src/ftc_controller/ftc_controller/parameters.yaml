@@ -296,6 +296,13 @@ parameters:
     range: [0.0, 3600.0]
     lo_open: true
     group: robot
+  realtime_priority:
+    type: integer
+    default: 50
+    description: "SCHED_FIFO priority (1-99) of the executor's thread (the loop's callback) and the Fast DDS threads, with memory locked, when the OS permits (a refusal is logged: thread, call, errno; normal scheduling); 50 as ros2_control's controller_manager; 0 keeps the normal scheduler (ftc_runtime.realtime)"
+    range: [0, 99]
+    read_only: true
+    group: robot
   use_sim_time:
     type: bool
     default: true

@@ -9,6 +9,14 @@
   (ftc_msgs_py.qos.wait_for_acks), waited ~2.9 s for the next one; a starved recorder
   is repaired sooner too. Transports and discovery are not touched here: under
   ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST rmw_fastrtps sets them itself.
+
+  No <thread_settings> either (issue 16): the scheduling of the DDS threads follows each
+  node's realtime_priority parameter (0 = normal scheduling), which a fixed profile cannot,
+  and the transport reception threads that carry the loop's data (dds.shm.<port>,
+  dds.udp.<port>) belong to the transports rmw_fastrtps installs under LOCALHOST, which
+  take no XML. ftc_runtime.realtime sets every Fast DDS thread (by name, dds.*, from
+  /proc/self/task) to SCHED_FIFO from inside the process once the participant exists, and
+  again when the thread count changes (ftc_runtime.runner.run_node).
 -->
 <dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <profiles>

@@ -19,7 +19,12 @@ What each node's ``main`` used to write for itself, once:
    signal handler only sets :class:`Stop`; when a slice is longer than
    :data:`STOP_POLL_S`, a timer on the executor's own thread (steady clock:
    it runs under ``use_sim_time`` too) completes the slice's future, so the
-   loop ends within about that long. Between slices ``app.tick()`` runs;
+   loop ends within about that long. With ``app.realtime_priority`` > 0
+   (the node's ``realtime_priority`` parameter) this thread and the Fast DDS
+   threads run SCHED_FIFO at that priority and memory is locked
+   (``ftc_runtime.realtime``; a refusal by the OS is logged, never fatal),
+   and the cyclic collector runs only between slices. Between slices
+   ``app.tick()`` runs;
    after the stop, ``app.drain(spin)`` may keep receiving (the recorder);
    a node without ``node`` but with ``run()`` (the player) runs that instead;
 5. the end: ``app.finish()`` (publish, log, write the final statistics;
@@ -37,7 +42,6 @@ the executor raised, 0 otherwise.
 
 from __future__ import annotations
 
-import gc
 import signal
 import sys
 import threading
@@ -72,6 +76,9 @@ class NodeApp:
     """
 
     node = None
+    #: SCHED_FIFO priority of the executor's thread and the Fast DDS threads (the node's
+    #: ``realtime_priority`` parameter; 0: normal scheduling): ``ftc_runtime.realtime``
+    realtime_priority = 0
 
     def start(self, stop: Stop) -> None:
         """Once, before the first executor slice."""
@@ -103,8 +110,12 @@ def run_node(name: str, build, *, args=None, slice_s: float = STOP_POLL_S,
     -> :class:`NodeApp` or ``int``. ``args``: the command line for rclpy
     (``None``: ``sys.argv``). ``slice_s``: seconds per executor call (one
     C++ call per slice, not one per message). ``freeze_gc``: move what the
-    start-up built out of the cyclic collector's generations, so that its
-    collections during the 1 kHz loop stay short.
+    start-up built out of the cyclic collector's generations and keep the
+    collector out of the loop (``ftc_runtime.realtime.LoopGc``: disabled,
+    generations 0-1 collected between slices); a node with
+    ``realtime_priority`` > 0 gets that too, and SCHED_FIFO for the
+    executor's thread and the Fast DDS threads, memory locked (refusals by
+    the OS logged, never fatal).
     """
     from ftc_msgs_py import qos
     from ftc_msgs_py.dds import ensure_local_dds
@@ -135,7 +146,7 @@ def run_node(name: str, build, *, args=None, slice_s: float = STOP_POLL_S,
             from rclpy.experimental import EventsExecutor
 
             executor = EventsExecutor(context=context)
-            _spin(app, executor, context, stop, slice_s, freeze_gc)
+            _spin(app, executor, context, stop, slice_s, freeze_gc, logger)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except _ExecutorFailed as exc:
@@ -158,9 +169,11 @@ class _ExecutorFailed(RuntimeError):
     pass
 
 
-def _spin(app, executor, context, stop: Stop, slice_s: float, freeze_gc: bool) -> None:
+def _spin(app, executor, context, stop: Stop, slice_s: float, freeze_gc: bool, logger) -> None:
     from rclpy.clock import Clock, ClockType
     from rclpy.task import Future
+
+    from .realtime import RealtimeProcess
 
     executor.add_node(app.node)
     current = {"future": None}
@@ -172,10 +185,10 @@ def _spin(app, executor, context, stop: Stop, slice_s: float, freeze_gc: bool) -
 
         app.node.create_timer(STOP_POLL_S, poll_stop,
                               clock=Clock(clock_type=ClockType.STEADY_TIME))
+    prio = int(getattr(app, "realtime_priority", 0) or 0)
+    rt = RealtimeProcess(prio, logger.info, logger.warning, gc_control=freeze_gc or prio > 0)
+    rt.start()
     app.start(stop)
-    if freeze_gc:
-        gc.collect()
-        gc.freeze()
 
     def spin(seconds: float) -> None:
         current["future"] = Future()
@@ -184,7 +197,9 @@ def _spin(app, executor, context, stop: Stop, slice_s: float, freeze_gc: bool) -
     try:
         while not stop.is_set() and context.ok():
             spin(slice_s)
+            rt.tick()
             app.tick()
+        rt.stop()
         if context.ok():
             app.drain(spin)
     except (KeyboardInterrupt, ExternalShutdownException):
