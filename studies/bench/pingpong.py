@@ -5,7 +5,11 @@ Two processes, the same messages, QoS and executor as the system
 ``sensor_msgs/JointState`` every millisecond on absolute deadlines and times
 the ``std_msgs/Float64MultiArray`` that the ``pong`` side sends back at once.
 ``scripts/bench.py`` divides the system's JointState -> command latency by
-this round trip (goal <= 1.3).
+this round trip (goal <= 1.3). Both sides run as the nodes do
+(``ftc_runtime.realtime``): with ``realtime_priority`` > 0 (default 50, the
+nodes' default) the executor's thread, the Fast DDS threads and the ping's
+pacing thread run SCHED_FIFO and memory is locked, when the OS permits; the
+floor under load is then the floor of what the nodes can do.
 
     python -m studies.bench.pingpong --seconds 10          # starts the pong side itself
 """
@@ -29,6 +33,10 @@ import numpy as np  # noqa: E402
 
 from ftc_msgs_py import dds, names, qos  # noqa: E402
 from ftc_msgs_py.convert import fill_command, fill_joint_state, make_command, make_joint_state  # noqa: E402
+from ftc_runtime import realtime  # noqa: E402
+
+#: the nodes' default ``realtime_priority`` (arm_sim, ftc_controller)
+REALTIME_PRIORITY = 50
 
 __all__ = ["run_ping", "run_pong", "measure", "wait_until", "main"]
 
@@ -46,7 +54,12 @@ def wait_until(deadline: float) -> None:
             time.sleep(left - 0.0002)
 
 
-def run_pong(seconds: float) -> None:
+def _realtime(priority: int) -> list[str]:
+    """This thread and the DDS threads SCHED_FIFO, memory locked; the refusals as text."""
+    return [str(r) for r in realtime.apply_process(priority)[1]]
+
+
+def run_pong(seconds: float, realtime_priority: int = REALTIME_PRIORITY) -> None:
     """Answer every JointState with a two-value command until ``seconds`` pass."""
     import rclpy
     from rclpy.experimental import EventsExecutor
@@ -67,6 +80,8 @@ def run_pong(seconds: float) -> None:
     node.create_subscription(JointState, _PING_TOPIC, on_state, qos.profile(names.TOPIC_JOINT_STATES))
     executor = EventsExecutor()
     executor.add_node(node)
+    for text in _realtime(realtime_priority):
+        sys.stderr.write(f"pong: {text}\n")
     deadline = time.monotonic() + seconds
     try:
         while time.monotonic() < deadline and rclpy.ok():
@@ -79,7 +94,8 @@ def run_pong(seconds: float) -> None:
         rclpy.try_shutdown()
 
 
-def run_ping(seconds: float, rate_hz: float = 1000.0, match_timeout: float = 10.0) -> dict:
+def run_ping(seconds: float, rate_hz: float = 1000.0, match_timeout: float = 10.0,
+             realtime_priority: int = REALTIME_PRIORITY) -> dict:
     """Publish at ``rate_hz`` for ``seconds`` after matching; round trips in microseconds."""
     import rclpy
     import rclpy.task
@@ -123,6 +139,9 @@ def run_ping(seconds: float, rate_hz: float = 1000.0, match_timeout: float = 10.
     def publisher_loop():
         # Paced on absolute deadlines in its own thread; the main thread spins
         # the executor (shutting an EventsExecutor down from another thread hangs).
+        refused = realtime.set_fifo(realtime_priority, name="the pacing thread")
+        if refused is not None:
+            refusals.append(str(refused))
         try:
             t_end = time.monotonic() + match_timeout
             while pub.get_subscription_count() == 0 or node.count_publishers(_PONG_TOPIC) == 0:
@@ -144,6 +163,7 @@ def run_ping(seconds: float, rate_hz: float = 1000.0, match_timeout: float = 10.
         finally:
             finished.set()
 
+    refusals = _realtime(realtime_priority)
     worker = threading.Thread(target=publisher_loop, daemon=True)
     worker.start()
     try:
@@ -163,18 +183,21 @@ def run_ping(seconds: float, rate_hz: float = 1000.0, match_timeout: float = 10.
         "p50": float(np.percentile(arr, 50)) if arr.size else float("nan"),
         "p99": float(np.percentile(arr, 99)) if arr.size else float("nan"),
         "max": float(arr.max()) if arr.size else float("nan"),
+        "realtime_priority": realtime_priority, "realtime_refused": refusals,
     }
 
 
-def measure(seconds: float = 10.0, env: dict | None = None) -> dict:
+def measure(seconds: float = 10.0, env: dict | None = None,
+            realtime_priority: int = REALTIME_PRIORITY) -> dict:
     """Run both sides (pong as a child process) and return the ping statistics."""
     env = dict(os.environ if env is None else env)
     dds.ensure_local_dds(env)
     dds.adopt(env)
     pong = subprocess.Popen([sys.executable, "-m", "studies.bench.pingpong", "--role", "pong",
-                             "--seconds", str(seconds + 15)], env=env)
+                             "--seconds", str(seconds + 15),
+                             "--realtime-priority", str(realtime_priority)], env=env)
     try:
-        return run_ping(seconds)
+        return run_ping(seconds, realtime_priority=realtime_priority)
     finally:
         pong.terminate()
         try:
@@ -189,11 +212,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--role", choices=("both", "ping", "pong"), default="both",
                     help="both: ping here, pong in a child process (default); ping or pong: one side only")
     ap.add_argument("--seconds", type=float, default=10.0, help="length of the ping-pong (default %(default)s)")
+    ap.add_argument("--realtime-priority", type=int, default=REALTIME_PRIORITY,
+                    help="SCHED_FIFO priority of both sides when permitted, as the nodes' "
+                         "realtime_priority (default %(default)s; 0: normal scheduling)")
     args = ap.parse_args(argv)
+    prio = args.realtime_priority
     if args.role == "pong":
-        run_pong(args.seconds)
+        run_pong(args.seconds, prio)
         return 0
-    result = run_ping(args.seconds) if args.role == "ping" else measure(args.seconds)
+    result = (run_ping(args.seconds, realtime_priority=prio) if args.role == "ping"
+              else measure(args.seconds, realtime_priority=prio))
     print(json.dumps(result))
     return 0
 
