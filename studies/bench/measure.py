@@ -304,6 +304,11 @@ def closed_loop(seconds: float = 10.0, *, params: dict | None = None, env=None, 
     return out
 
 
+def _normal_scheduling() -> None:
+    """In a child before exec: SCHED_OTHER, whatever the parent runs at."""
+    os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+
+
 class BusyLoops:
     """``n`` busy loops (``python3 -c 'while 1: pass'``) at normal priority while inside ``with``.
 
@@ -318,7 +323,8 @@ class BusyLoops:
     def __enter__(self):
         for _ in range(self.n):
             self._procs.append(subprocess.Popen([sys.executable, "-c", "while 1: pass"],
-                                                stdin=subprocess.DEVNULL))
+                                                stdin=subprocess.DEVNULL,
+                                                preexec_fn=_normal_scheduling))
         return self
 
     def __exit__(self, *_exc):

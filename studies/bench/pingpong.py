@@ -189,15 +189,21 @@ def run_ping(seconds: float, rate_hz: float = 1000.0, match_timeout: float = 10.
 
 def measure(seconds: float = 10.0, env: dict | None = None,
             realtime_priority: int = REALTIME_PRIORITY) -> dict:
-    """Run both sides (pong as a child process) and return the ping statistics."""
+    """Run both sides, each a child process (the caller's scheduling stays as it is), and
+    return the ping statistics."""
     env = dict(os.environ if env is None else env)
     dds.ensure_local_dds(env)
     dds.adopt(env)
+    prio = ["--realtime-priority", str(realtime_priority)]
     pong = subprocess.Popen([sys.executable, "-m", "studies.bench.pingpong", "--role", "pong",
-                             "--seconds", str(seconds + 15),
-                             "--realtime-priority", str(realtime_priority)], env=env)
+                             "--seconds", str(seconds + 15), *prio], env=env)
     try:
-        return run_ping(seconds, realtime_priority=realtime_priority)
+        ping = subprocess.run([sys.executable, "-m", "studies.bench.pingpong", "--role", "ping",
+                               "--seconds", str(seconds), *prio], env=env, capture_output=True,
+                              text=True, timeout=seconds + 120)
+        if ping.returncode != 0:
+            raise RuntimeError(f"ping side exited {ping.returncode}: {ping.stderr[-2000:]}")
+        return json.loads(ping.stdout.strip().splitlines()[-1])
     finally:
         pong.terminate()
         try:

@@ -95,13 +95,18 @@ def set_fifo(priority: int, tid: int = 0, *, name: str | None = None) -> Refusal
     """``SCHED_FIFO`` at ``priority`` (1-99) for thread ``tid`` (0: the calling thread).
 
     ``None`` when applied, else the :class:`Refusal`. ``priority`` 0 does
-    nothing (normal scheduling) and returns ``None``.
+    nothing (normal scheduling) and returns ``None``. With
+    ``SCHED_RESET_ON_FORK``: what the thread creates afterwards (threads,
+    processes) starts at normal scheduling.
     """
     if priority <= 0:
         return None
     call = f"sched_setscheduler(SCHED_FIFO, {priority})"
     try:
-        os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
+        # SCHED_RESET_ON_FORK: a thread or process this one creates starts at normal
+        # scheduling (a busy child never inherits the real-time priority)
+        os.sched_setscheduler(tid, os.SCHED_FIFO | os.SCHED_RESET_ON_FORK,
+                              os.sched_param(priority))
     except OSError as exc:
         return Refusal(_label(tid, name), call, exc.errno or _errno.EPERM)
     except AttributeError:          # not Linux: no SCHED_FIFO in os
@@ -135,7 +140,8 @@ def set_threads_fifo(priority: int, targets) -> tuple[list[ThreadInfo], list[Ref
     """
     done, refused = [], []
     for t in targets:
-        if priority <= 0 or (t.policy == os.SCHED_FIFO and t.priority == priority):
+        if priority <= 0 or (t.policy & ~os.SCHED_RESET_ON_FORK == os.SCHED_FIFO
+                             and t.priority == priority):
             continue
         r = set_fifo(priority, t.tid, name=t.name)
         (refused if r is not None else done).append(r if r is not None else t)

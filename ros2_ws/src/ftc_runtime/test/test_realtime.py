@@ -41,14 +41,16 @@ def _fifo_permitted() -> bool:
 
 
 def _threads(pid: int) -> dict:
-    """``{tid: (name, policy, priority)}`` of process ``pid``."""
+    """``{tid: (name, policy, priority)}`` of process ``pid`` (policy without the
+    ``SCHED_RESET_ON_FORK`` flag)."""
     out = {}
     for entry in os.listdir(f"/proc/{pid}/task"):
         tid = int(entry)
         try:
             with open(f"/proc/{pid}/task/{tid}/comm", encoding="utf-8") as f:
                 name = f.read().strip()
-            out[tid] = (name, os.sched_getscheduler(tid), os.sched_getparam(tid).sched_priority)
+            policy = os.sched_getscheduler(tid) & ~os.SCHED_RESET_ON_FORK
+            out[tid] = (name, policy, os.sched_getparam(tid).sched_priority)
         except OSError:        # the thread ended meanwhile
             continue
     return out
@@ -95,6 +97,8 @@ def test_realtime_priority_applies_sched_fifo_to_the_loop_threads(ros_env, tmp_p
         threads = _threads(child.pid)
         name, policy, prio = threads[child.pid]          # the executor's (main) thread
         assert (policy, prio) == (os.SCHED_FIFO, 50), threads
+        # what the loop's thread creates (a busy child, a helper thread) starts at normal scheduling
+        assert os.sched_getscheduler(child.pid) & os.SCHED_RESET_ON_FORK
         dds = {tid: t for tid, t in threads.items() if t[0].startswith("dds.")}
         assert any(t[0].startswith("dds.shm.") for t in dds.values()), threads
         assert all(t[1:] == (os.SCHED_FIFO, 50) for t in dds.values()), dds
