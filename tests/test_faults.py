@@ -88,6 +88,14 @@ def _held_run(states: list[tuple]) -> tuple[int, int, tuple]:
     return first, last, eff[last]
 
 
+def _held_window_is_whole(states: list[tuple]) -> bool:
+    """True when the probe holds every state from the held run to the first zero-torque one."""
+    states = sorted(states, key=lambda s: s[1])
+    i0, i1, _ = _held_run(states)
+    stamps = np.array([s[1] for s in states[i0:i1 + 2]])
+    return len(stamps) > 1 and bool(np.allclose(np.diff(stamps), DT))
+
+
 # The first controller runs the 1 kHz workload that keeps every bound (core option
 # tracking_map = false, studies/bench_offline.py) with limits far away on both sides, so
 # that successive commands differ and the simulator's held command shows as a run of
@@ -110,6 +118,12 @@ def test_killed_controller_gets_zero_torque_and_a_new_one_reengages_within_limit
                    and all(s[5] == (0.0, 0.0) for s in p.states[-200:]), 20.0,
                    "200 zero-torque states after the kill")
     assert sim.alive(), sim.log()
+    # a reliable reader's repair of samples it missed (a starved probe's full shared-memory
+    # port) comes at the writer's next heartbeat, after newer samples: wait for the window
+    # around the timeout to be whole before judging it (full suite under load: a 34-state
+    # gap seen right after the 200 zero-torque states, filled later)
+    probe.wait_for(lambda p: _held_window_is_whole(p.states), 5.0,
+                   "every state around the timeout (the probe's repair)")
     states = sorted(probe.snapshot("states"), key=lambda s: s[1])
     i0, i1, held = _held_run(states)
     zeros = states[i1 + 1:]

@@ -78,7 +78,9 @@ class ArmSimNode(Node, NodeApp):
         self.cfg: SimConfig = load_config(declare_specs(self, PARAMETERS, read_only=True,
                                                       dynamic_typing=True))
         cfg = self.cfg
-        self.realtime_priority = cfg.realtime_priority   # run_node: executor + DDS threads
+        # executor + DDS threads stay normal (FIFO: a killed controller starved every normal reader,
+        # 243 states in 3 s, tests/test_faults.py); the stepping thread is FIFO (stepping.py)
+        self.realtime_priority = 0
         try:
             d_fns = disturbance_functions(cfg.disturbance, cfg.n)
         except ValueError as exc:  # SignalError names the key, the item and the position

@@ -135,4 +135,4 @@ parameters:
   realtime_priority:
     type: integer
     default: 50
-    description: "SCHED_FIFO priority (1-99) of the stepping thread (realtime clock), the executor's thread and the Fast DDS threads, with memory locked, when the OS permits (a refusal is logged: thread, call, errno; normal scheduling); 50 as ros2_control's controller_manager; 0 keeps the normal scheduler"
+    description: "SCHED_FIFO priority (1-99) of the stepping thread (realtime clock) when the OS permits (a refusal is logged: thread, call, errno; normal scheduling); 50 as ros2_control's controller_manager; 0 keeps the normal scheduler. The executor and Fast DDS threads stay normal: FIFO there starved every normal-priority reader once a controller was killed"

@@ -86,7 +86,7 @@ def test_a_refused_set_fifo_returns_the_refusal_with_its_errno():
 
 
 @pytest.mark.ros
-@pytest.mark.parametrize("node", sorted(_NODES))
+@pytest.mark.parametrize("node", ["ftc_controller"])
 def test_realtime_priority_applies_sched_fifo_to_the_loop_threads(ros_env, tmp_path, node):
     if not _fifo_permitted():
         pytest.skip("SCHED_FIFO not permitted on this machine")
@@ -104,6 +104,24 @@ def test_realtime_priority_applies_sched_fifo_to_the_loop_threads(ros_env, tmp_p
         assert all(t[1:] == (os.SCHED_FIFO, 50) for t in dds.values()), dds
         assert _locked_kb(child.pid) > 0
         assert "refused" not in child.log()
+    finally:
+        assert child.stop() == 0, child.log()
+        child.close()
+
+
+@pytest.mark.ros
+def test_the_simulator_keeps_its_executor_and_dds_threads_at_normal_scheduling(ros_env, tmp_path):
+    # arm_sim's realtime_priority is its stepping thread's alone (arm_sim/stepping.py): with its
+    # executor and Fast DDS threads at SCHED_FIFO, a SIGKILLed controller left the normal-priority
+    # readers (the test probe, the recorder) with 243 states in 3 s (tests/test_faults.py)
+    child = ChildProcess("arm_sim", node_command("arm_sim.node", params={"realtime_priority": 50}),
+                         tmp_path / "sim.log").start(ros_env)
+    try:
+        assert child.wait_for_log("realtime_priority 0: normal scheduling", 90.0), child.log()
+        threads = _threads(child.pid)
+        dds = {tid: t for tid, t in threads.items() if t[0].startswith("dds.")}
+        assert dds and all(t[1] == os.SCHED_OTHER for t in dds.values()), dds
+        assert threads[child.pid][1] == os.SCHED_OTHER, threads
     finally:
         assert child.stop() == 0, child.log()
         child.close()
