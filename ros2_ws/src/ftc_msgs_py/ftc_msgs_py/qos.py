@@ -101,13 +101,15 @@ def recorder_profile(topic: str):
 
 
 def bag_qos_dicts(topic: str) -> list[dict]:
-    """``offered_qos_profiles`` of ``topic`` as rosbag2 (Jazzy) serialises them.
+    """One ``offered_qos_profiles`` entry for ``topic`` made from ``profile(topic)``, in rosbag2 Jazzy's form.
 
-    The keys and value forms are those of rosbag2's YAML QoS encoding:
-    enums as lower-case names, durations as ``{sec, nsec}`` with the
-    "infinite" value rosbag2 writes (2147483647, 4294967295).
+    For bags written without a graph (tests, synthetic bags); the recorder
+    records what each publisher offers, from the graph. The keys and value
+    forms are those of rosbag2's YAML QoS encoding: enums as lower-case
+    names, durations as ``{sec, nsec}`` with Jazzy's infinite value
+    ``RMW_DURATION_INFINITE`` (9223372036, 854775807).
     """
-    infinite = {"sec": 2147483647, "nsec": 4294967295}
+    infinite = {"sec": 9223372036, "nsec": 854775807}
     return [{
         "history": "keep_last",
         "depth": _DEPTHS.get(topic, 10),

@@ -27,7 +27,18 @@ and ``message_count``), ``compression_format``, ``compression_mode``,
 ``relative_file_paths``, ``files``, ``custom_data``, ``ros_distro``. In
 version 9 ``offered_qos_profiles`` is a YAML *sequence* of QoS mappings in
 ``metadata.yaml`` (``convert<std::vector<rclcpp::QoS>>::encode``) and a YAML
-*string* of that sequence in the MCAP channel metadata.
+*string* of that sequence in the MCAP channel metadata. As rosbag2 Jazzy
+(``rosbag2_storage/qos.cpp``): one mapping per publisher, enums as the rmw
+names (``keep_last``, ``reliable``, ``volatile``, ``automatic``, ``unknown``),
+durations as the ``rmw_time_t`` ``{sec, nsec}``, the infinite duration as
+``RMW_DURATION_INFINITE`` ``{sec: 9223372036, nsec: 854775807}``
+(:data:`INFINITE_DURATION`; Foxy's ``{2147483647, 4294967295}`` is read, never
+written). :func:`qos_profile_dict` turns a publisher's profile from the graph
+(``node.get_publishers_info_by_topic``) into that mapping.
+
+A topic's MCAP channel is written at its first message (or at :meth:`BagWriter.close`),
+so that it carries every offer known by then (:meth:`BagWriter.add_offer`: a
+publisher that appears later is added); ``metadata.yaml`` carries every offer.
 
 :class:`QueuedBagWriter` moves the writing onto a thread of its own, so that
 subscription callbacks only append ``(topic, bytes, time)`` to a queue.
@@ -47,7 +58,8 @@ from mcap.writer import CompressionType, Writer
 
 from . import msgdefs
 
-__all__ = ["BagWriter", "QueuedBagWriter", "BagWriteError", "qos_yaml", "metadata_document",
+__all__ = ["BagWriter", "QueuedBagWriter", "BagWriteError", "qos_yaml", "qos_profile_dict",
+           "INFINITE_DURATION", "metadata_document",
            "write_metadata_yaml", "mcap_file_name", "METADATA_VERSION", "ROS_DISTRO"]
 
 METADATA_VERSION = 9
@@ -58,6 +70,10 @@ DEFAULT_FLUSH_INTERVAL = 1.0
 
 _QOS_KEYS = ("history", "depth", "reliability", "durability", "deadline", "lifespan",
              "liveliness", "liveliness_lease_duration", "avoid_ros_namespace_conventions")
+
+
+#: rmw's ``RMW_DURATION_INFINITE`` as rosbag2 Jazzy writes it (``{sec, nsec}`` of ``rmw_time_t``).
+INFINITE_DURATION = {"sec": 9223372036, "nsec": 854775807}
 
 
 class BagWriteError(RuntimeError):
@@ -85,6 +101,31 @@ def _check_qos(profiles) -> list[dict]:
             raise BagWriteError(f"offered_qos_profiles[{i}] lacks {missing}")
         out.append({k: p[k] for k in _QOS_KEYS})
     return out
+
+
+def _duration_dict(d) -> dict:
+    ns = int(d.nanoseconds)
+    if ns >= 9223372036854775807:
+        return dict(INFINITE_DURATION)
+    return {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000}
+
+
+def qos_profile_dict(profile) -> dict:
+    """An rclpy ``QoSProfile`` (a publisher's offer from the graph) as rosbag2 Jazzy writes it.
+
+    Fast DDS does not announce a writer's history in discovery: the graph
+    reports ``history: unknown, depth: 0`` for another process's publisher,
+    and so does rosbag2's bag.
+    """
+    def name(policy) -> str:
+        return policy.name.lower()
+
+    return {"history": name(profile.history), "depth": int(profile.depth),
+            "reliability": name(profile.reliability), "durability": name(profile.durability),
+            "deadline": _duration_dict(profile.deadline), "lifespan": _duration_dict(profile.lifespan),
+            "liveliness": name(profile.liveliness),
+            "liveliness_lease_duration": _duration_dict(profile.liveliness_lease_duration),
+            "avoid_ros_namespace_conventions": bool(profile.avoid_ros_namespace_conventions)}
 
 
 def qos_yaml(profiles) -> str:
@@ -192,6 +233,7 @@ class BagWriter:
         self._schemas: dict[str, int] = {}
         self._channels: dict[str, int] = {}
         self._topics: list[dict] = []
+        self._topic_index: dict[str, int] = {}
         self._sequence: dict[str, int] = {}
         self.counts: dict[str, int] = {}
         self._start_ns: int | None = None
@@ -204,7 +246,7 @@ class BagWriter:
     def add_topic(self, name: str, type_name: str, offered_qos_profiles=None, *,
                   type_description_hash: str | None = None,
                   message_definition: str | None = None) -> None:
-        """Register a topic (schema and channel) before its first message."""
+        """Register a topic (its schema at once, its channel at the first message) before its first message."""
         if self.closed:
             raise BagWriteError("bag is closed")
         if name in self._channels:
@@ -217,15 +259,31 @@ class BagWriter:
                 msgdefs.message_definition(type_name)
             self._schemas[type_name] = self._mcap.register_schema(
                 name=type_name, encoding="ros2msg", data=text.encode("utf-8"))
-        self._channels[name] = self._mcap.register_channel(
-            topic=name, message_encoding="cdr", schema_id=self._schemas[type_name],
-            metadata={"offered_qos_profiles": qos_yaml(qos),
-                      "topic_type_hash": type_description_hash})
+        self._channels[name] = None
         self._topics.append({"name": name, "type": type_name, "serialization_format": "cdr",
                              "offered_qos_profiles": qos,
                              "type_description_hash": type_description_hash})
+        self._topic_index[name] = len(self._topics) - 1
         self.counts[name] = 0
         self._sequence[name] = 0
+
+    def add_offer(self, name: str, profile: dict) -> None:
+        """One more publisher's offer (a rosbag2 QoS mapping) for the registered topic ``name``.
+
+        It reaches the MCAP channel if the topic has had no message yet, and
+        ``metadata.yaml`` in any case.
+        """
+        if name not in self._channels:
+            raise BagWriteError(f"offer for unknown topic {name!r} (add_topic first)")
+        self._topics[self._topic_index[name]]["offered_qos_profiles"].extend(_check_qos([profile]))
+
+    def _channel(self, name: str) -> int:
+        t = self._topics[self._topic_index[name]]
+        self._channels[name] = self._mcap.register_channel(
+            topic=name, message_encoding="cdr", schema_id=self._schemas[t["type"]],
+            metadata={"offered_qos_profiles": qos_yaml(t["offered_qos_profiles"]),
+                      "topic_type_hash": t["type_description_hash"]})
+        return self._channels[name]
 
     @property
     def topics(self) -> list[dict]:
@@ -234,9 +292,11 @@ class BagWriter:
     # -- messages -----------------------------------------------------------------------------
     def write(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int | None = None) -> None:
         """Append one serialized (CDR) message of ``topic``."""
-        channel = self._channels.get(topic)
-        if channel is None:
+        if topic not in self._channels:
             raise BagWriteError(f"message on unknown topic {topic!r} (add_topic first)")
+        channel = self._channels[topic]
+        if channel is None:
+            channel = self._channel(topic)
         log_time_ns = int(log_time_ns)
         self._sequence[topic] += 1
         self._mcap.add_message(channel_id=channel, log_time=log_time_ns, data=bytes(data),
@@ -272,6 +332,9 @@ class BagWriter:
         """Finish the MCAP file (metadata record, summary) and write ``metadata.yaml``."""
         if self.closed:
             return self.metadata()
+        for name, channel in self._channels.items():
+            if channel is None:
+                self._channel(name)
         doc = self.metadata()
         self._mcap.flush()
         self._mcap.add_metadata("rosbag2", {"serialized_metadata": _dump(doc),
@@ -306,6 +369,10 @@ class QueuedBagWriter:
     def put(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int | None = None) -> None:
         self._queue.append((topic, data, log_time_ns, publish_time_ns))
 
+    def put_offer(self, topic: str, profile: dict) -> None:
+        """Queue :meth:`BagWriter.add_offer` (in order with the messages put before and after)."""
+        self._queue.append((topic, None, profile, None))
+
     @property
     def backlog(self) -> int:
         """Messages queued and not yet written."""
@@ -315,7 +382,10 @@ class QueuedBagWriter:
         q, w = self._queue, self.writer
         while q:
             topic, data, t_log, t_pub = q.popleft()
-            w.write(topic, data, t_log, t_pub)
+            if data is None:
+                w.add_offer(topic, t_log)
+            else:
+                w.write(topic, data, t_log, t_pub)
 
     def _run(self) -> None:
         try:

@@ -110,7 +110,7 @@ class Player:
         pubs = []
         for info in self.msgs.topics:
             cls = message_class(info["type"])
-            qos, note = qos_from_offers(info["offered_qos_profiles"])
+            qos, note = qos_from_offers(info["offered_qos_profiles"], info["name"])
             name = self.opt.remap.get(info["name"], info["name"])
             pubs.append(node.create_publisher(cls, name, qos))
             self.stats.qos[info["name"]] = {"topic": name, "qos": qos_text(qos), "note": note}

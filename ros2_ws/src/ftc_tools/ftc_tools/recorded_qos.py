@@ -8,6 +8,15 @@ offer is used, otherwise (or with no offer) rosbag2's default (reliable,
 volatile, keep-last 10) with a warning. Unlike rosbag2, which resets the
 history to keep-last 10, the recorded history depth is kept (history never
 affects matching; keeping it keeps the original publisher's buffering).
+
+A publisher's history is not announced by Fast DDS discovery, so a bag
+recorded from the graph (rosbag2's, this project's recorder) holds
+``history: unknown, depth: 0``. For such an offer on one of the system's
+topics the player keeps the history that topic's publishers use
+(``ftc_msgs_py.qos.publisher_profile``: keep-last 1000 for the 1 kHz topics),
+else rosbag2's keep-last 10. Durations are read in Jazzy's form
+(``RMW_DURATION_INFINITE`` ``{9223372036, 854775807}``) and in Foxy's
+(``{2147483647, 4294967295}``), both meaning "infinite".
 """
 
 from __future__ import annotations
@@ -23,7 +32,7 @@ _DURABILITY = {"system_default": 0, "transient_local": 1, "volatile": 2, "unknow
                "best_available": 4}
 _LIVELINESS = {"system_default": 0, "automatic": 1, "manual_by_node": 2, "manual_by_topic": 3,
                "unknown": 4, "best_available": 5}
-_INFINITE = (2147483647, 4294967295)
+_INFINITE = ((9223372036, 854775807), (2147483647, 4294967295))
 
 
 def _policy(value, table: dict, key: str) -> int:
@@ -44,9 +53,18 @@ def _duration(value, key: str):
     if not isinstance(value, dict):
         raise PlayError(f"QoS {key}: expected {{sec, nsec}}, got {value!r}")
     sec, nsec = int(value.get("sec", 0)), int(value.get("nsec", 0))
-    if (sec, nsec) == _INFINITE or (sec, nsec) == (0, 0) or sec >= 0x7FFFFFFF:
+    if (sec, nsec) in _INFINITE or (sec, nsec) == (0, 0) or sec >= 0x7FFFFFFF:
         return None
     return sec, nsec
+
+
+def _system_depth(topic: str | None) -> int:
+    """The history depth the system's publishers of ``topic`` keep; 10 (rosbag2's) for others."""
+    from ftc_msgs_py import names, qos
+
+    if topic in names.TOPIC_TYPES:
+        return int(qos.publisher_profile(topic).depth)
+    return 10
 
 
 def _compat(offer: dict) -> tuple:
@@ -57,8 +75,10 @@ def _compat(offer: dict) -> tuple:
             _duration(offer.get("liveliness_lease_duration"), "liveliness_lease_duration"))
 
 
-def qos_from_offers(offers) -> tuple:
+def qos_from_offers(offers, topic: str | None = None) -> tuple:
     """``(QoSProfile, note)`` for a topic's recorded offers (see the module doc).
+
+    ``topic``: the topic's name, for the history of an offer whose history is unknown.
 
     ``note`` is empty when the recorded profile was used, else says why not.
     """
@@ -81,7 +101,7 @@ def qos_from_offers(offers) -> tuple:
     history = _policy(o.get("history", "keep_last"), _HISTORY, "history")
     depth = int(o.get("depth", 10) or 10)
     if history not in (1, 2):
-        history, depth = 1, 10
+        history, depth = 1, _system_depth(topic)
     kw = dict(history=HistoryPolicy(history), depth=max(1, depth),
               reliability=ReliabilityPolicy(rel), durability=DurabilityPolicy(dur),
               liveliness=LivelinessPolicy(live),

@@ -16,6 +16,12 @@ install). Parameters (all read-only):
 - ``drain_timeout`` (s): after SIGINT/SIGTERM keep receiving until no message
   came for 0.25 s, at most this long, so that messages in flight are written.
 
+Each topic's ``offered_qos_profiles`` are, as rosbag2 records them, the
+profiles its publishers offer, read from the graph
+(``node.get_publishers_info_by_topic``): one per publisher (by endpoint
+GID), a publisher that joins later included (the graph is read again
+whenever a topic's publisher count changes, and at its first message).
+
 Messages are taken serialized (``raw=True``: no deserialisation at 1 kHz),
 with ``ftc_msgs_py.qos.recorder_profile`` (reliable, deep queue); each
 callback only appends ``(topic, bytes, receive time)`` to the queue of a
@@ -48,7 +54,7 @@ from ftc_msgs_py import names, qos
 from ftc_runtime.runner import NodeApp, run_node
 
 from .bag_writer import (DEFAULT_CHUNK_SIZE, DEFAULT_FLUSH_INTERVAL, BagWriteError, BagWriter,
-                         QueuedBagWriter)
+                         QueuedBagWriter, qos_profile_dict)
 
 __all__ = ["Recorder", "main", "message_class", "default_bag_name"]
 
@@ -83,6 +89,7 @@ class Recorder:
                            flush_interval=flush_interval, custom_data=custom_data)
         self.queue = QueuedBagWriter(writer)
         self._subs: dict[str, object] = {}
+        self._offered: dict[str, set] = {}
         self._pending: list[str] = []
         from std_msgs.msg import String
 
@@ -103,12 +110,18 @@ class Recorder:
 
     def _subscribe(self, topic: str, type_name: str) -> None:
         cls = message_class(type_name)
-        self.queue.writer.add_topic(topic, type_name, qos.bag_qos_dicts(topic))
+        self.queue.writer.add_topic(topic, type_name, [])
+        self._offered[topic] = set()
+        self.record_offers(topic)
         put = self.queue.put
         clock = time.time_ns
+        first = [True]
 
         def on_message(data, _topic=topic):
             now = clock()
+            if first[0]:  # the publisher of the first message is in the channel's offers
+                first[0] = False
+                self.record_offers(_topic)
             put(_topic, data, now, now)
 
         self._subs[topic] = self.node.create_subscription(
@@ -127,6 +140,22 @@ class Recorder:
                     self.node.get_logger().error(f"cannot record {topic}: {exc}")
                 self._pending.remove(topic)
                 self.node.get_logger().info(f"recording {topic} ({types[0]})")
+
+    def record_offers(self, topic: str) -> int:
+        """Add the offer of every publisher of ``topic`` the graph shows and the bag lacks.
+
+        Returns how many were new. One offer per publisher endpoint (GID), as rosbag2.
+        """
+        seen = self._offered[topic]
+        new = 0
+        for info in self.node.get_publishers_info_by_topic(topic):
+            gid = bytes(info.endpoint_gid)
+            if gid in seen:
+                continue
+            seen.add(gid)
+            self.queue.put_offer(topic, qos_profile_dict(info.qos_profile))
+            new += 1
+        return new
 
     @property
     def counts(self) -> dict[str, int]:
@@ -148,6 +177,9 @@ class Recorder:
 
     def _watch(self) -> None:
         matched = self.matched()
+        for topic, n in matched.items():
+            if n != self._matched.get(topic):
+                self.record_offers(topic)
         if matched != self._matched or time.monotonic() - self._status_at >= 0.5:
             self._matched = matched
             self.publish_status()
