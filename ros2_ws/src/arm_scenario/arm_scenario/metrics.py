@@ -39,7 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = ["BOUNDS", "TAU_RATED", "METRIC_FIELDS", "Totals", "accumulate", "merge", "finish",
-           "summarize", "summarize_batch"]
+           "summarize", "summarize_batch", "completed_steps", "violation_masks"]
 
 #: Bound name -> (state field, lower bound field, upper bound field).
 BOUNDS = {
@@ -82,10 +82,9 @@ def accumulate(trace: dict, *, dt: float | None = None) -> Totals:
     batch = q.shape[1:-1]
     wt = _weights(t, dt)
     w = wt.reshape((T,) + (1,) * (len(batch) + 1))
-    tau = np.asarray(trace["tau"] if "tau" in trace else trace["tau_cmd"], dtype=float)
-    dq = np.asarray(trace["dq"], dtype=float)
+    tau = _torque(trace)
     with np.errstate(all="ignore"):
-        ok = np.all(np.isfinite(q + dq + tau), axis=-1)       # a non-finite term makes the sum non-finite
+        ok = completed_steps(trace)
         okj = ok[..., None]
         absE = np.abs(q - _field(trace, "yd", q.shape))
         absE[~np.broadcast_to(okj, absE.shape)] = 0.0
@@ -101,16 +100,7 @@ def accumulate(trace: dict, *, dt: float | None = None) -> Totals:
             violations={}, first={}, first_joint={}, first_side={},
             time=float(np.sum(wt)),
         )
-        for name, (state, lo_name, hi_name) in BOUNDS.items():
-            if state not in trace:
-                x = np.full(q.shape, np.nan)
-            else:
-                x = np.asarray(trace[state], dtype=float)
-            lo = _field(trace, lo_name, q.shape)
-            hi = _field(trace, hi_name, q.shape)
-            d_lo = x - lo                      # <= 0: on or below the lower bound
-            d_hi = hi - x                      # <= 0: on or above the upper bound
-            bad = (np.min(np.minimum(d_lo, d_hi), axis=-1) <= 0.0) & ok      # (T, ...); NaN is never bad
+        for name, (bad, below, above) in violation_masks(trace, ok=ok).items():
             totals.violations[name] = np.sum(bad, axis=0)
             hit = np.any(bad, axis=0)
             totals.first[name] = np.full(batch, np.nan)
@@ -118,14 +108,54 @@ def accumulate(trace: dict, *, dt: float | None = None) -> Totals:
             totals.first_side[name] = np.zeros(batch, dtype=int)
             if np.any(hit):
                 k = np.argmax(bad, axis=0)                                    # first bad step
-                row_lo = np.take_along_axis(d_lo, k[None, ..., None], axis=0)[0] <= 0.0
-                row_hi = np.take_along_axis(d_hi, k[None, ..., None], axis=0)[0] <= 0.0
+                row_lo = np.take_along_axis(below, k[None, ..., None], axis=0)[0]
+                row_hi = np.take_along_axis(above, k[None, ..., None], axis=0)[0]
                 j = np.argmax(row_lo | row_hi, axis=-1)
                 side = np.where(np.take_along_axis(row_lo, j[..., None], axis=-1)[..., 0], -1, 1)
                 totals.first[name] = np.where(hit, t[k], np.nan)
                 totals.first_joint[name] = np.where(hit, j, -1)
                 totals.first_side[name] = np.where(hit, side, 0)
     return totals
+
+
+def _torque(trace: dict) -> np.ndarray:
+    return np.asarray(trace["tau"] if "tau" in trace else trace["tau_cmd"], dtype=float)
+
+
+def completed_steps(trace: dict) -> np.ndarray:
+    """``(T, ...)``: the steps with finite ``q``, ``dq`` and torque (the steps every metric counts)."""
+    q = np.asarray(trace["q"], dtype=float)
+    with np.errstate(all="ignore"):
+        return np.all(np.isfinite(q + np.asarray(trace["dq"], dtype=float) + _torque(trace)), axis=-1)
+
+
+def violation_masks(trace: dict, *, ok: np.ndarray | None = None) -> dict:
+    """Per bound of :data:`BOUNDS`: ``(bad, below, above)``, the one violation criterion.
+
+    ``below``/``above`` ``(T, ..., n)``: the joint's state on or below its lower
+    bound / on or above its upper bound (NaN never is); ``bad`` ``(T, ...)``:
+    a completed step (``ok``, default :func:`completed_steps`) whose smallest
+    bound margin over the joints is <= 0 (a NaN margin makes it not bad). :func:`accumulate` counts ``bad``; interval lists and live
+    counts use the same masks, so their numbers agree with the metrics'.
+    A missing state or bound field gives no violation.
+    """
+    q = np.asarray(trace["q"], dtype=float)
+    if ok is None:
+        ok = completed_steps(trace)
+    out = {}
+    with np.errstate(invalid="ignore"):
+        for name, (state, lo_name, hi_name) in BOUNDS.items():
+            if lo_name not in trace or hi_name not in trace:
+                none = np.zeros(q.shape, dtype=bool)
+                out[name] = (np.zeros(q.shape[:-1], dtype=bool), none, none)
+                continue
+            x = np.asarray(trace[state], dtype=float) if state in trace else np.full(q.shape, np.nan)
+            d_lo = x - _field(trace, lo_name, q.shape)     # <= 0: on or below the lower bound
+            d_hi = _field(trace, hi_name, q.shape) - x     # <= 0: on or above the upper bound
+            bad = (np.min(np.minimum(d_lo, d_hi), axis=-1) <= 0.0) & ok
+            below, above = d_lo <= 0.0, d_hi <= 0.0
+            out[name] = (bad, below, above)
+    return out
 
 
 def merge(a: Totals, b: Totals) -> Totals:

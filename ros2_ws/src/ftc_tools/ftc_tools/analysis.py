@@ -61,26 +61,22 @@ class AnalysisError(RuntimeError):
 def violation_intervals(trace: dict) -> dict:
     """Per bound, the intervals ``[t_start, t_end]`` with the state on or outside it.
 
-    Uses the bounds and the criterion of ``arm_scenario.metrics`` (``BOUNDS``: any
-    joint on or outside), so the steps of the intervals add up to the
-    metrics' violation counts. Each interval: ``{"start", "end", "steps",
-    "joints" (1-based), "sides" ("lo"/"hi")}``; at most 200 per bound
-    (``truncated`` says when there were more).
+    The steps are those ``arm_scenario.metrics`` counts (its
+    ``violation_masks``: one criterion, completed steps only), so each bound's
+    ``steps`` and the steps of its intervals equal the metrics' violation
+    count. Each interval: ``{"start", "end", "steps", "joints" (1-based),
+    "sides" ("lo"/"hi")}``; at most 200 per bound (``truncated`` says when
+    there were more).
     """
-    from arm_scenario.metrics import BOUNDS
+    from arm_scenario.metrics import BOUNDS, violation_masks
 
-    out = {}
+    out = {name: {"intervals": [], "steps": 0, "truncated": False} for name in BOUNDS}
     t = np.asarray(trace.get("t", np.zeros(0)), dtype=float)
-    for name, (state, lo_name, hi_name) in BOUNDS.items():
-        entry = {"intervals": [], "steps": 0, "truncated": False}
-        out[name] = entry
-        if not t.size or state not in trace or lo_name not in trace or hi_name not in trace:
-            continue
-        x = np.asarray(trace[state], dtype=float)
-        with np.errstate(invalid="ignore"):
-            below = x - np.asarray(trace[lo_name], dtype=float) <= 0.0
-            above = np.asarray(trace[hi_name], dtype=float) - x <= 0.0
-        bad = np.any(below | above, axis=-1)
+    if not t.size or any(f not in trace for f in ("q", "dq")) or \
+            ("tau" not in trace and "tau_cmd" not in trace):
+        return out
+    for name, (bad, below, above) in violation_masks(trace).items():
+        entry = out[name]
         entry["steps"] = int(np.sum(bad))
         if not np.any(bad):
             continue
@@ -89,8 +85,9 @@ def violation_intervals(trace: dict) -> dict:
             if len(entry["intervals"]) >= _MAX_INTERVALS:
                 entry["truncated"] = True
                 break
-            joints = sorted({int(j) + 1 for j in np.flatnonzero(np.any((below | above)[a:b], axis=0))})
-            sides = [s for s, m in (("lo", below), ("hi", above)) if np.any(m[a:b])]
+            rows = bad[a:b, None]
+            joints = sorted({int(j) + 1 for j in np.flatnonzero(np.any((below | above)[a:b] & rows, axis=0))})
+            sides = [s for s, m in (("lo", below), ("hi", above)) if np.any(m[a:b] & rows)]
             entry["intervals"].append({"start": float(t[a]), "end": float(t[b - 1]),
                                        "steps": int(b - a), "joints": joints, "sides": sides})
     return out
@@ -492,6 +489,8 @@ def _bag_name(bag) -> str:
 def label_of(report: dict) -> str:
     """A short legend label: the law (upper case) and the bag's name."""
     law = (report.get("law") or "run").upper()
+    if report.get("bag") is None:  # start_system --no-record: the diagnostics it received
+        return f"{law} live"
     return f"{law} {_bag_name(report['bag'])}"
 
 

@@ -69,172 +69,19 @@ from pathlib import Path
 import numpy as np
 
 from ftc_msgs_py import dds, names, qos
-from ftc_msgs_py.layouts import FLAGS
 from ftc_runtime.child import ChildProcess
+
+from .run_monitor import RunMonitor, no_record_report
 
 __all__ = ["main", "SystemRun", "parse_args"]
 
 _LOG_TAIL = 12
-_ENGAGED = FLAGS["engaged"]
 _START_SLACK_S = 10.0     # the launcher waits this much longer than the simulator's own wait
 # SIGINT's grace before SIGTERM: a node's end may wait the whole acknowledgement wait (a killed
 # recorder stays matched for a while) and then tear down; under 3 busy loops the simulator took
 # 8 s from SIGINT to the end of that wait and got SIGTERM at the old 8 s grace
 _STOP_GRACE_S = qos.FINAL_ACK_TIMEOUT_S + 8.0
 
-
-
-class _Monitor:
-    """The launcher's own node: graph checks, live diagnostics, progress."""
-
-    def __init__(self, *, keep_all: bool):
-        import rclpy
-        from rclpy.experimental import EventsExecutor
-        from std_msgs.msg import Float64MultiArray
-
-        self.context = rclpy.context.Context()
-        rclpy.init(context=self.context, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
-        self.node = rclpy.create_node("ftc_launcher", context=self.context, start_parameter_services=False)
-        self._raw: list[bytes] = []
-        self._sub = self.node.create_subscription(
-            Float64MultiArray, names.TOPIC_DIAGNOSTICS, self._raw.append,
-            qos.recorder_profile(names.TOPIC_DIAGNOSTICS), raw=True)
-        from std_msgs.msg import String
-
-        self.recorder_status: dict | None = None
-        self._status_sub = self.node.create_subscription(
-            String, names.TOPIC_RECORDER_STATUS, self._on_status, qos.profile(names.TOPIC_RECORDER_STATUS))
-        self.controller_stats: dict | None = None
-        self._ctl_sub = self.node.create_subscription(
-            String, names.TOPIC_CONTROLLER_STATS, self._on_controller_stats,
-            qos.profile(names.TOPIC_CONTROLLER_STATS))
-        self.executor = EventsExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self._future = rclpy.task.Future()
-        self.keep_all = keep_all
-        self.dims = None
-        self.rows: list[np.ndarray] = []
-        self.count = 0
-        self.violations = {"position": 0, "velocity": 0, "tracking": 0}
-        self.last: dict | None = None
-        self.first_at: float | None = None
-        self.engaged_steps = 0
-
-    def _on_status(self, msg) -> None:
-        try:
-            self.recorder_status = json.loads(msg.data)
-        except ValueError:
-            pass
-
-    def _on_controller_stats(self, msg) -> None:
-        try:
-            stats = json.loads(msg.data)
-        except ValueError:
-            return
-        if isinstance(stats, dict) and not (self.controller_stats or {}).get("final"):
-            self.controller_stats = stats
-
-    def diagnostics_matched(self) -> bool:
-        """Our own diagnostics subscription has matched the controller (``--no-record``)."""
-        return self._sub.get_publisher_count() > 0
-
-    def recorder_matched(self, topics) -> bool:
-        """The recorder reports at least one matched publisher on every topic of ``topics``."""
-        st = self.recorder_status or {}
-        matched = st.get("matched") or {}
-        return all(matched.get(t, 0) > 0 for t in topics)
-
-    def call_trigger(self, service: str, timeout: float = 5.0) -> str | None:
-        """Call a ``std_srvs/Trigger`` service if it exists; its message, or None if absent."""
-        from std_srvs.srv import Trigger
-
-        names_types = dict(self.node.get_service_names_and_types())
-        if service not in names_types:
-            return None
-        client = self.node.create_client(Trigger, service)
-        try:
-            if not client.wait_for_service(timeout_sec=timeout):
-                return None
-            future = client.call_async(Trigger.Request())
-            t0 = time.monotonic()
-            while not future.done() and time.monotonic() - t0 < timeout:
-                self.executor.spin_until_future_complete(future, timeout_sec=0.1)
-            res = future.result() if future.done() else None
-            return None if res is None else f"{'ok' if res.success else 'refused'}: {res.message}"
-        finally:
-            self.node.destroy_client(client)
-
-    def spin(self, seconds: float) -> None:
-        end = time.monotonic() + seconds
-        while True:
-            left = end - time.monotonic()
-            if left <= 0:
-                break
-            self.executor.spin_until_future_complete(self._future, timeout_sec=min(left, 0.1))
-        self._digest()
-
-    def _digest(self) -> None:
-        """Decode what arrived: counts, violations so far, the latest step."""
-        if not self._raw:
-            return
-        from arm_scenario.metrics import BOUNDS
-
-        from ftc_msgs_py import cdr
-
-        batch, self._raw[:] = list(self._raw), []
-        rows = []
-        for b in batch:
-            try:
-                dims, _off, data = cdr.decode_float64_multiarray(b)
-            except cdr.CdrError:
-                continue
-            if self.dims is None:
-                self.dims = dims
-                self.first_at = time.monotonic()
-            if dims != self.dims:
-                continue
-            rows.append(data)
-        if not rows:
-            return
-        block = np.vstack(rows)
-        self.count += block.shape[0]
-        f = {label: block[:, stride:stride + size] for label, size, stride in self.dims}
-        with np.errstate(invalid="ignore"):
-            for name, (state, lo, hi) in BOUNDS.items():
-                if state in f and lo in f and hi in f:
-                    bad = np.any((f[state] - f[lo] <= 0) | (f[hi] - f[state] <= 0), axis=-1)
-                    self.violations[name] += int(np.sum(bad))
-        if "flags" in f:
-            flags = np.nan_to_num(f["flags"][:, 0]).astype(np.int64)
-            self.engaged_steps += int(np.count_nonzero(flags & _ENGAGED))
-        self.last = {k: v[-1] for k, v in f.items()}
-        if self.keep_all:
-            self.rows.append(block)
-
-    def has(self, topic: str, node: str, kind: str) -> bool:
-        infos = (self.node.get_publishers_info_by_topic(topic) if kind == "pub"
-                 else self.node.get_subscriptions_info_by_topic(topic))
-        return any(i.node_name == node for i in infos)
-
-    def trace(self) -> dict:
-        """The trace of every diagnostics message received (``--no-record``)."""
-        from . import bag_reader
-
-        if not self.rows or self.dims is None:
-            return {}
-        data = bag_reader.TopicData(names.TOPIC_DIAGNOSTICS, names.TOPIC_TYPES[names.TOPIC_DIAGNOSTICS],
-                                    np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64),
-                                    {"dims": self.dims, "data": np.vstack(self.rows)})
-        return bag_reader.trace_from_diagnostics(data)
-
-    def close(self) -> None:
-        import rclpy
-
-        try:
-            self.executor.shutdown()
-            self.node.destroy_node()
-        finally:
-            rclpy.try_shutdown(context=self.context)
 
 
 def parse_args(argv) -> argparse.Namespace:
@@ -350,9 +197,10 @@ class SystemRun:
             "ftc_controller", ctl, out / "logs" / "ftc_controller.log", header=True)
         self.stop_requested: str | None = None
         self.failed: dict | None = None
-        self.monitor: _Monitor | None = None
+        self.monitor: RunMonitor | None = None
         self.wall_start = None
         self.start_signal = None
+        self.foreign: list[str] = []   # nodes other than the simulator publishing JointStates
 
     # -- signals ----------------------------------------------------------------------------------
     def request_stop(self, why: str) -> None:
@@ -458,6 +306,14 @@ class SystemRun:
         return (f"t = {t:6.2f}{total} s sim, {wall:6.2f} s wall, {m.count} steps, {e}, violations "
                 f"pos {v['position']} vel {v['velocity']} trk {v['tracking']}")
 
+    def _check_foreign(self) -> None:
+        """Say once per node when a node other than the simulator publishes JointStates."""
+        for node in self.monitor.foreign_publishers():
+            if node not in self.foreign:
+                self.foreign.append(node)
+                self.say(f"[start_system] warning: {node} publishes on {names.TOPIC_JOINT_STATES} "
+                         "too: those states are not the arm's")
+
     def run(self) -> None:
         tty = sys.stdout.isatty()
         last_print = 0.0
@@ -484,6 +340,7 @@ class SystemRun:
             now = time.monotonic()
             if now - last_print >= (0.5 if tty else 2.0):
                 last_print = now
+                self._check_foreign()
                 line = self._progress_line()
                 if tty:
                     sys.stdout.write("\r" + line[:160].ljust(160))
@@ -521,37 +378,6 @@ class SystemRun:
         return codes
 
 
-def _no_record_report(run: SystemRun) -> dict:
-    """A report like ``analysis.analyze`` from the live diagnostics and the simulator's stats file."""
-    from arm_scenario.metrics import summarize
-
-    from . import analysis
-
-    trace = run.monitor.trace()
-    try:
-        sim = json.loads(run.sim_stats_file.read_text())
-    except (OSError, ValueError):
-        sim = {}
-    lat = sim.get("answer_latency_us") or {}
-    loop = {"rate_hz": sim.get("rate_hz"), "sim_rate_hz": sim.get("target_rate_hz"),
-            "realtime_factor": sim.get("realtime_factor"), "late_steps": sim.get("late_steps"),
-            "latency_us": {"p50": lat.get("p50"), "p99": lat.get("p99"), "max": lat.get("max")},
-            "latency_source": "the simulator's answer latency, no bag",
-            "dropped": sim.get("dropped"), "unanswered": sim.get("stale_steps"),
-            "joint_states": sim.get("steps"), "sim_stats": sim or None, "missing_steps": None,
-            "controller_stats": run.monitor.controller_stats}
-    ctl = run.monitor.controller_stats or {}
-    if "stepped" in ctl:
-        # the controller sends diagnostics for every state it steps or waits on
-        sent = int(ctl.get("stepped", 0)) + int(ctl.get("not_engaged", 0))
-        loop["diagnostics_missed"] = max(0, sent - run.monitor.count)
-    return {"bag": None, "truncated": False, "damage": [], "metadata": "none", "topics": {},
-            "metrics": summarize(trace) if trace else None,
-            "violations": analysis.violation_intervals(trace) if trace else {},
-            "loop": loop, "parameters": [], "retunes": [], "law": None, "preset": run.args.preset,
-            "clock": sim.get("clock"), "_trace": trace, "trace_steps": int(trace["t"].size) if trace else 0}
-
-
 def main(argv=None) -> int:
     args = parse_args(sys.argv[1:] if argv is None else argv)
     from . import analysis
@@ -581,7 +407,7 @@ def main(argv=None) -> int:
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     codes = {}
     try:
-        run.monitor = _Monitor(keep_all=args.no_record)
+        run.monitor = RunMonitor(keep_all=args.no_record)
         if run.start():
             print(f"[start_system] running ({run.monitor.count} steps so far)", flush=True)
             run.run()
@@ -601,13 +427,17 @@ def main(argv=None) -> int:
         except Exception as exc:  # noqa: BLE001 - say why, keep the run's other results
             print(f"[start_system] the bag {run.bag} could not be analysed: {exc}", file=sys.stderr)
     elif run.bag is None and run.monitor is not None:
-        report = _no_record_report(run)
+        report = no_record_report(run.monitor, run.sim_stats_file, preset=run.args.preset)
     if run.monitor is not None:
         run.monitor.close()
     summary = analysis.summary(report) if report is not None else {
         "IAE": None, "ISE": None, "CE": None, "violations": {"position": 0, "velocity": 0, "tracking": 0},
         "max_abs_tau": [], "steps": 0, "completed": False, "bag": None, "rate_hz": None,
         "late_steps": None, "latency_us": {"p50": None, "p99": None}, "dropped": None}
+    foreign = run.foreign or []
+    if report is not None and not report.get("_trace") and not args.no_figures:
+        print("[start_system] figures skipped: no controller diagnostics "
+              + ("reached the launcher" if run.bag is None else "in the bag"), flush=True)
     if report is not None and report.get("_trace") and not args.no_figures:
         try:
             figs = analysis.figures({analysis.label_of(report): report}, out / "figures",
@@ -623,6 +453,8 @@ def main(argv=None) -> int:
         "start_signal": run.start_signal,
         "exit_codes": codes, "logs": {n: str(c.log_path) for n, c in run.children.items()},
     }
+    if foreign:
+        summary["run"]["foreign_joint_state_publishers"] = foreign
     if run.failed:
         summary["run"]["failed"] = run.failed
     text = json.dumps(summary, indent=2, default=float) + "\n"
@@ -639,6 +471,10 @@ def main(argv=None) -> int:
     if m is not None and m.count and not m.engaged_steps:
         print(f"WARNING: the controller never engaged ({m.count} diagnostics, none engaged): "
               f"its states were outside the bounds; see {run.children['ftc_controller'].log_path}")
+    if foreign:
+        print(f"WARNING: JointStates not from the simulator were published on "
+              f"{names.TOPIC_JOINT_STATES} by {', '.join(foreign)}: the controller may have "
+              "answered them, and its diagnostics (the metrics) with it")
     if run.failed:
         f = run.failed
         print(f"FAILED: {f['error']}" + (f" (log {f['log']})" if f.get("log") else ""))

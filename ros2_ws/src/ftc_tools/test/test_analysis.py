@@ -263,3 +263,31 @@ def test_analyze_bag_cli_reads_each_bag_once_and_offers_the_replay(tmp_path, mon
     out = subprocess.run([sys.executable, str(ROOT / "scripts" / "analyze_bag.py"), "--help"],
                          capture_output=True, text=True, timeout=60)
     assert out.returncode == 0 and "--replay-controller" in out.stdout and "--set NAME=VALUE" in out.stdout
+
+
+def test_violation_intervals_count_the_steps_the_metrics_count():
+    """One criterion: a step that is not completed (non-finite torque, e.g. a state the
+    controller did not answer) is no violation in the intervals either, and a NaN margin
+    on one joint makes a step no violation in both."""
+    from arm_scenario.metrics import summarize
+
+    T = 50
+    t = np.arange(T) * 1e-3
+    q = np.zeros((T, 2))
+    tr = {"t": t, "q": q, "dq": np.zeros((T, 2)), "yd": np.zeros((T, 2)), "e1": np.zeros((T, 2)),
+          "tau": np.ones((T, 2)), "pos_lo": -np.ones((T, 2)), "pos_hi": np.ones((T, 2)),
+          "vel_lo": -np.ones((T, 2)), "vel_hi": np.ones((T, 2)),
+          "trk_lo": -np.ones((T, 2)), "trk_hi": np.ones((T, 2))}
+    q[0] = [3.0, -3.0]          # outside, but not a completed step:
+    tr["tau"][0] = np.nan
+    q[10:13, 1] = 2.0           # three completed steps outside (joint 2, upper)
+    q[20, 0] = 5.0              # outside on joint 1, while joint 2's margin is NaN
+    tr["pos_hi"][20, 1] = np.nan
+    metrics = summarize(tr)
+    iv = analysis.violation_intervals(tr)
+    for name in ("position", "velocity", "tracking"):
+        assert iv[name]["steps"] == metrics["violations"][name] == \
+            sum(i["steps"] for i in iv[name]["intervals"])
+    assert metrics["violations"]["position"] == 3
+    assert iv["position"]["intervals"] == [{"start": t[10], "end": t[12], "steps": 3, "joints": [2],
+                                            "sides": ["hi"]}]

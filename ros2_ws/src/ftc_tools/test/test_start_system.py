@@ -215,3 +215,48 @@ def test_no_record_run_takes_metrics_from_the_live_diagnostics_and_passes_preset
     assert summary["rate_hz"] == sim["rate_hz"] and summary["latency_us"]["p50"] == sim["answer_latency_us"]["p50"]
     assert "preset robust_1khz" in (out / "logs" / "ftc_controller.log").read_text()
     assert summary["run"]["params"] == str(params) and summary["run"]["preset"] == "robust_1khz"
+
+
+_FOREIGN = r"""
+import sys, time
+from ftc_msgs_py import dds, names
+dds.ensure_local_dds()
+import rclpy
+from rclpy.qos import QoSProfile
+from sensor_msgs.msg import JointState
+rclpy.init()
+node = rclpy.create_node("ftc_test_foreign", start_parameter_services=False)
+pub = node.create_publisher(JointState, names.TOPIC_JOINT_STATES, QoSProfile(depth=10))
+msg = JointState(name=list(names.JOINTS), position=[3.0, -3.0], velocity=[0.0, 0.0], effort=[0.0, 0.0])
+print("publishing", flush=True)
+end = time.monotonic() + float(sys.argv[1])
+while time.monotonic() < end:
+    pub.publish(msg)
+    time.sleep(0.05)
+"""
+
+
+def test_no_record_run_draws_figures_from_the_live_diagnostics_and_names_a_foreign_publisher(
+        tmp_path, ros_env):
+    """--no-record: figures from the diagnostics the launcher received; the summary's violation
+    counts are its intervals' steps; a foreign JointState publisher is named, live and in the summary."""
+    out = tmp_path / "run"
+    foreign = subprocess.Popen([sys.executable, "-c", _FOREIGN, "120"], env=ros_env,
+                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        assert foreign.stdout.readline().strip() == "publishing"
+        code, text = _Launcher(["--duration", "1", "--no-record", "--out", str(out)], ros_env).finish()
+    finally:
+        foreign.terminate()
+        foreign.wait(timeout=10)
+    summary = json.loads((out / "summary.json").read_text())
+    assert "figures failed" not in text, text
+    assert summary["figures"] and all(Path(p).is_file() for p in summary["figures"]), text
+    assert all(str(out / "figures") in p for p in summary["figures"])
+    for bound, count in summary["violations"].items():
+        intervals = summary["violation_intervals"][bound]
+        if len(intervals) < 20:   # the summary lists at most 20
+            assert sum(i["steps"] for i in intervals) == count, (bound, count, intervals)
+    assert summary["run"]["foreign_joint_state_publishers"] == ["/ftc_test_foreign"], summary["run"]
+    assert "/ftc_test_foreign publishes on /joint_states" in text, text
+    assert code in (0, 1), text
