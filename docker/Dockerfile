@@ -54,6 +54,8 @@ RUN python3 -m pip install --ignore-installed \
       tqdm==4.70.1 \
       zstandard==0.26.0 \
       lz4==4.4.5 \
+      foxglove-sdk==0.30.3 \
+      websockets==17.4 \
       wheel==0.48.0
 
 WORKDIR /ftc

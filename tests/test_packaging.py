@@ -40,6 +40,8 @@ NAME_MAP = {
     "lz4": ("python3-lz4", "lz4"),
     "tqdm": ("python3-tqdm", "tqdm"),
     "rosbags": ("python3-rosbags", "rosbags"),
+    "foxglove": ("python3-foxglove-sdk", "foxglove-sdk"),
+    "websockets": ("python3-websockets", "websockets"),
     "pytest": ("python3-pytest", "pytest"),
     "hypothesis": ("python3-hypothesis", "hypothesis"),
     "pinocchio": ("pinocchio", "pin"),

@@ -24,7 +24,7 @@ setup(
     packages=find_packages(exclude=['test']),
     data_files=data_files,
     install_requires=['setuptools', 'numpy', 'pyyaml', 'matplotlib', 'mcap', 'mcap-ros2-support',
-                      'zstandard', 'lz4', 'tqdm'],
+                      'zstandard', 'lz4', 'tqdm', 'foxglove-sdk'],
     zip_safe=True,
     maintainer='FTC maintainers',
     maintainer_email='ftc-maintainers@example.org',
@@ -39,6 +39,7 @@ setup(
             'play_bag = ftc_tools.player:main',
             'ftc_param = ftc_tools.param_client:main',
             'replay_controller = ftc_tools.replay:main',
+            'live_view = ftc_tools.live_view:main',
         ],
     },
 )

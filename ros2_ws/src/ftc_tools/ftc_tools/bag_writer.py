@@ -37,8 +37,11 @@ written). :func:`qos_profile_dict` turns a publisher's profile from the graph
 (``node.get_publishers_info_by_topic``) into that mapping.
 
 A topic's MCAP channel is written at its first message (or at :meth:`BagWriter.close`),
-so that it carries every offer known by then (:meth:`BagWriter.add_offer`: a
-publisher that appears later is added); ``metadata.yaml`` carries every offer.
+so that it carries every offer known by then (:meth:`BagWriter.add_offer`), and
+``metadata.yaml`` lists the same offers (rosbags reads a topic's messages only
+when the two agree). A publisher that appears after the first message is kept
+in :attr:`BagWriter.late_offers`, not in the bag (rosbag2 too records the
+offers of the publishers it found when it subscribed).
 
 :class:`QueuedBagWriter` moves the writing onto a thread of its own, so that
 subscription callbacks only append ``(topic, bytes, time)`` to a queue.
@@ -234,6 +237,8 @@ class BagWriter:
         self._channels: dict[str, int] = {}
         self._topics: list[dict] = []
         self._topic_index: dict[str, int] = {}
+        #: topic -> offers of publishers that appeared after the topic's channel was written
+        self.late_offers: dict[str, list[dict]] = {}
         self._sequence: dict[str, int] = {}
         self.counts: dict[str, int] = {}
         self._start_ns: int | None = None
@@ -267,15 +272,22 @@ class BagWriter:
         self.counts[name] = 0
         self._sequence[name] = 0
 
-    def add_offer(self, name: str, profile: dict) -> None:
+    def add_offer(self, name: str, profile: dict) -> bool:
         """One more publisher's offer (a rosbag2 QoS mapping) for the registered topic ``name``.
 
-        It reaches the MCAP channel if the topic has had no message yet, and
-        ``metadata.yaml`` in any case.
+        Taken (``True``) until the topic's channel is written (its first
+        message); after that the offer goes to :attr:`late_offers` only
+        (``False``): ``metadata.yaml`` must list the channel's offers, readers
+        such as rosbags match the two.
         """
         if name not in self._channels:
             raise BagWriteError(f"offer for unknown topic {name!r} (add_topic first)")
-        self._topics[self._topic_index[name]]["offered_qos_profiles"].extend(_check_qos([profile]))
+        checked = _check_qos([profile])
+        if self._channels[name] is not None:
+            self.late_offers.setdefault(name, []).extend(checked)
+            return False
+        self._topics[self._topic_index[name]]["offered_qos_profiles"].extend(checked)
+        return True
 
     def _channel(self, name: str) -> int:
         t = self._topics[self._topic_index[name]]

@@ -107,6 +107,11 @@ def parse_args(argv) -> argparse.Namespace:
     p.add_argument("--summary-json", metavar="FILE", help="also write the summary JSON here")
     p.add_argument("--out", metavar="DIR", help="where the run goes (default runs/<timestamp>/)")
     p.add_argument("--no-figures", action="store_true", help="do not draw Figures 3-8")
+    p.add_argument("--live", action="store_true",
+                   help="also start the live view: a Foxglove WebSocket server on 127.0.0.1 "
+                        "forwarding every topic's raw CDR (ftc_tools.live_view; needs foxglove-sdk)")
+    p.add_argument("--live-port", type=int, default=8765, metavar="PORT",
+                   help="TCP port of the live view (default 8765)")
     p.add_argument("--recorder-nice", type=int, default=-5, metavar="N",
                    help="niceness change of the recorder (default -5: more CPU share on a loaded "
                         "machine, where it applies; 0 leaves it)")
@@ -181,6 +186,10 @@ class SystemRun:
             self.children["recorder"] = ChildProcess("recorder", [
                 py, "-m", "ftc_tools.recorder", "--bag", str(self.bag)], out / "logs" / "recorder.log",
                 nice=int(args.recorder_nice), header=True)
+        if getattr(args, "live", False):
+            self.children["live_view"] = ChildProcess("live_view", [
+                py, "-m", "ftc_tools.live_view", "--port", str(int(args.live_port))],
+                out / "logs" / "live_view.log", header=True)
         self.children["arm_sim"] = ChildProcess("arm_sim", [
             py, "-m", "arm_sim.node", "--ros-args", *params,
             "-p", f"clock:={'lockstep' if args.lockstep else 'realtime'}",
@@ -250,6 +259,10 @@ class SystemRun:
         m = self.monitor
         timeout = float(self.args.start_timeout)
         recording = "recorder" in self.children
+        if "live_view" in self.children:  # first, so that a viewer sees the run from its start
+            self.children["live_view"].start(self.env)
+            self.say(f"[start_system] live view: ws://127.0.0.1:{int(self.args.live_port)} "
+                     "(Foxglove; layout ros2_ws/src/ftc_tools/config/ftc_live_layout.json)")
         if recording:
             self.children["recorder"].start(self.env)
             if not self._wait_for("recorder", lambda: m.recorder_status is not None and all(
@@ -375,12 +388,28 @@ class SystemRun:
             else:
                 codes["recorder"] = r.returncode
                 r.close_log()
+        if "live_view" in self.children:
+            v = self.children["live_view"]
+            if v.alive():
+                v.expected_exit = True
+                codes["live_view"] = v.stop(timeout=5.0, term_grace=3.0, kill_grace=3.0)
+            else:
+                codes["live_view"] = v.returncode
+                v.close_log()
         return codes
 
 
 def main(argv=None) -> int:
     args = parse_args(sys.argv[1:] if argv is None else argv)
     from . import analysis
+
+    if args.live:
+        try:
+            import foxglove  # noqa: F401 - only whether it is there
+        except ImportError:
+            print("[start_system] --live needs foxglove-sdk (pip install foxglove-sdk==0.30.3)",
+                  file=sys.stderr)
+            return 2
 
     env = dict(os.environ)
     dds.ensure_local_dds(env)

@@ -19,8 +19,11 @@ install). Parameters (all read-only):
 Each topic's ``offered_qos_profiles`` are, as rosbag2 records them, the
 profiles its publishers offer, read from the graph
 (``node.get_publishers_info_by_topic``): one per publisher (by endpoint
-GID), a publisher that joins later included (the graph is read again
-whenever a topic's publisher count changes, and at its first message).
+GID), publishers that join after the recorder subscribed included (the graph
+is read again whenever a topic's publisher count changes, and at the topic's
+first message, when its channel is written). A publisher that joins after
+that first message is logged at the end (its offer cannot join the channel's,
+and ``metadata.yaml`` must list the channel's).
 
 Messages are taken serialized (``raw=True``: no deserialisation at 1 kHz),
 with ``ftc_msgs_py.qos.recorder_profile`` (reliable, deep queue); each
@@ -193,6 +196,10 @@ class Recorder:
             self.node.destroy_subscription(sub)
         self._subs.clear()
         doc = self.queue.close()
+        for topic, offers in self.queue.writer.late_offers.items():
+            self.node.get_logger().info(
+                f"{topic}: {len(offers)} publisher(s) appeared after its first message; "
+                "their QoS offers are not in the bag")
         try:
             self.publish_status(final=True)
             from rclpy.duration import Duration

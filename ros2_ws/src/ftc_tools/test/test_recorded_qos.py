@@ -1,9 +1,11 @@
 """Bags as rosbag2 writes them: the recorder stores what each publisher offers, the player offers it.
 
-Real processes: a helper publishes with chosen QoS (one profile with finite
-durations, a publisher joining late), the recorder records, and both an
-independent reader (rosbags) and the project's reader must find, per topic,
-exactly the offers the graph shows for those publishers, durations included.
+Real processes: the recorder subscribes first, then a helper publishes with
+chosen QoS (one profile with finite durations; a publisher joining after the
+first messages), and both an independent reader (rosbags) and the project's
+reader must find, per topic, exactly the offers the graph showed for the
+publishers there at the topic's first message, durations included (and every
+message: rosbags reads a topic only when metadata.yaml and the channel agree).
 The player then replays the bag, and its publishers (seen in the graph from
 another process) offer the recorded profile.
 """
@@ -69,22 +71,25 @@ def test_recorded_offers_are_the_publishers_offers_and_the_player_offers_them(tm
     from rosbags.rosbag2 import Reader
 
     bag, graph = _record(tmp_path, ros_env)
-    early, every = graph["early"], {JS: graph["all"][JS], DIAG: graph["early"][DIAG]}
-    assert (len(early[JS]), len(every[JS])) == (1, 2)                 # the late publisher joined
+    early = graph["early"]
+    assert (len(early[JS]), len(graph["all"][JS])) == (1, 2)          # the late publisher joined
     diag_offer = early[DIAG][0]
     assert diag_offer["deadline"] == {"sec": 2, "nsec": 500_000_000}
     assert diag_offer["liveliness_lease_duration"] == {"sec": 4, "nsec": 0}
     assert early[JS][0]["deadline"] == INFINITE_DURATION            # Jazzy's RMW_DURATION_INFINITE
 
-    # rosbags (independent): metadata.yaml, one offer per publisher, the late one included
+    # rosbags (independent): one offer per publisher there at the first message
     with Reader(bag) as reader:
         got = {}
         for conn in reader.connections:
             got.setdefault(conn.topic, []).extend(
                 _rosbags_offer(q) for q in conn.ext.offered_qos_profiles)
+        read = {JS: 0, DIAG: 0}
+        for conn, _t, _raw in reader.messages():
+            read[conn.topic] += 1
     assert set(got) == {JS, DIAG}
     for topic in (JS, DIAG):
-        assert _same(got[topic], every[topic]), (topic, got[topic], every[topic])
+        assert _same(got[topic], early[topic]), (topic, got[topic], early[topic])
 
     # the project's reader: metadata.yaml, and the MCAP channels (written at the first
     # message: the offers of the publishers there by then)
@@ -94,9 +99,9 @@ def test_recorded_offers_are_the_publishers_offers_and_the_player_offers_them(tm
     channels = {t["name"]: t["offered_qos_profiles"]
                 for t in b.rebuilt_metadata()["topics_with_message_count"] for t in [t["topic_metadata"]]}
     for topic in (JS, DIAG):
-        assert _same(meta[topic], every[topic]), (topic, meta[topic])
+        assert _same(meta[topic], early[topic]), (topic, meta[topic])
         assert _same(channels[topic], early[topic]), (topic, channels[topic])
-    assert b.counts()[JS] >= 300
+    assert b.counts()[JS] >= 300 and read == b.counts(), (read, b.counts())
 
     # the player offers the recorded profile
     play = subprocess.Popen([sys.executable, str(HERE.parents[3] / "scripts" / "play_bag.py"), str(bag),
@@ -114,7 +119,7 @@ def test_recorded_offers_are_the_publishers_offers_and_the_player_offers_them(tm
     # the graph does not show history (Fast DDS does not announce it): every other policy
     # is the recorded one
     history_free = ("history", "depth")
-    for topic, recorded in ((JS, every[JS][0]), (DIAG, diag_offer)):
+    for topic, recorded in ((JS, early[JS][0]), (DIAG, diag_offer)):
         [o] = offered[topic]
         assert {k: v for k, v in o.items() if k not in history_free} == \
             {k: v for k, v in recorded.items() if k not in history_free}, (topic, o, recorded)
