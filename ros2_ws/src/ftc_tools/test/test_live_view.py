@@ -105,3 +105,31 @@ def test_a_client_on_loopback_receives_joint_states_as_raw_cdr(ros_env):
         assert (list(got.name), list(got.position), list(got.velocity), list(got.effort)) == \
             (list(want.name), list(want.position), list(want.velocity), list(want.effort))
     assert view.returncode == 0, err[-2000:]
+
+
+def test_start_system_live_serves_the_simulators_joint_states(tmp_path, ros_env):
+    pytest.importorskip("foxglove")
+    pytest.importorskip("websockets")
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import JointState
+
+    port = _free_port()
+    root = HERE.parents[3]
+    launcher = subprocess.Popen([sys.executable, str(root / "scripts" / "start_system.py"), "--live",
+                                 "--live-port", str(port), "--no-record", "--no-figures",
+                                 "--duration", "3", "--out", str(tmp_path / "run")],
+                                env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        log = tmp_path / "run" / "logs" / "live_view.log"
+        t0 = time.monotonic()   # the server is up once live_view says so in its log
+        while not (log.is_file() and f"ws://127.0.0.1:{port}" in log.read_text()):
+            assert time.monotonic() - t0 < 60 and launcher.poll() is None, "live view not up"
+            time.sleep(0.1)
+        _channels, payloads = asyncio.run(_receive_joint_states(port, 3, 60.0))
+    finally:
+        out, _ = launcher.communicate(timeout=120)
+    assert launcher.returncode == 0, out
+    states = [deserialize_message(p, JointState) for p in payloads]
+    assert len(states) == 3 and all(list(s.name) == list(names.JOINTS) for s in states)
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["run"]["exit_codes"]["live_view"] == 0
