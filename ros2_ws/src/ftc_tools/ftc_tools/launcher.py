@@ -162,6 +162,15 @@ def _default_out() -> Path:
     return out
 
 
+def _stop_child(child: ChildProcess, timeout: float):
+    """Stop ``child`` if it runs (SIGINT, then SIGTERM, SIGKILL); its exit code."""
+    if child.alive():
+        child.expected_exit = True
+        return child.stop(timeout=timeout, term_grace=3.0, kill_grace=3.0)
+    child.close_log()
+    return child.returncode
+
+
 class SystemRun:
     """One run of the system (see the module doc)."""
 
@@ -368,13 +377,7 @@ class SystemRun:
         """Stop every child in order; their exit codes."""
         codes = {}
         for name in ("arm_sim", "ftc_controller"):
-            c = self.children[name]
-            if c.alive():
-                c.expected_exit = True
-                codes[name] = c.stop(timeout=_STOP_GRACE_S, term_grace=3.0, kill_grace=3.0)
-            else:
-                codes[name] = c.returncode
-                c.close_log()
+            codes[name] = _stop_child(self.children[name], _STOP_GRACE_S)
             if self.monitor is not None:
                 # the last answers and final stats reach the recorder (and us)
                 self.monitor.spin(0.3)
@@ -382,20 +385,9 @@ class SystemRun:
             r = self.children["recorder"]
             if self.monitor is not None:
                 self.monitor.spin(0.2)
-            if r.alive():
-                r.expected_exit = True
-                codes["recorder"] = r.stop(timeout=20.0, term_grace=3.0, kill_grace=3.0)
-            else:
-                codes["recorder"] = r.returncode
-                r.close_log()
+            codes["recorder"] = _stop_child(r, 20.0)
         if "live_view" in self.children:
-            v = self.children["live_view"]
-            if v.alive():
-                v.expected_exit = True
-                codes["live_view"] = v.stop(timeout=5.0, term_grace=3.0, kill_grace=3.0)
-            else:
-                codes["live_view"] = v.returncode
-                v.close_log()
+            codes["live_view"] = _stop_child(self.children["live_view"], 5.0)
         return codes
 
 
