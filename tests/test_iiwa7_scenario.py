@@ -1,6 +1,6 @@
-"""scenarios/iiwa7.yaml (draft, issue 17): it parses, names joints of its URDF, and its task is feasible.
+"""scenarios/iiwa7.yaml (issue 17): it parses, names joints of its URDF, and its task is feasible.
 
-The scenario loader does not read ``robot:`` yet; this checks the file itself.
+This checks the file itself; tests/test_n_joints.py loads and runs it.
 """
 
 from pathlib import Path

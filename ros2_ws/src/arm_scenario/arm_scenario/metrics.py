@@ -152,7 +152,8 @@ def finish(totals: Totals, *, tau_rated=TAU_RATED, duration: float | None = None
     ``steps`` (completed steps), ``completed``, ``first_violation`` (time or
     ``None`` per bound), ``first_violation_at`` (per bound ``None`` or
     ``{"t", "joint" (1-based, as x_{k,i} of the paper), "side": "lo"|"hi"}``),
-    ``floored_steps`` and ``duration`` (Ts of CE).
+    ``floored_steps``, ``duration`` (Ts of CE) and ``IAE_per_joint`` (``IAE`` is their sum).
+    ``tau_rated``: one rated torque per joint (the paper's ``(20, 5)`` for its two-link arm).
     """
     Ts = float(duration) if duration is not None else totals.time
     rated = np.asarray(tau_rated, dtype=float)
@@ -170,6 +171,7 @@ def finish(totals: Totals, *, tau_rated=TAU_RATED, duration: float | None = None
                 "side": "lo" if int(totals.first_side[name][idx]) < 0 else "hi"}
         runs.append({
             "IAE": float(iae[idx]),
+            "IAE_per_joint": [float(v) for v in totals.iae[idx]],
             "ISE": float(totals.ise[idx]),
             "CE": float(ce[idx]),
             "violations": {name: int(totals.violations[name][idx]) for name in BOUNDS},

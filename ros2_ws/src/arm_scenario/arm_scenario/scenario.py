@@ -12,6 +12,16 @@ reference, the disturbance, the constraint bounds (eq. 3 of [1]), the RBF grid
     initial.q: expected 2 numbers (got [0.2])
     controller.gainz: unknown key
 
+Any arm (issue 17): ``robot: {urdf: PATH, joints: [...], g: 9.81}`` in place
+of ``model:`` gives the n-joint :class:`~.rigid_body.RigidBodyModel` of that
+URDF (``PATH`` a file or a path inside pybullet_data; ``joints`` default
+every revolute joint in order). ``initial.q``, ``initial.dq`` then have one
+value per joint; ``reference``, ``disturbance`` and each bound are one
+expression for all joints or one per joint. A robot scenario takes from the
+paper's file only what does not depend on the arm (``duration``,
+``rate_hz``, ``controller``); ``model``, ``initial`` and ``rbf`` are its own,
+and a per-joint list of the paper's (two entries) is refused for ``n != 2``.
+
 Besides the types, the loader checks what the law needs to start and run:
 ``lo < hi`` for every bound, the initial state strictly inside the position
 and velocity bounds at ``t = 0``, the reference strictly inside the position
@@ -51,14 +61,18 @@ import numpy as np
 import yaml
 
 from . import signal_check as _signal_check
+from .metrics import TAU_RATED
 from .model import MODEL_SPECS, ArmModel
 from .signals import BoundPair, SignalError, TimeSignals, VectorSignal
 
-__all__ = ["ScenarioError", "Scenario", "load_scenario", "default_scenario_path", "JOINTS", "LAWS"]
+__all__ = ["ScenarioError", "Scenario", "load_scenario", "default_scenario_path", "JOINTS", "LAWS",
+           "RBF_LAYOUTS"]
 
 JOINTS = 2
 """Joints of the arm of Section 4 of [1] (the model is two-link)."""
 LAWS = ("npftcsc", "npcsc")
+RBF_LAYOUTS = ("grid", "per_joint")
+"""``rbf.layout``: a full grid over ``Z = [q, q']``, or a grid per joint on its own ``(q_i, q_i')``."""
 """``npftcsc``: the paper's law; ``npcsc``: the baseline of control_law.md section 6."""
 
 _MAX_FILE_BYTES = 1 << 20
@@ -111,11 +125,14 @@ class Scenario:
 
     ``controller`` is ``{"law", "preset", "gains", "options"}``; ``rbf`` is
     ``{"grid", "lo", "hi", "width"}`` (keyword arguments of
-    :func:`~.rbf.grid_layout`); ``raw`` the validated, merged mapping with
-    numbers as floats and ``I1``, ``I2`` filled in.
+    :func:`~.rbf.grid_layout`), with ``"layout": "per_joint"`` for the
+    per-joint layout (``ftc_controller.core.rbf.layout_from_spec``); ``raw``
+    the validated, merged mapping with numbers as floats and ``I1``, ``I2``
+    filled in. ``model`` is the two-link :class:`ArmModel` or, for a
+    ``robot:`` scenario, a :class:`~.rigid_body.RigidBodyModel`.
     """
 
-    model: ArmModel
+    model: object  # ArmModel | RigidBodyModel
     q0: np.ndarray
     dq0: np.ndarray
     duration: float
@@ -142,6 +159,14 @@ class Scenario:
     def n(self) -> int:
         """Number of joints."""
         return self.q0.shape[0]
+
+    @property
+    def tau_rated(self) -> tuple:
+        """Rated torque per joint [N m] of the CE metric: the paper's ``(20, 5)`` for the
+        two-link model, the URDF's effort limits (1 where it has none) for a robot."""
+        if isinstance(self.model, ArmModel):
+            return TAU_RATED
+        return tuple(float(v) if math.isfinite(v) and v > 0 else 1.0 for v in self.model.effort_limits)
 
 
 # ---------------------------------------------------------------------------
@@ -258,9 +283,9 @@ def _numbers(value, key: str, count: int, what: str = "numbers") -> list[float]:
     return out
 
 
-def _signal(value, key: str):
+def _signal(value, key: str, n: int):
     try:
-        return VectorSignal.from_spec(value, JOINTS, key=key)
+        return VectorSignal.from_spec(value, n, key=key)
     except SignalError as exc:
         raise ScenarioError(exc.key, exc.value, exc.reason) from None
 
@@ -288,25 +313,65 @@ def _check_model(raw: dict) -> tuple[ArmModel, dict]:
     return model, {k: getattr(model, k) for k in ("m1", "m2", "l1", "l2", "lc1", "lc2", "I1", "I2", "g")}
 
 
-def _check_rbf(raw: dict) -> dict:
-    r = _mapping(raw, "rbf", ("grid", "lo", "hi", "width"))
-    dims = 2 * JOINTS
+def _check_robot(raw) -> tuple:
+    """``robot: {urdf, joints, g}``: the :class:`~.rigid_body.RigidBodyModel` of that URDF."""
+    r = _mapping(raw, "robot", ("urdf", "joints", "g"))
+    if "urdf" not in r:
+        raise ScenarioError("robot.urdf", reason="missing")
+    urdf = r["urdf"]
+    if not isinstance(urdf, str) or not urdf.strip():
+        raise ScenarioError("robot.urdf", urdf, "expected a path (a file, or a path inside pybullet_data)")
+    joints = r.get("joints")
+    if joints is not None and (not isinstance(joints, list) or not joints
+                               or not all(isinstance(j, str) and j for j in joints)):
+        raise ScenarioError("robot.joints", joints, "expected a list of joint names")
+    g = _number(r.get("g", 9.81), "robot.g")
+    from .rigid_body import RigidBodyModel  # pinocchio: only for robot scenarios
+    try:
+        model = RigidBodyModel.from_file(urdf, joints, g=g)
+    except ValueError as exc:
+        key = "robot.joints" if str(exc).startswith("joints:") else "robot.urdf"
+        raise ScenarioError(key, joints if key == "robot.joints" else urdf, str(exc)) from None
+    except OSError as exc:
+        raise ScenarioError("robot.urdf", urdf, f"cannot read the robot file: {exc}") from None
+    return model, {"urdf": urdf, "joints": list(model.joints), "g": g}
+
+
+def _check_rbf(raw: dict, n: int) -> dict:
+    r = _mapping(raw, "rbf", ("layout", "grid", "lo", "hi", "width"))
+    layout = r.get("layout", "grid")
+    if layout not in RBF_LAYOUTS:
+        raise ScenarioError("rbf.layout", layout, f"must be one of {', '.join(RBF_LAYOUTS)}")
     for k in ("grid", "lo", "hi", "width"):
         if k not in r:
             raise ScenarioError(f"rbf.{k}", reason="missing")
+    per_joint = layout == "per_joint"
+    dims = 2 if per_joint else 2 * n
     grid = r["grid"]
+    what = "centres along q_i and q_i' of each joint" if per_joint else "centres per dimension of [q, q']"
     if (not isinstance(grid, (list, tuple)) or len(grid) != dims
             or not all(isinstance(g, numbers.Integral) and not isinstance(g, bool) and g >= 1 for g in grid)):
-        raise ScenarioError("rbf.grid", grid, f"expected {dims} integers >= 1 (centres per dimension of [q, q'])")
+        raise ScenarioError("rbf.grid", grid, f"expected {dims} integers >= 1 ({what})")
     grid = [int(g) for g in grid]
-    if math.prod(grid) > _MAX_NEURONS:
-        raise ScenarioError("rbf.grid", grid, f"too many neurons ({math.prod(grid)}, at most {_MAX_NEURONS})")
-    lo = _numbers(r["lo"], "rbf.lo", dims)
-    hi = _numbers(r["hi"], "rbf.hi", dims)
+    neurons = math.prod(grid) * (n if per_joint else 1)
+    if neurons > _MAX_NEURONS:
+        raise ScenarioError("rbf.grid", grid, f"too many neurons ({neurons}, at most {_MAX_NEURONS})")
+    box = []
+    for side in ("lo", "hi"):
+        v = r[side]
+        if per_joint and isinstance(v, (list, tuple)) and len(v) == 2:   # (q_i, q_i') of every joint
+            v = _numbers(v, f"rbf.{side}", 2)
+            v = [v[0]] * n + [v[1]] * n
+        what = f"numbers ([q, q']{'; or 2: (q_i, q_i) of every joint' if per_joint else ''})"
+        box.append(_numbers(v, f"rbf.{side}", 2 * n, what.replace("(q_i, q_i)", "(q_i, q_i')")))
+    lo, hi = box
     if not all(a < b for a, b in zip(lo, hi)):
         raise ScenarioError("rbf.hi", hi, f"must exceed rbf.lo = {lo} in every dimension")
     width = _number(r["width"], "rbf.width", positive=True)
-    return {"grid": grid, "lo": lo, "hi": hi, "width": width}
+    out = {"grid": grid, "lo": lo, "hi": hi, "width": width}
+    if per_joint:
+        out = {"layout": layout, **out}
+    return out
 
 
 def _check_controller(raw: dict, presets=None) -> dict:
@@ -351,18 +416,19 @@ def _fmt(x: float) -> str:
 
 
 def _check_start(signals: TimeSignals, q0, dq0, law: str, texts: dict) -> None:
+    n = q0.shape[0]
     """Bounds ordered and the initial state strictly inside them at ``t = 0``."""
     s = signals.sample(0.0)
     for kind, lo, hi in (("position", s.pos_lo, s.pos_hi), ("velocity", s.vel_lo, s.vel_hi),
                          ("tracking", s.trk_lo, s.trk_hi)):
-        for j in range(JOINTS):
+        for j in range(n):
             if not (math.isfinite(lo[j]) and math.isfinite(hi[j]) and lo[j] < hi[j]):
                 raise ScenarioError(f"constraints.{kind}", texts[f"constraints.{kind}"],
                                     f"lo(0) = {_fmt(lo[j])} must be below hi(0) = {_fmt(hi[j])} (joint {j + 1})")
     for key, x, lo, hi, what in (("initial.q", q0, s.pos_lo, s.pos_hi, "position"),
                                  ("initial.dq", dq0, s.vel_lo, s.vel_hi, "velocity"),
                                  ("reference", s.yd, s.pos_lo, s.pos_hi, "position")):
-        for j in range(JOINTS):
+        for j in range(n):
             if not lo[j] < x[j] < hi[j]:
                 name = "y_d(0)" if key == "reference" else f"{key.split('.')[1]}[{j}]"
                 raise ScenarioError(key, x.tolist() if key != "reference" else texts["reference"],
@@ -372,7 +438,7 @@ def _check_start(signals: TimeSignals, q0, dq0, law: str, texts: dict) -> None:
         # e1 = Phi1^-1(q) - Phi1^-1(y_d) (eq. 9, control_law.md s. 4) must start inside the tracking bounds
         lo, hi = s.pos_lo, s.pos_hi
         e1 = np.log((q0 - lo) / (hi - q0)) - np.log((s.yd - lo) / (hi - s.yd))
-        for j in range(JOINTS):
+        for j in range(n):
             if not s.trk_lo[j] < e1[j] < s.trk_hi[j]:
                 raise ScenarioError("initial.q", q0.tolist(),
                                     f"the initial tracking error e1 = {_fmt(e1[j])} (mapped, eq. 9) is not strictly "
@@ -407,7 +473,7 @@ def _readonly(values) -> np.ndarray:
 # ---------------------------------------------------------------------------
 # entry point
 
-_TOP_KEYS = ("description", "model", "initial", "duration", "rate_hz", "reference", "disturbance",
+_TOP_KEYS = ("description", "model", "robot", "initial", "duration", "rate_hz", "reference", "disturbance",
              "constraints", "rbf", "controller")
 
 
@@ -457,21 +523,35 @@ def _load(source, overrides, presets=None) -> Scenario:
             raise ScenarioError("overrides", overrides, "expected a mapping")
         data = _merge(data, _expand_dotted(overrides))
     _mapping(data, "", _TOP_KEYS)
-    merged = _merge(_paper_defaults(), data)
+    defaults = _paper_defaults()
+    if "robot" in data:
+        if "model" in data:
+            raise ScenarioError("model", data["model"], "a scenario gives either model: (the two-link arm) "
+                                "or robot: (a URDF), not both", show_value=False)
+        for key in ("model", "initial", "rbf"):
+            defaults.pop(key, None)
+        for key in ("initial", "rbf"):
+            if key not in data:
+                raise ScenarioError(key, reason="missing (a robot: scenario gives its own)")
+    merged = _merge(defaults, data)
 
     description = merged.get("description", "")
     if not isinstance(description, str):
         raise ScenarioError("description", description, "expected a string")
-    model, model_raw = _check_model(merged["model"])
+    if "robot" in merged:
+        model, model_raw = _check_robot(merged["robot"])
+    else:
+        model, model_raw = _check_model(merged["model"])
+    n = model.n
     initial = _mapping(merged["initial"], "initial", ("q", "dq"))
-    q0 = _readonly(_numbers(initial.get("q"), "initial.q", JOINTS))
-    dq0 = _readonly(_numbers(initial.get("dq"), "initial.dq", JOINTS))
+    q0 = _readonly(_numbers(initial.get("q"), "initial.q", n))
+    dq0 = _readonly(_numbers(initial.get("dq"), "initial.dq", n))
     duration = _number(merged["duration"], "duration", positive=True)
     rate_hz = _number(merged["rate_hz"], "rate_hz", positive=True)
     if duration * rate_hz < 1:
         raise ScenarioError("duration", merged["duration"], f"shorter than one control period (1/{_fmt(rate_hz)} s)")
-    reference = _signal(merged["reference"], "reference")
-    disturbance = _signal(merged["disturbance"], "disturbance")
+    reference = _signal(merged["reference"], "reference", n)
+    disturbance = _signal(merged["disturbance"], "disturbance", n)
     cons = _mapping(merged["constraints"], "constraints", ("position", "velocity", "tracking"))
     pairs = {}
     for kind in ("position", "velocity", "tracking"):
@@ -479,10 +559,10 @@ def _load(source, overrides, presets=None) -> Scenario:
         for side in ("lo", "hi"):
             if side not in pair:
                 raise ScenarioError(f"constraints.{kind}.{side}", reason="missing")
-        pairs[kind] = BoundPair(_signal(pair["lo"], f"constraints.{kind}.lo"),
-                                _signal(pair["hi"], f"constraints.{kind}.hi"))
+        pairs[kind] = BoundPair(_signal(pair["lo"], f"constraints.{kind}.lo", n),
+                                _signal(pair["hi"], f"constraints.{kind}.hi", n))
     signals = TimeSignals(reference, pairs["position"], pairs["velocity"], pairs["tracking"])
-    rbf = _check_rbf(merged["rbf"])
+    rbf = _check_rbf(merged["rbf"], n)
     controller = _check_controller(merged["controller"], presets)
 
     texts = {"reference": merged["reference"], "disturbance": merged["disturbance"]}
@@ -494,7 +574,7 @@ def _load(source, overrides, presets=None) -> Scenario:
     _check_run(signals, disturbance, duration, rate_hz, texts)
 
     raw = {
-        "model": model_raw,
+        ("robot" if "robot" in merged else "model"): model_raw,
         "initial": {"q": q0.tolist(), "dq": dq0.tolist()},
         "duration": duration,
         "rate_hz": rate_hz,

@@ -22,8 +22,6 @@ from .presets import GAIN_NAMES, OPTION_DEFAULTS, OPTIONS
 
 __all__ = ["LAW_GAIN_SPECS", "checked_gains", "checked_options"]
 
-_N = 2  # joints of the two-link model of Section 4 (ArmModel)
-
 #: What the law accepts per gain (``gains.yaml`` beside this module): sign and upper end.
 LAW_GAIN_SPECS = {s.name: s for s in load_specs(Path(__file__).resolve().parent / "gains.yaml",
                                                 scenario={})}
@@ -63,9 +61,10 @@ def checked_gains(gains: dict) -> dict:
     return out
 
 
-def checked_options(options: dict) -> dict:
+def checked_options(options: dict, n: int = 2) -> dict:
     """The discretisation options, :data:`.presets.OPTION_DEFAULTS` filled in, checked and
-    normalised (floats, bools, ``tau_limit`` one per joint). ``ValueError`` names
+    normalised (floats, bools, ``tau_limit`` one per joint of the ``n``, ``d_hat0`` one or
+    ``n`` numbers). ``ValueError`` names
     ``options.<key>`` and the value."""
     out = dict(OPTION_DEFAULTS)
     for key, value in options.items():
@@ -79,8 +78,8 @@ def checked_options(options: dict) -> dict:
         raise ValueError(f"options.inv_je_max: must be a positive number or inf, got {cap!r}")
     out["inv_je_max"] = float(cap)
     d0 = np.asarray(out["d_hat0"], dtype=float)
-    if d0.ndim > 1 or (d0.ndim == 1 and d0.shape[0] != _N) or not np.all(np.isfinite(d0)):
-        raise ValueError(f"options.d_hat0: must be one finite number or {_N}, got {out['d_hat0']!r}")
+    if d0.ndim > 1 or (d0.ndim == 1 and d0.shape[0] != n) or not np.all(np.isfinite(d0)):
+        raise ValueError(f"options.d_hat0: must be one finite number or {n}, got {out['d_hat0']!r}")
     if not isinstance(out["tracking_map"], (bool, int, float)) or out["tracking_map"] not in (0, 1):
         raise ValueError(f"options.tracking_map: must be true or false, got {out['tracking_map']!r}")
     out["tracking_map"] = bool(out["tracking_map"])
@@ -90,11 +89,11 @@ def checked_options(options: dict) -> dict:
     out["omega_rate"] = float(kappa)
     lim = out["tau_limit"]
     try:
-        arr = np.broadcast_to(np.asarray(lim, dtype=float), (_N,)) if np.ndim(lim) <= 1 else None
+        arr = np.broadcast_to(np.asarray(lim, dtype=float), (n,)) if np.ndim(lim) <= 1 else None
     except (TypeError, ValueError):
         arr = None
     if isinstance(lim, bool) or arr is None or np.any(np.isnan(arr)) or np.any(arr <= 0):
-        raise ValueError(f"options.tau_limit: must be one positive number or {_N} (inf: no limit), got {lim!r}")
+        raise ValueError(f"options.tau_limit: must be one positive number or {n} (inf: no limit), got {lim!r}")
     out["tau_limit"] = tuple(float(v) for v in arr)
     for key in ("elapsed_dt", "applied_torque"):
         if not isinstance(out[key], (bool, int, float)) or out[key] not in (0, 1):

@@ -89,7 +89,6 @@ _DIAG_INDEX = {name: k for k, name in enumerate(DIAG_JOINT_FIELDS)}
 _SAMPLE_DIAG = (0, 1, 2, 3, 6, 7, 10, 11)
 _sample_diag = itemgetter(*_SAMPLE_DIAG)
 
-_N = 2  # joints of the two-link model of Section 4 (ArmModel): the checks of the config only; the step takes n from q
 
 
 @dataclass(frozen=True)
@@ -100,19 +99,21 @@ class LawConfig:
     :data:`.presets.GAIN_NAMES` (arrays: one value per run of a batch);
     ``options``: ``{key: value}`` for every key of :data:`.presets.OPTIONS`;
     ``signals``: the scenario's ``TimeSignals`` (``sample(t) -> Sample``);
-    ``dt``: control period [s]; ``model``: the controller's model (only
-    ``M`` is used, Assumption 3).
+    ``dt``: control period [s]; ``model``: the controller's model, any
+    :class:`arm_scenario.dynamics.DynamicsModel` of ``n`` joints (only ``M``
+    is used, Assumption 3; the two-link :class:`ArmModel` by its closed form).
     """
 
     law: str
     gains: dict
-    model: ArmModel
+    model: object  # DynamicsModel (ArmModel: the two-link closed form)
     rbf: RBFLayout
     signals: object
     dt: float
     options: dict = field(default_factory=lambda: dict(OPTION_DEFAULTS))
     preset: str = "paper"
     _fast: bool = field(init=False, repr=False, compare=False)
+    _two_link: bool = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
         if self.law not in LAWS:
@@ -122,9 +123,13 @@ class LawConfig:
             raise ValueError(f"dt: the control period must be a positive finite number, got {dt!r}")
         object.__setattr__(self, "dt", float(dt))
         object.__setattr__(self, "gains", checked_gains(self.gains))
-        object.__setattr__(self, "options", checked_options(self.options))
-        if not isinstance(self.rbf, RBFLayout) or self.rbf.dim != 2 * _N:
-            raise ValueError(f"rbf: need an RBFLayout with centres of dimension {2 * _N} (Z = [q, dq])")
+        n = getattr(self.model, "n", None)
+        if not (isinstance(n, int) and n >= 1 and callable(getattr(self.model, "mass_matrix", None))):
+            raise ValueError(f"model: need an arm model with n joints and mass_matrix(q), got {self.model!r}")
+        object.__setattr__(self, "options", checked_options(self.options, n))
+        if not isinstance(self.rbf, RBFLayout) or self.rbf.dim != 2 * n:
+            raise ValueError(f"rbf: need an RBFLayout with centres of dimension {2 * n} (Z = [q, dq], n = {n})")
+        object.__setattr__(self, "_two_link", type(self.model) is ArmModel)
         object.__setattr__(self, "_fast", all(type(v) is float for v in self.gains.values()))
 
     @property
@@ -172,7 +177,7 @@ class ControllerState:
 
 
 def make_config(*, law: str = "npftcsc", preset: str = "paper", gains: dict | None = None,
-                model: ArmModel, rbf: RBFLayout, signals, dt: float,
+                model, rbf: RBFLayout, signals, dt: float,
                 options: dict | None = None) -> LawConfig:
     """The law's configuration: preset values, then ``gains``/``options`` override.
 
@@ -285,7 +290,7 @@ def _step(t, q, dq, q_a, dq_a, state, config, sample, out, applied):
     phi = features(config.rbf, np.concatenate((q_a, dq_a), axis=-1))          # eq. 4
     Wphi = network_output(phi, state.W_hat)                                   # eq. 4
     terms = joint_terms(config, q_a, dq_a, sample, xi, state, Wphi, q, dq)   # eqs. 7-16, 13-14
-    M = mass_matrix(config.model, q_a)                                        # Assumption 3
+    M = mass_matrix(config.model, q_a) if config._two_link else config.model.mass_matrix(q_a)  # Assumption 3
     tau, minv_tau = torque(M, terms.u, opts["tau_limit"])                     # eq. 17
     xi_n = observer_next(xi, terms, minv_tau, dt, config.ftc)                  # eq. 6, one period on
     W_n = weights_next(state.W_hat, phi, terms.rate_w, g, dt)                  # eq. 18

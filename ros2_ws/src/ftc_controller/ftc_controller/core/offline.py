@@ -6,6 +6,12 @@ One control period ``dt = 1 / rate_hz``::
     [t_k, t_k+1]: M q'' + C q' + G = tau_k + d(t)             (RK4, `substeps` >= 2 sub-steps,
                                                               tau held: zero-order hold)
 
+The plant is the scenario's model: the two-link closed form of Section 4
+(:func:`accel`, in plain floats for one run) or, for a ``robot:`` scenario,
+any :class:`arm_scenario.dynamics.DynamicsModel` through its
+``forward_dynamics`` (pinocchio's ABA for a URDF arm) under the same RK4
+rule (:func:`rk4_model_step`; a batch is one call per run and stage).
+
 The run continues past a violated bound (the state is what it is: the
 violation is counted, the maps floor their margins and count that too). It
 stops early only when a number becomes non-finite (``completed = False``);
@@ -33,11 +39,10 @@ import numpy as np
 from arm_scenario import metrics as _metrics
 from .law import DIAG_JOINT_FIELDS, SAMPLE_FIELDS, LawConfig, SampleRow, init_state, make_config, step
 from arm_scenario.model import ArmModel
-from .rbf import grid_layout
+from .rbf import layout_from_spec
 
-__all__ = ["Batch", "SimResult", "simulate", "plant_params", "accel", "rk4_step", "plant_period", "plant_period_floats", "DelayLine"]
-
-_N = 2
+__all__ = ["Batch", "SimResult", "simulate", "plant_params", "accel", "rk4_step", "plant_period", "plant_period_floats",
+           "rk4_model_step", "plant_period_model", "DelayLine"]
 
 
 @dataclass
@@ -184,6 +189,32 @@ def plant_period_floats(P, x, u1, u2, d, h):
         return x, False
 
 
+def rk4_model_step(model, q, dq, u0, um, u1, h):
+    """One classical RK4 step of length ``h`` of ``(q, q')`` under ``model.forward_dynamics`` (eq. 2).
+
+    ``q``, ``dq`` ``(..., n)``; ``u0, um, u1``: torque plus disturbance at the
+    start, middle and end of the step. The same stages as :func:`rk4_step`.
+    """
+    fd = model.forward_dynamics
+    hh = 0.5 * h
+    a = fd(q, dq, u0)
+    v = dq + hh * a
+    b = fd(q + hh * dq, v, um)
+    s = dq + hh * b
+    c = fd(q + hh * v, s, um)
+    e = dq + h * c
+    d = fd(q + h * s, e, u1)
+    h6 = h / 6.0
+    return q + h6 * (dq + 2.0 * v + 2.0 * s + e), dq + h6 * (a + 2.0 * b + 2.0 * c + d)
+
+
+def plant_period_model(model, q, dq, tau, d, h):
+    """:func:`plant_period` for any model: ``tau`` held, ``d`` ``(2 S + 1, ..., n)`` at half sub-steps."""
+    for m in range(0, d.shape[0] - 1, 2):
+        q, dq = rk4_model_step(model, q, dq, tau + d[m], tau + d[m + 1], tau + d[m + 2], h)
+    return q, dq
+
+
 class DelayLine:
     """``delay`` control periods of extra delay: call with the computed torque, get the acting one.
 
@@ -240,6 +271,10 @@ def simulate(scenario, *, substeps: int = 2, lc: float | None = None, law: str |
         raise ValueError(f"duration: must be a positive number, got {duration!r}")
     dt = 1.0 / rate_hz
     T = max(1, int(round(duration * rate_hz)))
+    two_link = isinstance(scenario.model, ArmModel)
+    if lc is not None and not two_link:
+        raise ValueError(f"lc: the centroid offsets are parameters of the two-link model, not of "
+                         f"{scenario.model!r}")
     model = scenario.model if lc is None else dataclasses.replace(scenario.model, lc1=float(lc), lc2=float(lc))
     ctrl = dict(scenario.controller)
     all_gains = dict(ctrl.get("gains") or {})
@@ -255,7 +290,7 @@ def simulate(scenario, *, substeps: int = 2, lc: float | None = None, law: str |
     all_options = dict(ctrl.get("options") or {})
     all_options.update(options or {})
     config = make_config(law=law or ctrl.get("law", "npftcsc"), preset=preset or ctrl.get("preset", "paper"),
-                         gains=all_gains, model=model, rbf=grid_layout(**scenario.rbf),
+                         gains=all_gains, model=model, rbf=layout_from_spec(scenario.rbf, model.n),
                          signals=scenario.signals, dt=dt, options=all_options)
 
     t = np.arange(T) * dt
@@ -264,16 +299,19 @@ def simulate(scenario, *, substeps: int = 2, lc: float | None = None, law: str |
         "law": config.law, "preset": config.preset,
         "gains": {k: (v if type(v) is float else np.asarray(v).tolist()) for k, v in config.gains.items()},
         "options": dict(config.options), "rate_hz": rate_hz, "dt": dt, "substeps": substeps,
-        "duration": duration, "steps": T, "lc": [model.lc1, model.lc2], "neurons": config.rbf.size,
-        "plant": "RK4 model of Section 4, torque held over each control period",
+        "duration": duration, "steps": T, "neurons": config.rbf.size,
+        "lc": [model.lc1, model.lc2] if two_link else None,
+        "plant": ("RK4 model of Section 4" if two_link else f"RK4 of the forward dynamics of {model!r}")
+        + ", torque held over each control period",
     }
     started = time.perf_counter()
     if batch is None:
-        trace = _run_single(config, model, scenario, t, substeps, progress)
-        result_metrics = _metrics.summarize(trace, duration=duration, dt=dt)
+        run = _run_single if two_link else _run_single_model
+        trace = run(config, model, scenario, t, substeps, progress)
+        result_metrics = _metrics.summarize(trace, tau_rated=scenario.tau_rated, duration=duration, dt=dt)
     else:
         trace, totals = _run_batch(config, model, scenario, t, substeps, batch, progress)
-        result_metrics = _metrics.finish(totals, duration=duration)
+        result_metrics = _metrics.finish(totals, tau_rated=scenario.tau_rated, duration=duration)
         settings["batch"] = batch.size
     settings["wall_s"] = time.perf_counter() - started
     return SimResult(trace=trace, metrics=result_metrics, settings=settings, config=config)
@@ -293,7 +331,7 @@ def _run_single(config, model, scenario, t, substeps, progress):
     h = dt / substeps
     S2 = 2 * substeps
     P = plant_params(model)
-    joint = np.full((T + 1, len(DIAG_JOINT_FIELDS), _N), np.nan)
+    joint = np.full((T + 1, len(DIAG_JOINT_FIELDS), 2), np.nan)
     w_norm = np.full(T + 1, np.nan)
     floored = np.zeros(T + 1, dtype=bool)
     q1, q2 = (float(v) for v in scenario.q0)
@@ -328,6 +366,56 @@ def _run_single(config, model, scenario, t, substeps, progress):
                 break
     if progress is not None:
         progress(min(n, T), T)
+    return _single_trace(joint, w_norm, floored, n, dt)
+
+
+def _run_single_model(config, model, scenario, t, substeps, progress):
+    """One run of any :class:`~arm_scenario.dynamics.DynamicsModel` plant (:func:`plant_period_model`)."""
+    T = t.shape[0]
+    dt = config.dt
+    h = dt / substeps
+    S2 = 2 * substeps
+    nj = model.n
+    joint = np.full((T + 1, len(DIAG_JOINT_FIELDS), nj), np.nan)
+    w_norm = np.full(T + 1, np.nan)
+    floored = np.zeros(T + 1, dtype=bool)
+    q = np.array(scenario.q0, dtype=float)
+    dq = np.array(scenario.dq0, dtype=float)
+    state = init_state(0.0, q, dq, config)
+    every = max(1, T // 100)
+    n = T
+    finite = True
+    with np.errstate(all="ignore"):
+        for c0 in range(0, T, _CHUNK):
+            c1 = min(T, c0 + _CHUNK)
+            block = _sample_block(scenario.signals.sample(t[c0:c1]))
+            d = np.asarray(scenario.disturbance.value((np.arange(c0 * S2, c1 * S2 + 1)) * (0.5 * h)),
+                           dtype=float)
+            for k in range(c0, c1):
+                tau, state, diag = step(k * dt, q, dq, state, config,
+                                        sample=SampleRow(block[k - c0].tolist()), out=joint[k])
+                w_norm[k] = diag["w_norm"]
+                floored[k] = diag["floored"]
+                try:
+                    q, dq = plant_period_model(model, q, dq, tau, d[(k - c0) * S2:(k - c0 + 1) * S2 + 1], h)
+                    finite = bool(np.all(np.isfinite(q)) and np.all(np.isfinite(dq)))
+                except (ArithmeticError, ValueError, RuntimeError):
+                    finite = False
+                if not finite:
+                    joint[k + 1, 0] = q if np.all(np.isfinite(q)) else np.nan
+                    n = k + 2
+                    break
+                if progress is not None and k % every == 0:
+                    progress(k, T)
+            if not finite:
+                break
+    if progress is not None:
+        progress(min(n, T), T)
+    return _single_trace(joint, w_norm, floored, n, dt)
+
+
+def _single_trace(joint, w_norm, floored, n, dt):
+    """The trace of one run from its ``(T + 1, 25, n)`` diagnostics block (the first ``n`` steps)."""
     trace = {"t": np.arange(n) * dt}
     for j, name in enumerate(DIAG_JOINT_FIELDS):
         trace[name] = joint[:n, j, :]
@@ -346,6 +434,8 @@ def _sample_block(sample) -> np.ndarray:
 def _run_batch(config, model, scenario, t, substeps, batch, progress):
     """Many runs at once: every array has the batch axis ``(B, ...)`` (see :class:`Batch`)."""
     B = int(batch.size)
+    nj = model.n
+    two_link = isinstance(model, ArmModel)
     if B < 1:
         raise ValueError(f"batch.size: must be >= 1, got {batch.size!r}")
     T = t.shape[0]
@@ -362,15 +452,16 @@ def _run_batch(config, model, scenario, t, substeps, batch, progress):
         except ValueError:
             raise ValueError(f"batch.{name}: expected shape {shape} or broadcastable, got {arr.shape}") from None
 
-    q = per_run(scenario.q0 if batch.q0 is None else batch.q0, "q0", (B, _N))
-    dq = per_run(scenario.dq0 if batch.dq0 is None else batch.dq0, "dq0", (B, _N))
+    q = per_run(scenario.q0 if batch.q0 is None else batch.q0, "q0", (B, nj))
+    dq = per_run(scenario.dq0 if batch.dq0 is None else batch.dq0, "dq0", (B, nj))
     if batch.plant_models is not None:
         models = list(batch.plant_models)
         if len(models) != B:
             raise ValueError(f"batch.plant_models: expected {B} models, got {len(models)}")
-        P = plant_params(models=models)
+        P = plant_params(models=models) if two_link else None
     else:
-        P = plant_params(model)
+        P = plant_params(model) if two_link else None
+        models = None
     scale = per_run(batch.disturbance_scale, "disturbance_scale", (B,))[:, None]
     noise_q = per_run(batch.noise_q, "noise_q", (B,))[:, None]
     noise_dq = per_run(batch.noise_dq, "noise_dq", (B,))[:, None]
@@ -390,21 +481,21 @@ def _run_batch(config, model, scenario, t, substeps, batch, progress):
     shared = {name: np.asarray(getattr(grid, name)) for name in
               ("yd", "yd_dot", "pos_lo", "pos_hi", "vel_lo", "vel_hi", "trk_lo", "trk_hi")}
     per_run_fields = [f for f in keep if f not in shared]
-    full = {f: np.full((T, B) if f in ("w_norm", "floored") else (T, B, _N), np.nan) for f in per_run_fields}
+    full = {f: np.full((T, B) if f in ("w_norm", "floored") else (T, B, nj), np.nan) for f in per_run_fields}
     if "floored" in full:
         full["floored"] = np.zeros((T, B), dtype=bool)
     # metrics in chunks: the per-run fields they need, kept only for the chunk
     chunk = min(T, 500)
-    mbuf = {f: np.full((chunk, B, _N), np.nan) for f in ("q", "dq", "e1", "tau")}
+    mbuf = {f: np.full((chunk, B, nj), np.nan) for f in ("q", "dq", "e1", "tau")}
     mbuf["floored"] = np.zeros((chunk, B), dtype=bool)
     totals = None
 
     def measure():
         if not noisy:
             return q, dq
-        return (q + noise_q * rng.standard_normal((B, _N)), dq + noise_dq * rng.standard_normal((B, _N)))
+        return (q + noise_q * rng.standard_normal((B, nj)), dq + noise_dq * rng.standard_normal((B, nj)))
 
-    delayed = DelayLine(delay, np.zeros((B, _N)))
+    delayed = DelayLine(delay, np.zeros((B, nj)))
     every = max(1, T // 100)
     qm, dqm = measure()
     with np.errstate(all="ignore"):
@@ -418,7 +509,14 @@ def _run_batch(config, model, scenario, t, substeps, batch, progress):
                 buf[c] = values[f]
             for f, buf in full.items():
                 buf[k] = values[f] if f in values else diag[f]
-            q, dq = plant_period(P, q, dq, applied, d[2 * substeps * k:2 * substeps * (k + 1) + 1, None] * scale, h)
+            dk = d[2 * substeps * k:2 * substeps * (k + 1) + 1, None] * scale
+            if two_link:
+                q, dq = plant_period(P, q, dq, applied, dk, h)
+            elif models is None:
+                q, dq = plant_period_model(model, q, dq, applied, dk, h)
+            else:                                   # per-run plants: one run at a time
+                for b, plant in enumerate(models):
+                    q[b], dq[b] = plant_period_model(plant, q[b], dq[b], applied[b], dk[:, b], h)
             qm, dqm = measure()
             if c == chunk - 1 or k == T - 1:
                 lo = k - c
