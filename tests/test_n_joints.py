@@ -95,3 +95,15 @@ def test_the_paper_arm_as_a_urdf_gives_the_closed_form_metrics(tmp_path):
     for key in ("IAE", "ISE"):    # (CE: the URDF has no effort limits, so its rated torques differ)
         assert b[key] == pytest.approx(a[key], rel=1e-7), key
     np.testing.assert_allclose(b["max_abs_tau"], a["max_abs_tau"], rtol=1e-7)
+
+
+def test_robot_description_topic_is_reliable_and_transient_local():
+    from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
+
+    from ftc_msgs_py import names, qos
+
+    p = qos.robot_description_profile()
+    assert names.TOPIC_ROBOT_DESCRIPTION == "/robot_description"
+    assert names.TOPIC_ROBOT_DESCRIPTION not in names.RECORDED_TOPICS
+    assert p.durability == DurabilityPolicy.TRANSIENT_LOCAL and p.reliability == ReliabilityPolicy.RELIABLE
+    assert p.depth == 1

@@ -5,6 +5,7 @@ __all__ = [
     "TOPIC_JOINT_STATES", "TOPIC_COMMANDS", "TOPIC_CLOCK", "TOPIC_DIAGNOSTICS",
     "TOPIC_PARAMETER_EVENTS", "TOPIC_SIM_STATS", "TOPIC_CONTROLLER_STATS",
     "TOPIC_TYPES", "RECORDED_TOPICS", "TOPIC_RECORDER_STATUS", "RECORDER_STATUS_TYPE",
+    "TOPIC_ROBOT_DESCRIPTION", "ROBOT_DESCRIPTION_TYPE",
 ]
 
 #: Joint names, in the order of the paper's model (joint 1 at the base).
@@ -33,6 +34,12 @@ TOPIC_CONTROLLER_STATS = "/ftc_controller/stats"
 #: per topic (2 Hz and at exit). Not itself recorded (not in TOPIC_TYPES).
 TOPIC_RECORDER_STATUS = "/ftc_recorder/status"
 RECORDER_STATUS_TYPE = "std_msgs/msg/String"
+
+#: std_msgs/String: the URDF the simulator loaded, published once, reliable and transient
+#: local (as robot_state_publisher does; ``qos.robot_description_profile``): a controller
+#: started later still receives it. Not recorded (not in TOPIC_TYPES) (issue 17).
+TOPIC_ROBOT_DESCRIPTION = "/robot_description"
+ROBOT_DESCRIPTION_TYPE = "std_msgs/msg/String"
 
 #: ROS type name of every topic above (the form rosbag2 writes in metadata).
 TOPIC_TYPES = {

@@ -23,7 +23,7 @@ from . import names
 
 __all__ = ["CONTROL_DEPTH", "profile", "publisher_profile", "recorder_profile", "bag_qos_dicts",
            "PUBLISHER_HISTORY_DEPTH", "latest_profile", "FINAL_ACK_TIMEOUT_S", "wait_for_acks",
-           "unacked_text"]
+           "unacked_text", "robot_description_profile"]
 
 CONTROL_DEPTH = 10
 _DEPTHS = {
@@ -48,6 +48,15 @@ def profile(topic: str):
         reliability=ReliabilityPolicy.RELIABLE,
         durability=DurabilityPolicy.VOLATILE,
     )
+
+
+def robot_description_profile():
+    """The profile of ``/robot_description`` (publisher and subscriber): reliable, transient
+    local, depth 1, as robot_state_publisher offers it (a late joiner gets the URDF)."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 #: History a publisher of a 1 kHz topic keeps for reliable repair: 1 s. A subscriber that
