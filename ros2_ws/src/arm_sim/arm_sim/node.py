@@ -57,7 +57,7 @@ from ftc_runtime.parameters import declare_specs
 from ftc_runtime.runner import NodeApp
 
 from .params import PARAMETERS, ConfigError, SimConfig, load_config
-from .sim import Sim
+from .robot_sim import make_sim
 from .start_rule import peers_ready
 from .stats import write_stats_file
 from .stepping import Stepper, disturbance_functions
@@ -77,20 +77,20 @@ class ArmSimNode(Node, NodeApp):
         super().__init__(names.NODE_SIM, **kwargs)
         self.cfg: SimConfig = load_config(declare_specs(self, PARAMETERS, read_only=True,
                                                       dynamic_typing=True))
+        try:
+            self.sim, self.cfg = make_sim(self.cfg)           # two-link Sim, or any URDF (issue 17)
+        except (RuntimeError, ValueError) as exc:
+            raise ConfigError(getattr(exc, "errors", [str(exc)])) from exc
         cfg = self.cfg
         try:
             d_fns = disturbance_functions(cfg.disturbance, cfg.n)
         except ValueError as exc:  # SignalError names the key, the item and the position
+            self.sim.close()
             raise ConfigError([str(exc)]) from exc
         self._started = False
         self._start_requested = False
         self._wait_t0 = time.monotonic()
         self._stop: threading.Event | None = None
-        try:
-            self.sim = Sim(cfg.model, dt=cfg.dt, gui=cfg.gui, joints=cfg.joints,
-                           damping=cfg.joint_damping, friction=cfg.joint_friction)
-        except (RuntimeError, ValueError) as exc:
-            raise ConfigError([str(exc)]) from exc
         self.sim.reset(cfg.q0, cfg.dq0)
         self.run = Stepper(cfg, self.sim, self._publish_state, self.get_logger(), d_fns)
         self._js_wire = JointStateWire(cfg.joints)
@@ -103,6 +103,9 @@ class ArmSimNode(Node, NodeApp):
                                                 qos.publisher_profile(names.TOPIC_CLOCK))
         self._pub_stats = self.create_publisher(String, names.TOPIC_SIM_STATS,
                                                 qos.publisher_profile(names.TOPIC_SIM_STATS))
+        self._pub_urdf = self.create_publisher(String, names.TOPIC_ROBOT_DESCRIPTION,
+                                               qos.robot_description_profile())
+        self._pub_urdf.publish(String(data=self.sim.urdf))   # transient local: late joiners too
         self._sub_cmd = self.create_subscription(Float64MultiArray, names.TOPIC_COMMANDS,
                                                  self._on_command,
                                                  qos.profile(names.TOPIC_COMMANDS))
@@ -113,7 +116,7 @@ class ArmSimNode(Node, NodeApp):
             self.create_timer(min(max(cfg.lockstep_timeout / 5.0, 1e-3), 0.1), self.run.watchdog)
         self.get_logger().info(
             f"{cfg.clock} clock at {cfg.rate_hz:g} Hz, joints {list(cfg.joints)}, "
-            f"model {cfg.model.as_dict()}, torque_limit {list(cfg.torque_limit)}, "
+            f"robot {cfg.robot_file or cfg.model.as_dict()}, torque_limit {list(cfg.torque_limit)}, "
             f"disturbance {list(cfg.disturbance)}, command_timeout {cfg.command_timeout:g} s")
 
     @property

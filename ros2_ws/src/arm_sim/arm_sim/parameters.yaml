@@ -5,6 +5,10 @@ parameters:
     type: string array
     default: ["joint1", "joint2"]
     description: "joint names, base joint first: order of /joint_states and of command data"
+  robot_file:
+    type: string
+    default: ""
+    description: "the robot: '' for the two-link arm of the model.* parameters, else a URDF file or a path inside pybullet_data (kuka_iiwa/model.urdf), loaded by the system.md rules (issue 17). With a robot file, joints [] selects every revolute joint, torque_limit [] (or the two-link default for n != 2) the URDF's effort limits, and initial.q/dq need one value per joint"
   rate_hz:
     type: double
     scenario: rate_hz

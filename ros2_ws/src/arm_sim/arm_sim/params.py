@@ -38,7 +38,7 @@ from pathlib import Path
 from arm_scenario.model import ArmModel
 from arm_scenario.spec import ParamSpec, defaults_file_text, load_specs, markdown_table
 
-__all__ = ["PARAMETERS", "SCHEMA_FILE", "SimConfig", "ConfigError", "load_config", "defaults",
+__all__ = ["PARAMETERS", "SCHEMA_FILE", "SimConfig", "ConfigError", "load_config", "robot_config", "defaults",
            "PAPER_DISTURBANCE", "CLOCKS", "parameters_markdown", "doc_text", "doc_path", "config_text", "config_path"]
 
 CLOCKS = ("realtime", "lockstep")
@@ -68,6 +68,7 @@ class SimConfig:
     """Validated parameters of one simulator run."""
 
     joints: tuple[str, ...]
+    robot_file: str
     rate_hz: float
     clock: str
     command_timeout: float
@@ -173,19 +174,22 @@ def load_config(values: dict) -> SimConfig:
         if v[name] is not None and not ok(v[name]):
             errors.append(f"{name}: {reason} (got {raw[name]!r})")
 
-    need("joints", lambda j: len(j) == 2 and len(set(j)) == 2 and all(j),
-         "needs 2 distinct non-empty names (the model is a two-link arm)")
+    robot = bool(v["robot_file"])
+    count = (lambda x: True) if robot else (lambda x: len(x) == 2)   # n joints: checked on loading
+    need("joints", lambda j: (robot and not j) or (count(j) and len(set(j)) == len(j) and all(j)),
+         "needs 2 distinct non-empty names (the model is a two-link arm)" if not robot
+         else "needs distinct non-empty joint names of the robot file, or [] for every revolute joint")
     need("rate_hz", lambda r: 0 < r <= 10000, "must be in (0, 10000]")
     need("clock", lambda c: c in CLOCKS, f"must be one of {list(CLOCKS)}")
     for name in ("command_timeout", "lockstep_timeout", "wait_for_controller", "duration",
                  "first_answer_timeout"):
         need(name, lambda x: x >= 0, "must be >= 0")
-    need("disturbance", lambda d: len(d) in (0, 1, 2),
+    need("disturbance", lambda d: robot or len(d) in (0, 1, 2),
          "needs one expression per joint, one for all, or none")
-    need("initial.q", lambda x: len(x) == 2, "needs 2 values")
-    need("initial.dq", lambda x: len(x) == 2, "needs 2 values")
-    need("torque_limit", lambda x: len(x) == 2 and all(t > 0 for t in x),
-         "needs 2 values, each > 0")
+    need("initial.q", count, "needs 2 values")
+    need("initial.dq", count, "needs 2 values")
+    need("torque_limit", lambda x: count(x) and all(t > 0 for t in x),
+         "needs 2 values, each > 0" if not robot else "needs values > 0")
     for name in ("joint_damping", "joint_friction"):
         need(name, lambda x: len(x) == 2 and all(t >= 0 for t in x), "needs 2 values, each >= 0")
     need("realtime_priority", lambda x: 0 <= x <= 99, "must be in 0..99")
@@ -204,7 +208,7 @@ def load_config(values: dict) -> SimConfig:
     if errors:
         raise ConfigError(errors)
     return SimConfig(
-        joints=v["joints"], rate_hz=v["rate_hz"], clock=v["clock"],
+        joints=v["joints"], robot_file=v["robot_file"], rate_hz=v["rate_hz"], clock=v["clock"],
         command_timeout=v["command_timeout"], lockstep_timeout=v["lockstep_timeout"],
         wait_for_controller=v["wait_for_controller"], wait_for_start=v["wait_for_start"],
         wait_for_readers=v["wait_for_readers"], first_answer_timeout=v["first_answer_timeout"],
@@ -213,6 +217,38 @@ def load_config(values: dict) -> SimConfig:
         joint_damping=v["joint_damping"], joint_friction=v["joint_friction"],
         duration=v["duration"], gui=v["gui"], stats_file=v["stats_file"],
         realtime_priority=v["realtime_priority"], raw=raw)
+
+
+def robot_config(cfg: SimConfig, joints, effort) -> SimConfig:
+    """``cfg`` for the robot file's ``joints`` (as loaded) and effort limits: the per-joint
+    counts checked for ``n``, ``torque_limit`` from the URDF unless set (issue 17).
+
+    Raises
+    ------
+    ConfigError
+        Listing every parameter whose count does not fit the robot's ``n`` joints.
+    """
+    import dataclasses
+
+    from .robot_loader import torque_limits
+
+    n = len(joints)
+    errors = [f"{name}: needs {n} values, one per joint of {cfg.robot_file!r} (got {list(x)!r})"
+              for name, x in (("initial.q", cfg.q0), ("initial.dq", cfg.dq0)) if len(x) != n]
+    if len(cfg.disturbance) not in (0, 1, n):
+        errors.append(f"disturbance: needs one expression per joint ({n}), one for all, or none "
+                      f"(got {list(cfg.disturbance)!r})")
+    limit = cfg.torque_limit
+    if not limit or (n != 2 and limit == tuple(_BY_NAME["torque_limit"].default)):
+        limit = None                                   # unset: the URDF's effort limits
+    try:
+        limit = tuple(float(x) for x in torque_limits(limit, effort))
+    except ValueError as exc:
+        errors.append(f"torque_limit: {exc}")
+    if errors:
+        raise ConfigError(errors)
+    return dataclasses.replace(cfg, joints=tuple(joints), torque_limit=limit,
+                               joint_damping=(0.0,) * n, joint_friction=(0.0,) * n)
 
 
 def parameters_markdown() -> str:

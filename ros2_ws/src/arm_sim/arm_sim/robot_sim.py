@@ -19,10 +19,11 @@ import math
 import numpy as np
 import pybullet as p
 
+from .params import SimConfig, robot_config
 from .robot_loader import load_robot
-from .sim import DEFAULT_DT
+from .sim import DEFAULT_DT, Sim
 
-__all__ = ["RobotSim"]
+__all__ = ["RobotSim", "make_sim"]
 
 
 class RobotSim:
@@ -138,3 +139,23 @@ class RobotSim:
 
     def __del__(self):
         self.close()
+
+
+def make_sim(cfg: SimConfig):
+    """The plant of ``cfg`` and the config it fixes: ``(sim, cfg)``.
+
+    No ``robot_file``: the two-link :class:`~arm_sim.sim.Sim` of the ``model.*``
+    parameters and ``cfg`` as it is; else :class:`RobotSim` of that file and
+    :func:`arm_sim.params.robot_config` (joints as loaded, per-joint counts,
+    torque limits from the URDF unless set). ``ValueError``/``RuntimeError``
+    and :class:`~arm_sim.params.ConfigError` name what is wrong.
+    """
+    if not cfg.robot_file:
+        return Sim(cfg.model, dt=cfg.dt, gui=cfg.gui, joints=cfg.joints, damping=cfg.joint_damping,
+                   friction=cfg.joint_friction), cfg
+    sim = RobotSim(cfg.robot_file, joints=cfg.joints or None, dt=cfg.dt, g=cfg.model.g)
+    try:
+        return sim, robot_config(cfg, sim.joints, sim.effort)
+    except Exception:
+        sim.close()
+        raise

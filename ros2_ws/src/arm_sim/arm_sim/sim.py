@@ -79,6 +79,7 @@ class Sim:
         self.dt = float(dt)
         self.joints = tuple(joints)
         text = urdf_text(self.model, joints=self.joints, damping=damping, friction=friction)
+        self.urdf = text  #: the URDF loaded (what /robot_description carries)
         self._friction = [float(f) for f in friction]
         self._damping = [float(b) for b in damping]
         if gui:

@@ -6,6 +6,8 @@ arm_sim:
   ros__parameters:
     # joint names, base joint first: order of /joint_states and of command data
     joints: ["joint1", "joint2"]
+    # the robot: '' for the two-link arm of the model.* parameters, else a URDF file or a path inside pybullet_data (kuka_iiwa/model.urdf), loaded by the system.md rules (issue 17). With a robot file, joints [] selects every revolute joint, torque_limit [] (or the two-link default for n != 2) the URDF's effort limits, and initial.q/dq need one value per joint
+    robot_file: ""
     # physics and publishing rate; one pybullet step of 1/rate_hz per JointState (0 < r <= 10000) [Hz]
     rate_hz: 1000.0
     # 'realtime': steps paced by the wall clock, latest command held; 'lockstep': each step waits for the command answering the previous state (deterministic)

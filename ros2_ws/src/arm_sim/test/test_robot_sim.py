@@ -33,3 +33,20 @@ def test_robot_sim_names_a_wrong_length_state():
     with RobotSim(IIWA) as sim:
         with pytest.raises(ValueError, match="q needs 7"):
             sim.reset([0.0] * 2, [0.0] * 7)
+
+
+def test_make_sim_takes_joints_and_torque_limits_from_the_robot_file():
+    from arm_sim.params import ConfigError, load_config
+    from arm_sim.robot_sim import make_sim
+
+    cfg = load_config({"robot_file": IIWA, "joints": [], "initial.q": [0.1] * 7, "initial.dq": [0.0] * 7,
+                       "disturbance": ["0"]})
+    sim, cfg = make_sim(cfg)
+    try:
+        assert cfg.n == 7 and cfg.joints[6] == "lbr_iiwa_joint_7"
+        assert cfg.torque_limit == (300.0,) * 7          # the URDF's effort limits (default unset)
+    finally:
+        sim.close()
+    bad = load_config({"robot_file": IIWA, "joints": [], "initial.q": [0.1] * 2, "initial.dq": [0.0] * 7})
+    with pytest.raises(ConfigError, match="initial.q: needs 7 values"):
+        make_sim(bad)
