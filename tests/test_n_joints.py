@@ -107,3 +107,39 @@ def test_robot_description_topic_is_reliable_and_transient_local():
     assert names.TOPIC_ROBOT_DESCRIPTION not in names.RECORDED_TOPICS
     assert p.durability == DurabilityPolicy.TRANSIENT_LOCAL and p.reliability == ReliabilityPolicy.RELIABLE
     assert p.depth == 1
+
+
+def test_iiwa7_scenario_configures_both_nodes_for_seven_joints():
+    # what start_system.py --scenario scenarios/iiwa7.yaml passes to the nodes
+    from arm_sim.params import load_config
+    from arm_sim.robot_sim import make_sim
+    from ftc_controller.core.law import init_state, step
+    from ftc_controller.settings import settings_from_defaults
+    from ftc_tools.launcher import _scenario_parameters
+
+    values = _scenario_parameters(str(IIWA7))
+    ctl = values["ftc_controller"]
+    assert ctl["robot_description"].lstrip().startswith("<") and len(ctl["joints"]) == 7
+    settings = settings_from_defaults(**ctl)
+    assert settings.n == 7 and isinstance(settings.law.model, RigidBodyModel)
+    assert settings.law.model.joints == tuple(ctl["joints"])
+    assert settings.law.rbf.size == 63 and settings.law.options["tau_limit"] == (300.0,) * 7
+    sim, cfg = make_sim(load_config(values["arm_sim"]))
+    try:
+        assert cfg.joints == settings.joints and cfg.torque_limit == (300.0,) * 7
+        q, dq = sim.state()
+        sc = load_scenario(IIWA7)
+        sim.reset(sc.q0, sc.dq0)
+        q, dq = sim.state()
+        state = init_state(0.0, q, dq, settings.law)
+        tau, state, _ = step(0.0, q, dq, state, settings.law)
+        assert tau.shape == (7,) and np.all(np.isfinite(tau))
+    finally:
+        sim.close()
+
+
+def test_controller_refuses_seven_joints_without_a_robot_description():
+    from ftc_controller.settings import settings_from_defaults
+
+    with pytest.raises(ValueError, match="robot_description"):
+        settings_from_defaults(joints=[f"j{i}" for i in range(7)])

@@ -114,7 +114,8 @@ class ParamSpec:
         if self.length is not None:
             parts.append({"joints": "one item per joint",
                           "joints|1": "one item per joint, or one for all joints",
-                          "state": "one item per entry of Z = [q, q'] (2 x joints)"}
+                          "state": "one item per entry of Z = [q, q'] (2 x joints; rbf.layout per_joint: "
+                                   "rbf.grid 2, rbf.lo/hi 2 or 2 x joints)"}
                          .get(self.length, f"{self.length} items"))
         if self.range is not None and (self.is_array or self.lo_open or self.hi_open):
             parts.append(self.range_text())

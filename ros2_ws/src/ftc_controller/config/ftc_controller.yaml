@@ -47,6 +47,8 @@ ftc_controller:
     margin_floor: 1.0e-09
     # joint names, in the order of the model (joint 1 at the base); data[i] of a command is the torque of joints[i]; read-only
     joints: ["joint1", "joint2"]
+    # URDF text of the arm (as the simulator publishes it on /robot_description): the law's M(q) from it (pinocchio), its joints matched to joints by name, any number of them (issue 17); '' = the two-link model of the model.* parameters (Assumption 3, eqs. 1-2); read-only
+    robot_description: ""
     # npftcsc: the paper's law; npcsc: the baseline (k1 = k3 = k5 = k7 = 0, no observer, identity tracking map) (sections 5-6 of control_law.md)
     law: "npftcsc"
     # named gain set; setting it sets its gains and options except those given in the same request
@@ -82,6 +84,8 @@ ftc_controller:
       hi: [1.0, 1.0, 1.5, 1.5]
       # common width b_j of every Gaussian (eq. 4); 0.0 < rbf.width <= 1000.0
       width: 1.0
+      # 'grid': a full grid over Z = [q, q'] (the paper's); 'per_joint': a grid per joint on its own (q_i, q_i'), n x grid neurons, rbf.grid then has 2 entries and rbf.lo/hi 2 or 2 x joints (ftc_controller.core.rbf) (eq. 4)
+      layout: "grid"
     # saturation of the published torque, per joint (counted and flagged when hit); the default is the simulator's actuator limit (arm_sim torque_limit), which the robust_1khz preset also gives the law as tau_limit [N m]; 0.0 < torque_limit[i] <= 10000.0
     torque_limit: [60.0, 30.0]
     # wall-clock gap of /joint_states after which the controller disengages; the next state re-initialises the estimates [s]; 0.0 < stale_timeout <= 3600.0

@@ -158,6 +158,13 @@ parameters:
     description: "joint names, in the order of the model (joint 1 at the base); data[i] of a command is the torque of joints[i]"
     read_only: true
     group: robot
+  robot_description:
+    type: string
+    default: ""
+    description: "URDF text of the arm (as the simulator publishes it on /robot_description): the law's M(q) from it (pinocchio), its joints matched to joints by name, any number of them (issue 17); '' = the two-link model of the model.* parameters"
+    eq: "Assumption 3, eqs. 1-2"
+    read_only: true
+    group: robot
   law:
     type: string
     scenario: controller.law
@@ -278,6 +285,13 @@ parameters:
     eq: "eq. 4"
     range: [0.0, 1000.0]
     lo_open: true
+    group: rbf
+  rbf.layout:
+    type: string
+    default: "grid"
+    description: "'grid': a full grid over Z = [q, q'] (the paper's); 'per_joint': a grid per joint on its own (q_i, q_i'), n x grid neurons, rbf.grid then has 2 entries and rbf.lo/hi 2 or 2 x joints (ftc_controller.core.rbf)"
+    eq: "eq. 4"
+    choices: ["grid", "per_joint"]
     group: rbf
   torque_limit:
     type: double array

@@ -196,21 +196,25 @@ class Rule:
 
 
 def joint_vectors_match_joints(v: dict, ctx: RuleContext) -> str | None:
-    """Joint names are unique and non-empty, two of them (the two-link model); per-joint arrays
+    """Joint names are unique and non-empty, two of them for the two-link model (any number with
+    a ``robot_description``); per-joint arrays
     have one item per joint (or one for all where allowed); the RBF arrays have one item per
     entry of ``Z = [q, q']``."""
     joints = list(v["joints"])
     n = len(joints)
     if n == 0 or len(set(joints)) != n or any(not j for j in joints):
         return f"joints: names must be non-empty and unique, got {joints}"
-    if n != _MODEL_JOINTS:
-        return (f"joints: the law and its model are the two-link arm of Section 4: need "
-                f"{_MODEL_JOINTS} joints, got {n}: {joints}")
+    if n != _MODEL_JOINTS and not v.get("robot_description"):
+        return (f"joints: the model.* parameters are the two-link arm of Section 4: need "
+                f"{_MODEL_JOINTS} joints, got {n}: {joints} (any other arm: robot_description)")
+    per_joint = v.get("rbf.layout") == "per_joint"
     for s in PARAMETERS:
         if s.length is None:
             continue
         size = len(v[s.name])
         want = {"joints": (n,), "joints|1": (1, n), "state": (2 * n,)}.get(s.length, (s.length,))
+        if per_joint and s.name.startswith("rbf."):     # (q_i, q_i') of every joint
+            want = (2,) if s.name == "rbf.grid" else (2, 2 * n)
         if size not in want:
             text = " or ".join(str(w) for w in want)
             return f"{s.name}: needs {text} items for {n} joints {joints}, got {size}: {list(v[s.name])}"
@@ -222,7 +226,7 @@ def rbf_box_is_ordered(v: dict, ctx: RuleContext) -> str | None:
     for i, (lo, hi) in enumerate(zip(v["rbf.lo"], v["rbf.hi"])):
         if not lo < hi:
             return f"rbf.lo[{i}] = {lo} must be below rbf.hi[{i}] = {hi}"
-    size = math.prod(v["rbf.grid"])
+    size = math.prod(v["rbf.grid"]) * (len(v["joints"]) if v.get("rbf.layout") == "per_joint" else 1)
     if size > 4096:
         return f"rbf.grid: {list(v['rbf.grid'])} gives {size} neurons, at most 4096"
     return None

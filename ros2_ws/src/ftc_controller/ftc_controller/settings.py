@@ -16,11 +16,11 @@ import numpy as np
 from . import schema
 from .core.law import LawConfig, make_config
 from arm_scenario.model import ArmModel
-from .core.rbf import RBFLayout, grid_layout
+from .core.rbf import RBFLayout, layout_from_spec
 
 __all__ = ["Settings", "build_settings", "rbf_key", "model_from_values", "settings_from_defaults"]
 
-_RBF_KEYS = ("rbf.grid", "rbf.lo", "rbf.hi", "rbf.width")
+_RBF_KEYS = ("rbf.layout", "rbf.grid", "rbf.lo", "rbf.hi", "rbf.width")
 
 
 @dataclass(frozen=True)
@@ -48,8 +48,18 @@ def rbf_key(values: dict) -> tuple:
     return tuple(tuple(values[k]) if schema.SPECS[k].is_array else values[k] for k in _RBF_KEYS)
 
 
-def model_from_values(values: dict) -> ArmModel:
-    """``ArmModel`` of the ``model.*`` parameters (``I1 = I2 = 0`` mean ``m l^2 / 4``)."""
+def model_from_values(values: dict):
+    """The law's model: :class:`~arm_scenario.rigid_body.RigidBodyModel` of ``robot_description``
+    (its joints matched to ``joints`` by name; pinocchio), or, without one, ``ArmModel`` of the
+    ``model.*`` parameters (``I1 = I2 = 0`` mean ``m l^2 / 4``). ``ValueError`` names the field."""
+    if values.get("robot_description"):
+        from arm_scenario.rigid_body import RigidBodyModel
+
+        g = float(values["model.g"])
+        try:
+            return RigidBodyModel(values["robot_description"], list(values["joints"]), g=g)
+        except ValueError as exc:
+            raise ValueError(f"robot_description: {exc}") from None
     kw = {k: float(values[f"model.{k}"]) for k in ("m1", "m2", "l1", "l2", "lc1", "lc2", "g")}
     for k in ("I1", "I2"):
         v = float(values[f"model.{k}"])
@@ -70,9 +80,8 @@ def build_settings(values: dict, *, signals=None, previous: Settings | None = No
     if previous is not None and previous.rbf_key == key:
         layout: RBFLayout = previous.law.rbf
     else:
-        layout = grid_layout(values["rbf.grid"], values["rbf.lo"], values["rbf.hi"],
-                             values["rbf.width"])
-    model_keys = [s.name for s in schema.PARAMETERS if s.group == "model"]
+        layout = layout_from_spec({k.split(".", 1)[1]: values[k] for k in _RBF_KEYS}, len(values["joints"]))
+    model_keys = [s.name for s in schema.PARAMETERS if s.group == "model"] + ["robot_description", "joints"]
     if previous is not None and all(previous.values[k] == values[k] for k in model_keys):
         model = previous.law.model
     else:

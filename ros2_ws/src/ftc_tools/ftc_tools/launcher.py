@@ -289,9 +289,21 @@ def _scenario_parameters(path) -> dict:
     from ftc_controller.core.presets import PRESETS
     from ftc_controller.schema import PARAMETERS as CTL
 
+    from ftc_controller.schema import to_param_value
+
     sc = load_scenario(Path(path) if path else default_scenario_path(), presets=PRESETS)
-    ctl = {**scenario_values(CTL, sc.raw), **{k: float(v) for k, v in sc.controller["gains"].items()}}
-    return {"duration": sc.duration, "arm_sim": scenario_values(SIM, sc.raw), "ftc_controller": ctl}
+    ctl = {**scenario_values(CTL, sc.raw), **{k: float(v) for k, v in sc.controller["gains"].items()},
+           **{k: to_param_value(k, v) for k, v in sc.controller["options"].items()}}
+    sim = scenario_values(SIM, sc.raw)
+    if "robot" in sc.raw:   # any URDF arm (issue 17): the simulator loads the file, the controller its text
+        joints = list(sc.model.joints)
+        limit = [min(float(x), 1e4) for x in sc.model.effort_limits]   # the URDF's effort limits
+        sim.update({"robot_file": str(sc.model.path), "joints": joints, "torque_limit": limit})
+        ctl.update({"robot_description": sc.model.urdf, "joints": joints, "torque_limit": limit,
+                    "model.g": float(sc.raw["robot"]["g"])})
+        if "layout" in sc.rbf:
+            ctl["rbf.layout"] = sc.rbf["layout"]
+    return {"duration": sc.duration, "arm_sim": sim, "ftc_controller": ctl}
 
 
 def _default_out() -> Path:
