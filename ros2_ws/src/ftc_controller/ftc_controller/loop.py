@@ -50,7 +50,7 @@ import time
 
 import numpy as np
 
-from ftc_msgs_py.layouts import DIAGNOSTICS, FLAGS
+from ftc_msgs_py.layouts import FLAGS, diagnostics_layout
 
 from .core.law import DIAG_JOINT_FIELDS, SAMPLE_FIELDS, init_state, step
 from .settings import Settings
@@ -84,7 +84,7 @@ class ControlLoop:
     assignment: :meth:`set_settings`); each step reads it once.
     After :meth:`on_state` returns :data:`STEPPED`, :attr:`tau` holds the
     saturated torques and :attr:`diag` (a float64 array in the layout of
-    ``ftc_msgs_py.layouts.DIAGNOSTICS``) the diagnostics; after
+    ``ftc_msgs_py.layouts.diagnostics_layout(n)``) the diagnostics; after
     :data:`NOT_ENGAGED` :attr:`diag` holds the measured state, the reference
     and the bounds (the law's fields NaN).
     """
@@ -93,10 +93,11 @@ class ControlLoop:
                  tau_out: np.ndarray | None = None):
         self._settings = settings
         n = settings.n
-        self.diag = diag_out if diag_out is not None else np.full(DIAGNOSTICS.size, np.nan)
+        layout = self.layout = diagnostics_layout(n)   # n from the joints
+        self.diag = diag_out if diag_out is not None else np.full(layout.size, np.nan)
         self.tau = tau_out if tau_out is not None else np.zeros(n)
-        if self.diag.shape != (DIAGNOSTICS.size,) or self.tau.shape != (n,):
-            raise ValueError(f"diag/tau buffers must have shapes ({DIAGNOSTICS.size},), ({n},)")
+        if self.diag.shape != (layout.size,) or self.tau.shape != (n,):
+            raise ValueError(f"diag/tau buffers must have shapes ({layout.size},), ({n},)")
         self.state = None               # core.law.ControllerState while engaged
         self._state_rbf_key = None
         self.last_t: float | None = None
@@ -118,20 +119,20 @@ class ControlLoop:
         self._n_times = 0
         self._last_bin = None
         self._max_time = 0.0
-        self._law_slices = [(DIAGNOSTICS.slice(k), k) for k in DIAG_JOINT_FIELDS]
-        starts = [DIAGNOSTICS.slice(k).start for k in DIAG_JOINT_FIELDS]
+        self._law_slices = [(layout.slice(k), k) for k in DIAG_JOINT_FIELDS]
+        starts = [layout.slice(k).start for k in DIAG_JOINT_FIELDS]
         contiguous = all(b - a == n for a, b in zip(starts, starts[1:]))
         self._joint_block = (slice(starts[0], starts[-1] + n) if contiguous else None)
         self._joint_shape = (len(DIAG_JOINT_FIELDS), n)
         # the law writes its per-joint diagnostics straight into this view of the buffer
         self._joint_out = (self.diag[self._joint_block].reshape(self._joint_shape)
                            if contiguous else None)
-        self._sl_t = DIAGNOSTICS.slice("t").start
-        self._sl_tau = DIAGNOSTICS.slice("tau")
-        self._sl_w = DIAGNOSTICS.slice("w_norm").start
-        self._sl_us = DIAGNOSTICS.slice("compute_us").start
-        self._sl_flags = DIAGNOSTICS.slice("flags").start
-        self._sample_slices = [(DIAGNOSTICS.slice(k), k) for k in
+        self._sl_t = layout.slice("t").start
+        self._sl_tau = layout.slice("tau")
+        self._sl_w = layout.slice("w_norm").start
+        self._sl_us = layout.slice("compute_us").start
+        self._sl_flags = layout.slice("flags").start
+        self._sample_slices = [(layout.slice(k), k) for k in
                                ("yd", "yd_dot", "pos_lo", "pos_hi", "vel_lo", "vel_hi",
                                 "trk_lo", "trk_hi")]
 
@@ -229,8 +230,8 @@ class ControlLoop:
                 self.state = None
                 diag.fill(np.nan)
                 diag[self._sl_t] = t
-                diag[DIAGNOSTICS.slice("q")] = q
-                diag[DIAGNOSTICS.slice("dq")] = dq
+                diag[self.layout.slice("q")] = q
+                diag[self.layout.slice("dq")] = dq
                 for sl, name in self._sample_slices:
                     diag[sl] = getattr(sample, name)
                 diag[self._sl_flags] = _F_OUTSIDE

@@ -15,7 +15,7 @@ Topics (``ftc_msgs_py.names``; QoS ``ftc_msgs_py.qos``):
   (``ftc_msgs_py.cdr.JointStateReader``), anything else is deserialised;
 - publishes ``/effort_controller/commands`` (``std_msgs/Float64MultiArray``,
   ``data[i]`` = torque of ``joints[i]``) and ``/ftc_controller/diagnostics``
-  (labelled layout ``ftc_msgs_py.layouts.DIAGNOSTICS``, set once on a reused
+  (labelled layout ``ftc_msgs_py.layouts.diagnostics_layout(n)``, set once on a reused
   message) for each state it steps; diagnostics alone (flag
   ``outside_bounds``) while it waits for a state inside the bounds;
 - publishes ``/ftc_controller/stats`` (``std_msgs/String``, JSON of the
@@ -48,7 +48,7 @@ import numpy as np
 from ftc_msgs_py import names, qos
 from ftc_msgs_py.cdr import Float64ArrayWire, JointStateReader
 from ftc_msgs_py.convert import JointStateError
-from ftc_msgs_py.layouts import DIAGNOSTICS
+from ftc_msgs_py.layouts import diagnostics_layout
 from ftc_runtime.runner import NodeApp
 
 from .joint_input import state_from_message
@@ -100,7 +100,8 @@ class ControllerNode(NodeApp):
         # reused, pre-serialised messages: the loop writes into numpy views of their bytes
         # (the diagnostics' labelled layout is encoded once)
         self._cmd = Float64ArrayWire(n)
-        self._diag = Float64ArrayWire(DIAGNOSTICS.size, DIAGNOSTICS.to_msg_layout())
+        layout = diagnostics_layout(n)
+        self._diag = Float64ArrayWire(layout.size, layout.to_msg_layout())
         self.loop = ControlLoop(settings, diag_out=self._diag.values, tau_out=self._cmd.values)
         self._last_q = None
         self._last_dq = None

@@ -329,7 +329,11 @@ def analyze(run, *, rebuild_metadata: bool = True, tau_rated=None) -> dict:
         "trace_steps": int(trace["t"].size) if trace else 0,
     }
     if trace and trace["t"].size:
-        report["metrics"] = summarize(trace, tau_rated=tau_rated or TAU_RATED)
+        n = trace["q"].shape[-1]
+        # CE's rated torques: the paper's for its two joints; 1 N m per joint for any other arm
+        # (the bag names no rated torque; pass tau_rated for the URDF's effort limits)
+        report["metrics"] = summarize(trace, tau_rated=tau_rated or (TAU_RATED if n == len(TAU_RATED)
+                                                                     else (1.0,) * n))
     else:
         report["metrics"] = None
     report["violations"] = violation_intervals(trace) if trace else {}
