@@ -21,12 +21,12 @@ import pybullet as p
 
 from .params import SimConfig, robot_config
 from .robot_loader import load_robot
-from .sim import DEFAULT_DT, Sim
+from .sim import DEFAULT_DT, ClientOwner, Sim
 
 __all__ = ["RobotSim", "make_sim"]
 
 
-class RobotSim:
+class RobotSim(ClientOwner):
     """An n-joint URDF arm in its own pybullet client (``DIRECT``), stepped with joint torques.
 
     Parameters
@@ -121,24 +121,6 @@ class RobotSim:
         if len(vals) != self.n or not all(math.isfinite(v) for v in vals):
             raise ValueError(f"{what} needs {self.n} finite values, got {np.asarray(value).tolist()!r}")
         return vals
-
-    def close(self) -> None:
-        """Disconnect the physics client (idempotent)."""
-        cid, self._cid = getattr(self, "_cid", -1), -1
-        if cid >= 0:
-            try:
-                p.disconnect(physicsClientId=cid)
-            except p.error:
-                pass
-
-    def __enter__(self) -> "RobotSim":
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
-
-    def __del__(self):
-        self.close()
 
 
 def make_sim(cfg: SimConfig):

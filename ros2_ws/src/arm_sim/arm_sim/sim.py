@@ -40,14 +40,36 @@ from ftc_msgs_py import names
 
 from arm_scenario.urdf import urdf_text
 
-__all__ = ["Sim", "DEFAULT_DT"]
+__all__ = ["Sim", "ClientOwner", "DEFAULT_DT"]
 
 #: Default physics step [s] (1 kHz, the paper's control rate).
 DEFAULT_DT = 1e-3
 _JOINT_IDS = (0, 1)
 
 
-class Sim:
+class ClientOwner:
+    """The lifetime of one pybullet physics client ``self._cid``: :meth:`close`, a context manager."""
+
+    def close(self) -> None:
+        """Disconnect the physics client (idempotent)."""
+        cid, self._cid = getattr(self, "_cid", -1), -1
+        if cid >= 0:
+            try:
+                p.disconnect(physicsClientId=cid)
+            except p.error:
+                pass
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def __del__(self):
+        self.close()
+
+
+class Sim(ClientOwner):
     """The two-link arm in pybullet, stepped with joint torques.
 
     Parameters
@@ -196,25 +218,6 @@ class Sim:
         tip, _ = p.multiplyTransforms(pos, orn, (length, 0.0, 0.0), (0, 0, 0, 1))
         return np.array(tip)
 
-    # -- lifetime -----------------------------------------------------------------------------
-
-    def close(self) -> None:
-        """Disconnect the physics client (idempotent)."""
-        cid, self._cid = getattr(self, "_cid", -1), -1
-        if cid >= 0:
-            try:
-                p.disconnect(physicsClientId=cid)
-            except p.error:
-                pass
-
-    def __enter__(self) -> "Sim":
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
-
-    def __del__(self):
-        self.close()
 
 
 def _display_problem() -> str:
