@@ -82,6 +82,7 @@ class ArmSimNode(Node, NodeApp):
         except (RuntimeError, ValueError) as exc:
             raise ConfigError(getattr(exc, "errors", [str(exc)])) from exc
         cfg = self.cfg
+        self.realtime_priority = cfg.realtime_priority   # run_node: executor + DDS threads
         try:
             d_fns = disturbance_functions(cfg.disturbance, cfg.n)
         except ValueError as exc:  # SignalError names the key, the item and the position
