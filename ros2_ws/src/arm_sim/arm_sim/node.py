@@ -88,8 +88,7 @@ class ArmSimNode(Node, NodeApp):
         except ValueError as exc:  # SignalError names the key, the item and the position
             self.sim.close()
             raise ConfigError([str(exc)]) from exc
-        self._started = False
-        self._start_requested = False
+        self._started = self._start_requested = False
         self._wait_t0 = time.monotonic()
         self._stop: threading.Event | None = None
         self.sim.reset(cfg.q0, cfg.dq0)

@@ -101,8 +101,7 @@ class ControllerNode(NodeApp):
         # reused, pre-serialised messages: the loop writes into numpy views of their bytes
         # (the diagnostics' labelled layout is encoded once)
         self._cmd = Float64ArrayWire(n)
-        layout = diagnostics_layout(n)
-        self._diag = Float64ArrayWire(layout.size, layout.to_msg_layout())
+        self._diag = Float64ArrayWire((layout := diagnostics_layout(n)).size, layout.to_msg_layout())
         self.loop = ControlLoop(settings, diag_out=self._diag.values, tau_out=self._cmd.values)
         self._last_q = None
         self._last_dq = None
