@@ -82,9 +82,7 @@ class ArmSimNode(Node, NodeApp):
         except (RuntimeError, ValueError) as exc:
             raise ConfigError(getattr(exc, "errors", [str(exc)])) from exc
         cfg = self.cfg
-        # executor + DDS threads stay normal (FIFO: a killed controller starved every normal reader,
-        # 243 states in 3 s, tests/test_faults.py); the stepping thread is FIFO (stepping.py)
-        self.realtime_priority = 0
+        self.realtime_priority = 0   # executor + DDS threads normal: see parameters.yaml (stepping: FIFO)
         try:
             d_fns = disturbance_functions(cfg.disturbance, cfg.n)
         except ValueError as exc:  # SignalError names the key, the item and the position
