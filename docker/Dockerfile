@@ -52,6 +52,7 @@ RUN python3 -m pip install --ignore-installed \
       hypothesis==6.173.2 \
       rosbags==0.11.9 \
       tqdm==4.70.1 \
+      optuna==5.0.0 \
       zstandard==0.26.0 \
       lz4==4.4.5 \
       wheel==0.48.0

@@ -18,6 +18,7 @@ import sys
 import _bootstrap
 
 _bootstrap.ensure()
+sys.path.insert(0, str(_bootstrap.ROOT))  # the studies package (the PD baseline): not installed
 
 import argparse  # noqa: E402
 import json  # noqa: E402
@@ -29,17 +30,30 @@ from pathlib import Path  # noqa: E402
 PAPER_TABLE2 = {"npcsc": {"IAE": 1.571, "ISE": 0.107, "CE": 6.107},
                 "npftcsc": {"IAE": 0.368, "ISE": 0.056, "CE": 6.348}}
 LABELS = {"npcsc": "NPCSC", "npftcsc": "NPFTCSC"}
-#: The runs of the table: key -> (label, law, preset). The paper's two laws as printed, and beside
-#: them the project's 1 kHz preset of the same law (issue 7, docs/robust_preset.md).
-RUNS = {"npcsc": ("NPCSC", "npcsc", "paper"), "npftcsc": ("NPFTCSC", "npftcsc", "paper"),
-        "npftcsc_robust_1khz": ("NPFTCSC, preset robust_1khz", "npftcsc", "robust_1khz")}
+#: The runs of the table: key -> (label, group, law, preset). ``law`` "pd" is the computed-torque PD of
+#: studies/baselines.py (preset: None, its default gains; or a key of its TUNED_GAINS). Groups: the printed
+#: law ("printed"), each controller at 1 kHz with its preset gains ("preset") and with its tuned gains
+#: ("tuned", only the presets that exist). docs/npcsc.md, docs/robust_preset.md.
+RUNS = {"npcsc": ("NPCSC, printed law (preset paper)", "printed", "npcsc", "paper"),
+        "npftcsc": ("NPFTCSC, printed law (preset paper)", "printed", "npftcsc", "paper"),
+        "npcsc_1khz": ("NPCSC, preset npcsc_1khz", "preset", "npcsc", "npcsc_1khz"),
+        "npftcsc_robust_1khz": ("NPFTCSC, preset robust_1khz", "preset", "npftcsc", "robust_1khz"),
+        "pd": ("computed-torque PD, Kp 400, Kd 40 (studies/baselines.py)", "preset", "pd", None),
+        "npcsc_tuned": ("NPCSC, tuned (preset npcsc_tuned)", "tuned", "npcsc", "npcsc_tuned"),
+        "npftcsc_tuned": ("NPFTCSC, tuned (preset npftcsc_tuned)", "tuned", "npftcsc", "npftcsc_tuned"),
+        "pd_tuned": ("computed-torque PD, tuned (studies/baselines.py TUNED_GAINS)", "tuned", "pd", "tuned")}
+#: The pairs whose NPFTCSC / NPCSC ratios stand beside the paper's: (group, NPCSC key, NPFTCSC key).
+RATIO_PAIRS = (("printed law", "npcsc", "npftcsc"), ("1 kHz presets", "npcsc_1khz", "npftcsc_robust_1khz"),
+               ("tuned", "npcsc_tuned", "npftcsc_tuned"))
 
 
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="reproduce_paper.py", description=__doc__.split("\n\n")[0])
     p.add_argument("--out", default="runs/paper", help="output directory (default: runs/paper)")
     p.add_argument("--rate-hz", type=float, default=None, help="control rate [Hz] (default: the scenario's)")
-    p.add_argument("--lc", type=float, default=None, help="centroid offsets lc1 = lc2 [m] (default: the scenario's)")
+    p.add_argument("--lc", type=float, nargs="+", default=[0.5, 1.0],
+                   help="centroid offsets lc1 = lc2 [m], one table each (default: 0.5 1.0); with one "
+                        "value the outputs go straight into --out, with several into --out/lc<value>/")
     p.add_argument("--scenario", default=None, help="scenario YAML (default: scenarios/paper.yaml)")
     p.add_argument("--substeps", type=int, default=2, help="RK4 sub-steps per control period (>= 2)")
     p.add_argument("--duration", type=float, default=None, help="simulated time [s] (default: the scenario's)")
@@ -63,10 +77,22 @@ def _crossing(m: dict) -> str:
     return "; ".join(parts)
 
 
+def _kept(m: dict, law: str) -> bool:
+    """Every bound the controller imposes kept: position and velocity; NPFTCSC also the funnel."""
+    v = m["violations"]
+    return m["completed"] and v["position"] == 0 and v["velocity"] == 0 and (law != "npftcsc" or v["tracking"] == 0)
+
+
+def _ratio(a, b) -> str:
+    if a is None or b is None or not (math.isfinite(a) and math.isfinite(b)) or b == 0:
+        return "n/a"
+    return _num(a / b)
+
+
 def _table(results: dict, settings: dict) -> str:
     s = settings
     lines = [
-        "# Table 2 of the paper, reproduced offline",
+        f"## lc1 = lc2 = {s['lc'][0]:g} m",
         "",
         f"- control rate **{s['rate_hz']:g} Hz** (dt = {s['dt'] * 1e3:g} ms), plant: RK4 with {s['substeps']} "
         f"sub-steps per period, torque held over the period",
@@ -76,40 +102,81 @@ def _table(results: dict, settings: dict) -> str:
         f"- preset **{s['preset']}**: {s['preset_description']}",
         f"- duration {s['duration']:g} s, scenario `{s['scenario']}`",
         "",
-        "| controller | IAE | ISE | CE | completed | ran to t [s] | violations, steps (position / velocity / tracking) | first crossing of a bound |",
-        "|---|---|---|---|---|---|---|---|",
+        "| controller | IAE | ISE | CE | completed | ran to t [s] | violations, steps (position / velocity / tracking) "
+        "| keeps its bounds | first crossing of a bound |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
-    for key, (label, _, _) in RUNS.items():
-        m = results[key]
-        v = m["violations"]
-        ran = m["steps"] * s["dt"]
-        lines.append(f"| {label} (this run) | {_num(m['IAE'])} | {_num(m['ISE'])} | {_num(m['CE'])} | "
-                     f"{'yes' if m['completed'] else '**no** (non-finite numbers)'} | {ran:.4g} | "
-                     f"{v['position']} / {v['velocity']} / {v['tracking']} | {_crossing(m)} |")
     for law, label in LABELS.items():
         p = PAPER_TABLE2[law]
-        lines.append(f"| {label} (paper, Table 2) | {p['IAE']} | {p['ISE']} | {p['CE']} | | 20 | | |")
-    lines += [
-        "",
-        "Notes",
-        "",
-        "- IAE, ISE, CE integrate over the control steps that ran with finite numbers (left sums, "
-        "CE with tau_rated = [20, 5] N m and Ts = the duration). A run that did not complete covers "
-        "only [0, ran to t]: its numbers are not comparable with the paper's, and the last steps "
-        "before the blow-up dominate them.",
-        "- A violation step is a control step with a state on or outside its bound; the law's maps "
-        "floor their margins there (counted as floored steps in table2.json) and the run continues "
-        "until its numbers leave the floats.",
-        "- The preset line above is the paper's (NPCSC, NPFTCSC); the row 'preset robust_1khz' is the "
-        "same NPFTCSC law with the project's 1 kHz changes (docs/robust_preset.md).",
-        "- NPCSC is the reconstruction of control_law.md section 6 (k1 = k3 = k5 = k7 = 0, no observer, "
-        "identity tracking map): it does not impose the tracking bound; its tracking count measures e1 "
-        "against the NPFTCSC bounds.",
-        "- control_law.md section 8: with the printed gains the law is expected to cross the velocity "
-        "bound near t = 0.08 s (NPCSC near 0.12 s) and to be unstable at 1 kHz with the tracking map.",
-        "",
-    ]
+        lines.append(f"| {label} (paper, Table 2) | {p['IAE']} | {p['ISE']} | {p['CE']} | | 20 | | | |")
+    for key, (label, _, law, _) in RUNS.items():
+        m = results.get(key)
+        if m is None:
+            continue
+        v = m["violations"]
+        ran = m["steps"] * s["dt"]
+        lines.append(f"| {label} | {_num(m['IAE'])} | {_num(m['ISE'])} | {_num(m['CE'])} | "
+                     f"{'yes' if m['completed'] else '**no** (non-finite numbers)'} | {ran:.4g} | "
+                     f"{v['position']} / {v['velocity']} / {v['tracking']} | {'yes' if _kept(m, law) else '**no**'} "
+                     f"| {_crossing(m)} |")
+    paper = PAPER_TABLE2
+    lines += ["", "NPFTCSC / NPCSC ratios (the paper's claim: NPFTCSC has the lower IAE and ISE)", "",
+              "| pair | IAE ratio | ISE ratio | CE ratio | both keep their bounds |", "|---|---|---|---|---|",
+              f"| paper, Table 2 | {_ratio(paper['npftcsc']['IAE'], paper['npcsc']['IAE'])} (0.368 / 1.571) | "
+              f"{_ratio(paper['npftcsc']['ISE'], paper['npcsc']['ISE'])} (0.056 / 0.107) | "
+              f"{_ratio(paper['npftcsc']['CE'], paper['npcsc']['CE'])} | |"]
+    for name, k_cs, k_ft in RATIO_PAIRS:
+        a, b = results.get(k_ft), results.get(k_cs)
+        if a is None or b is None:
+            continue
+        both = _kept(a, "npftcsc") and _kept(b, "npcsc")
+        lines.append(f"| {name} | {_ratio(a['IAE'], b['IAE'])} | {_ratio(a['ISE'], b['ISE'])} | "
+                     f"{_ratio(a['CE'], b['CE'])} | {'yes' if both else '**no**: the ratio compares a failed run'} |")
+    lines.append("")
     return "\n".join(lines)
+
+
+NOTES = [
+    "Notes",
+    "",
+    "- IAE, ISE, CE integrate over the control steps that ran with finite numbers (left sums, "
+    "CE with tau_rated = [20, 5] N m and Ts = the duration). A run that did not complete covers "
+    "only [0, ran to t]: its numbers are not comparable with the paper's, and the last steps "
+    "before the blow-up dominate them.",
+    "- A violation step is a control step with a state on or outside its bound; the law's maps "
+    "floor their margins there (counted as floored steps in table2.json) and the run continues "
+    "until its numbers leave the floats.",
+    "- NPCSC is the reconstruction of control_law.md section 6 (k1 = k3 = k5 = k7 = 0, no observer, "
+    "identity tracking map): it does not impose the tracking bound, and neither does the PD; their tracking "
+    "count measures e1 against the NPFTCSC bounds, and 'keeps its bounds' means position and velocity for them.",
+    "- The printed law fails at 1 kHz (control_law.md section 8, docs/robust_preset.md): NPFTCSC crosses "
+    "the lower bound of q1' near t = 0.08 s (gravity uncompensated at the start while the shrinking funnel "
+    "asks for a joint-1 velocity beyond -0.5; then the sampled command-filter mode). NPCSC crosses it "
+    "near 0.12-0.14 s: its start asks for q1' ~ -k2 e1(0) J1 = -0.84 rad/s with gravity uncompensated, "
+    "held at 2-10 kHz only by the velocity barrier (over 200 N m), and at 1 kHz the forward-Euler step "
+    "of its weight loop (eqs. 17-18) is unstable near the bound (docs/npcsc.md).",
+    "- Preset rows: NPFTCSC robust_1khz (docs/robust_preset.md); NPCSC npcsc_1khz = the printed gains with "
+    "robust_1khz's discretisation where it applies (omega_rate, tau_limit): with the actuator's limit the "
+    "start crosses q1' even at 10 and 50 kHz, so no discretisation option makes it hold (docs/npcsc.md); "
+    "the PD is studies/baselines.py with its default gains (nominal M, C, G: more model than Assumption 3).",
+    "- Tuned rows (where present): the gains of the common tuning procedure (studies/tuning.py: IAE subject "
+    "to 0 violations of the controller's bounds and CE no higher than the paper's).",
+    "",
+]
+
+
+def _pd_tuned() -> dict:
+    from studies.baselines import TUNED_GAINS
+
+    return TUNED_GAINS
+
+
+def _run_pd(scenario, key, lc, duration, substeps):
+    from ftc_controller.core.offline import Batch
+    from studies.baselines import TUNED_GAINS, simulate_pd
+
+    gains = TUNED_GAINS if key == "tuned" else {}
+    return simulate_pd(scenario, Batch(size=1), lc=lc, duration=duration, substeps=substeps, **gains)[0]
 
 
 def main(argv: list[str]) -> int:
@@ -126,45 +193,64 @@ def main(argv: list[str]) -> int:
     except (ScenarioError, OSError) as exc:
         sys.stderr.write(f"reproduce_paper.py: {path}: {exc}\n")
         return 2
-    out = Path(args.out)
-    results, traces, settings = {}, {}, None
-    for key, (label, law, preset) in RUNS.items():
-        started = time.monotonic()
-        progress = step_reporter(f"[reproduce_paper] {label}")  # a bar on a terminal only
-        try:
-            run = simulate(scenario, substeps=args.substeps, lc=args.lc, law=law, preset=preset,
-                           duration=args.duration, rate_hz=args.rate_hz, progress=progress)
-        except ValueError as exc:
-            progress(1, 1)
-            sys.stderr.write(f"reproduce_paper.py: {exc}\n")
-            return 2
-        m = run.metrics
-        state = "completed" if m["completed"] else f"ended at t = {m['steps'] * run.settings['dt']:.4g} s (non-finite)"
-        sys.stderr.write(f"[reproduce_paper] {label}: {state}, IAE={_num(m['IAE'])} ISE={_num(m['ISE'])} "
-                         f"CE={_num(m['CE'])}, first crossing: {_crossing(m)} "
-                         f"({time.monotonic() - started:.1f} s)\n")
-        results[key] = m
-        traces[label] = run.trace
-        s = run.settings
-        if settings is None:
-            settings = {k: s[k] for k in ("rate_hz", "dt", "substeps", "duration", "lc", "neurons", "preset")}
-            settings.update(scenario=path, rbf=dict(scenario.rbf),
-                            preset_description=presets.PRESETS["paper"]["description"],
-                            plant=s["plant"], gains={}, options=s["options"],
-                            npcsc="reconstructed per control_law.md section 6: k1 = k3 = k5 = k7 = 0, "
-                                  "D_hat = 0, eps_e = e1 (Je = 1, Phie_t = 0)")
-        settings["gains"][key] = s["gains"]
-        settings.setdefault("options_by_run", {})[key] = s["options"]
-
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "table2.md").write_text(_table(results, settings))
-    doc = {**results, "paper": PAPER_TABLE2, "settings": settings}
-    (out / "table2.json").write_text(json.dumps(_strict(doc), indent=2, allow_nan=False) + "\n")
-    title = f"{settings['rate_hz']:g} Hz, lc = {settings['lc'][0]:g} m"
-    figs = paper_figures(traces, out, title=title)
-    sys.stderr.write(f"[reproduce_paper] wrote {out / 'table2.md'}, {out / 'table2.json'}, "
-                     f"{', '.join(p.name for p in figs)}\n")
-    print((out / "table2.md").read_text())
+    root = Path(args.out)
+    tables, docs = [], {}
+    for lc in args.lc:
+        out = root if len(args.lc) == 1 else root / f"lc{lc:g}"
+        results, traces, settings = {}, {}, None
+        for key, (label, _, law, preset) in RUNS.items():
+            if (law != "pd" and preset not in presets.PRESETS) or (law == "pd" and preset and not _pd_tuned()):
+                continue                                   # a tuned preset not (yet) shipped
+            started = time.monotonic()
+            progress = step_reporter(f"[reproduce_paper] lc {lc:g} {label}")  # a bar on a terminal only
+            try:
+                if law == "pd":
+                    m = _run_pd(scenario, preset, lc, args.duration, args.substeps)
+                    run = None
+                else:
+                    run = simulate(scenario, substeps=args.substeps, lc=lc, law=law, preset=preset,
+                                   duration=args.duration, rate_hz=args.rate_hz, progress=progress)
+                    m = run.metrics
+            except ValueError as exc:
+                progress(1, 1)
+                sys.stderr.write(f"reproduce_paper.py: {exc}\n")
+                return 2
+            state = "completed" if m["completed"] else "ended early (non-finite)"
+            sys.stderr.write(f"[reproduce_paper] lc {lc:g} {label}: {state}, IAE={_num(m['IAE'])} "
+                             f"ISE={_num(m['ISE'])} CE={_num(m['CE'])}, first crossing: {_crossing(m)} "
+                             f"({time.monotonic() - started:.1f} s)\n")
+            results[key] = m
+            if run is None:
+                continue
+            traces[label] = run.trace
+            s = run.settings
+            if settings is None:
+                settings = {k: s[k] for k in ("rate_hz", "dt", "substeps", "duration", "lc", "neurons", "preset")}
+                settings.update(scenario=path, rbf=dict(scenario.rbf),
+                                preset_description=presets.PRESETS["paper"]["description"],
+                                plant=s["plant"], gains={}, options=s["options"],
+                                npcsc="reconstructed per control_law.md section 6: k1 = k3 = k5 = k7 = 0, "
+                                      "D_hat = 0, eps_e = e1 (Je = 1, Phie_t = 0)")
+            settings["gains"][key] = s["gains"]
+            settings.setdefault("options_by_run", {})[key] = s["options"]
+        out.mkdir(parents=True, exist_ok=True)
+        table = _table(results, settings)
+        tables.append(table)
+        doc = {**results, "paper": PAPER_TABLE2, "settings": settings}
+        docs[f"{lc:g}"] = doc
+        (out / "table2.md").write_text("# Table 2 of the paper, reproduced offline\n\n" + table + "\n" +
+                                       "\n".join(NOTES))
+        (out / "table2.json").write_text(json.dumps(_strict(doc), indent=2, allow_nan=False) + "\n")
+        title = f"{settings['rate_hz']:g} Hz, lc = {settings['lc'][0]:g} m"
+        figs = paper_figures(traces, out, title=title)
+        sys.stderr.write(f"[reproduce_paper] wrote {out / 'table2.md'}, {out / 'table2.json'}, "
+                         f"{', '.join(p.name for p in figs)}\n")
+    text = "# Table 2 of the paper, reproduced offline\n\n" + "\n".join(tables) + "\n" + "\n".join(NOTES)
+    if len(args.lc) > 1:
+        root.mkdir(parents=True, exist_ok=True)
+        (root / "table2.md").write_text(text)
+        (root / "table2.json").write_text(json.dumps(_strict(docs), indent=2, allow_nan=False) + "\n")
+    print(text)
     return 0
 
 

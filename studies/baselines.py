@@ -30,7 +30,11 @@ from arm_scenario.model import ArmModel, coriolis_matrix, gravity, mass_matrix
 from ftc_controller.core.offline import DelayLine, plant_params, plant_period
 from arm_scenario.signals import VectorSignal
 
-__all__ = ["computed_torque_pd", "simulate_pd"]
+__all__ = ["computed_torque_pd", "simulate_pd", "TUNED_GAINS"]
+
+#: ``{"kp": ..., "kd": ...}`` found by the common tuning procedure (``studies/tuning.py``, issue 18);
+#: empty until it has been run and its result shipped.
+TUNED_GAINS: dict = {}
 
 
 def computed_torque_pd(q, dq, yd, yd_dot, yd_ddot, model: ArmModel, kp, kd):

@@ -59,7 +59,7 @@ def test_simulate_bad_scenario_exits_2_naming_the_key(tmp_path, text, key):
 
 
 def test_reproduce_paper_writes_table_json_and_figures(tmp_path):
-    out = run(REPRODUCE, "--out", str(tmp_path), "--duration", "0.2", timeout=180)
+    out = run(REPRODUCE, "--out", str(tmp_path), "--duration", "0.2", "--lc", "0.5", timeout=180)
     assert out.returncode == 0, out.stderr
     doc = json.loads((tmp_path / "table2.json").read_text())
     assert doc["paper"]["npftcsc"] == {"IAE": 0.368, "ISE": 0.056, "CE": 6.348}

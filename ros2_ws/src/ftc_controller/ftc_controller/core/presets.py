@@ -98,6 +98,18 @@ PRESETS = {
         "options": {**OPTION_DEFAULTS, "omega_rate": 0.15, "inv_je_max": 3.0, "tau_limit": [60.0, 30.0],
                     "elapsed_dt": True, "applied_torque": True},
     },
+    # issue 18, docs/npcsc.md: the baseline NPCSC (law="npcsc") with robust_1khz's discretisation where it
+    # applies and none of its tuned gains; the printed gains (k1, k3, k5, k7 are zeroed by the law)
+    "npcsc_1khz": {
+        "description": "the baseline NPCSC (law npcsc, control_law.md section 6) at 1 kHz: the printed gains, "
+                       "robust_1khz's discretisation where it applies (rate-aware command filter, omega_rate "
+                       "0.15; torque limited inside the law to [60, 30] N m); no observer, so gamma, elapsed_dt "
+                       "and applied_torque do not act, and no tracking map, so inv_je_max does not either. "
+                       "It does not keep the velocity bound from the paper's start (docs/npcsc.md)",
+        "gains": {"k1": 0.1, "k2": 5.0, "k3": 5.0, "k4": 2.0, "k5": 2.0, "k6": 2.0,
+                  "k7": 1.0, "omega": 0.01, "gamma": 10.0, "p": 3.0 / 5.0, "eta": 10.0},
+        "options": {**OPTION_DEFAULTS, "omega_rate": 0.15, "tau_limit": [60.0, 30.0]},
+    },
 }
 
 
