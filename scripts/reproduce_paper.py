@@ -1,16 +1,21 @@
 #!/usr/bin/env python3
-"""The paper's Table 2 and Figures 3-8, offline, for NPCSC and NPFTCSC (preset ``paper``),
-and NPFTCSC with the 1 kHz preset ``robust_1khz`` beside them.
+"""The paper's Table 2 and Figures 3-8, offline, side by side with every controller at 1 kHz (issue 18).
 
-    python scripts/reproduce_paper.py --out runs/paper
+    python scripts/reproduce_paper.py --out docs/table2          # lc 0.5 and 1 (the committed table)
     python scripts/reproduce_paper.py --out runs/paper-10k-lc1 --rate-hz 10000 --lc 1.0
 
-Runs both controllers on ``scenarios/paper.yaml`` (numpy model plant, RK4,
-torque held over each control period; ``core.offline.simulate``) and writes
-``DIR/table2.md``, ``DIR/table2.json`` and ``DIR/fig3.png`` .. ``DIR/fig8.png``.
-The table states the rate, ``lc``, the neurons and, for each run, whether
-it completed and where it first crossed a bound (which, joint, side, when).
-NPCSC is the reconstruction of control_law.md section 6.
+Runs on ``scenarios/paper.yaml`` (numpy model plant, RK4, torque held over each
+control period; ``core.offline.simulate``): the paper's printed rows; the printed
+law (NPCSC and NPFTCSC, preset ``paper``: where it fails, and why, in the notes);
+each controller at 1 kHz with its preset gains (NPCSC ``npcsc_1khz``, NPFTCSC
+``robust_1khz``, the computed-torque PD of ``studies/baselines.py``) and with its
+tuned gains (``npcsc_tuned``, ``npftcsc_tuned``, ``studies.baselines.TUNED_GAINS``:
+``studies/tuning.py``); the NPFTCSC / NPCSC ratios of IAE and ISE beside the
+paper's. Writes ``DIR/table2.md``, ``DIR/table2.json`` and ``DIR/fig3.png`` ..
+``DIR/fig8.png`` (per ``lc`` in ``DIR/lc<value>/`` when several are given).
+The table states the rate, ``lc``, the neurons and, for each run, whether it
+completed and where it first crossed a bound (which, joint, side, when).
+NPCSC is the reconstruction of control_law.md section 6 (docs/npcsc.md).
 """
 
 import sys

@@ -32,9 +32,9 @@ from arm_scenario.signals import VectorSignal
 
 __all__ = ["computed_torque_pd", "simulate_pd", "TUNED_GAINS"]
 
-#: ``{"kp": ..., "kd": ...}`` found by the common tuning procedure (``studies/tuning.py``, issue 18);
-#: empty until it has been run and its result shipped.
-TUNED_GAINS: dict = {}
+#: ``{"kp": ..., "kd": ...}`` found by the common tuning procedure (``python -m studies.tuning --rounds 2
+#: --batch 6``, issue 18, docs/npcsc.md): IAE subject to 0 violations and CE <= 6.348 at lc 0.5 and 1.
+TUNED_GAINS: dict = {"kp": 290.3, "kd": 55.03}
 
 
 def computed_torque_pd(q, dq, yd, yd_dot, yd_ddot, model: ArmModel, kp, kd):

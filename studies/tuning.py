@@ -2,7 +2,7 @@
 
 The same search, the same objective, for NPFTCSC, NPCSC and the computed-torque PD::
 
-    minimise  IAE  on the paper's scenario at 1 kHz (offline, 20 s, lc = 1 m unless --lc)
+    minimise  the worse IAE over lc = 0.5 and 1 m on the paper's scenario at 1 kHz (offline, 20 s)
     subject to  0 violations of the controller's own bounds (position, velocity; NPFTCSC also
                 its tracking funnel) and  CE <= the paper's CE (Table 2: 6.348 NPFTCSC, 6.107
                 NPCSC; the PD, which the paper does not have, against 6.348)
@@ -75,7 +75,7 @@ def _run_batch(controller, scenario, gains: dict, lc, duration):
 
 
 def tune(controller: str, scenario, *, rounds: int, batch: int, lc: float, duration, seed: int):
-    """Run the search; returns ``(best gains, best metrics, trials run)``."""
+    """Run the search over the centroid readings ``lc``; returns ``(best gains, worst-lc metrics, trials)``."""
     import optuna
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
@@ -85,8 +85,11 @@ def tune(controller: str, scenario, *, rounds: int, batch: int, lc: float, durat
     for _ in range(rounds):
         trials = [study.ask() for _ in range(batch)]
         values = [{g: t.suggest_float(g, lo, hi, log=log) for g, (lo, hi, log) in space.items()} for t in trials]
-        metrics = _run_batch(controller, scenario, {g: [v[g] for v in values] for g in space}, lc, duration)
-        for t, v, m in zip(trials, values, metrics):
+        per_lc = [_run_batch(controller, scenario, {g: [v[g] for v in values] for g in space}, c, duration)
+                  for c in lc]
+        for j, (t, v) in enumerate(zip(trials, values)):
+            runs = [ms[j] for ms in per_lc]
+            m = max(runs, key=lambda r: score(controller, r))       # the worse centroid reading counts
             s = score(controller, m)
             study.tell(t, s)
             if s < best[0]:
@@ -100,7 +103,8 @@ def _parser() -> argparse.ArgumentParser:
                    help="comma-separated, of npftcsc, npcsc, pd (default: all three)")
     p.add_argument("--rounds", type=int, default=3, help="batches of trials per controller (default 3)")
     p.add_argument("--batch", type=int, default=8, help="trials per batch, run as one offline batch (default 8)")
-    p.add_argument("--lc", type=float, default=1.0, help="centroid offsets lc1 = lc2 [m] (default 1.0)")
+    p.add_argument("--lc", type=float, nargs="+", default=[0.5, 1.0],
+                   help="centroid offsets lc1 = lc2 [m], every trial runs at each (default: 0.5 1.0)")
     p.add_argument("--duration", type=float, default=None, help="simulated time [s] (default: the scenario's 20)")
     p.add_argument("--seed", type=int, default=18, help="seed of the TPE sampler (default 18)")
     return p
@@ -117,8 +121,8 @@ def main(argv: list[str]) -> int:
         return 2
     scenario = load_scenario(default_scenario_path())
     print(f"<!-- python -m studies.tuning --controllers {','.join(names)} --rounds {args.rounds} --batch "
-          f"{args.batch} --lc {args.lc:g} --seed {args.seed} -->")
-    print("| controller | trials | wall [s] | best gains | IAE | ISE | CE | violations P V T |")
+          f"{args.batch} --lc {' '.join(f'{c:g}' for c in args.lc)} --seed {args.seed} -->")
+    print("| controller | trials | wall [s] | best gains | IAE | ISE | CE | violations P V T (the worse lc) |")
     print("|---|---|---|---|---|---|---|---|")
     for c in names:
         started = time.monotonic()

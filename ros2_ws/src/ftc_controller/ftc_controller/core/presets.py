@@ -98,6 +98,9 @@ PRESETS = {
         "options": {**OPTION_DEFAULTS, "omega_rate": 0.15, "inv_je_max": 3.0, "tau_limit": [60.0, 30.0],
                     "elapsed_dt": True, "applied_torque": True},
     },
+}
+_PRINTED = PRESETS["paper"]["gains"]
+PRESETS |= {
     # issue 18, docs/npcsc.md: the baseline NPCSC (law="npcsc") with robust_1khz's discretisation where it
     # applies and none of its tuned gains; the printed gains (k1, k3, k5, k7 are zeroed by the law)
     "npcsc_1khz": {
@@ -106,8 +109,23 @@ PRESETS = {
                        "0.15; torque limited inside the law to [60, 30] N m); no observer, so gamma, elapsed_dt "
                        "and applied_torque do not act, and no tracking map, so inv_je_max does not either. "
                        "It does not keep the velocity bound from the paper's start (docs/npcsc.md)",
-        "gains": {"k1": 0.1, "k2": 5.0, "k3": 5.0, "k4": 2.0, "k5": 2.0, "k6": 2.0,
-                  "k7": 1.0, "omega": 0.01, "gamma": 10.0, "p": 3.0 / 5.0, "eta": 10.0},
+        "gains": dict(_PRINTED),
+        "options": {**OPTION_DEFAULTS, "omega_rate": 0.15, "tau_limit": [60.0, 30.0]},
+    },
+    # issue 18: the common tuning procedure (python -m studies.tuning --rounds 2 --batch 6: optuna TPE, seed
+    # 18, 12 trials each, every trial at lc = 0.5 and 1 (the worse counts), 20 s at 1 kHz; IAE subject to 0
+    # violations and CE <= the paper's; docs/npcsc.md)
+    "npftcsc_tuned": {
+        "description": "NPFTCSC at 1 kHz with robust_1khz's discretisation but without the 1/Je cap (eq. 16 as "
+                       "printed, so eq. 21 holds), gains k2, k4, eta from studies/tuning.py",
+        "gains": {**_PRINTED, "gamma": 100.0, "k2": 5.524, "k4": 6.53, "eta": 42.47},
+        "options": {**OPTION_DEFAULTS, "omega_rate": 0.15, "tau_limit": [60.0, 30.0],
+                    "elapsed_dt": True, "applied_torque": True},
+    },
+    "npcsc_tuned": {
+        "description": "the baseline NPCSC (law npcsc) with npcsc_1khz's discretisation, gains k2, k4, eta "
+                       "from studies/tuning.py",
+        "gains": {**_PRINTED, "k2": 5.378, "k4": 10.6, "eta": 432.3},
         "options": {**OPTION_DEFAULTS, "omega_rate": 0.15, "tau_limit": [60.0, 30.0]},
     },
 }
