@@ -176,6 +176,20 @@ def _pd_tuned() -> dict:
     return TUNED_GAINS
 
 
+def _shown(path) -> str:
+    """``path`` as the tables print it: relative to the repository when inside it (no machine's paths)."""
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    p = Path(path).absolute()
+    for base in (root, root.resolve()):
+        try:
+            return str(p.relative_to(base))
+        except ValueError:
+            continue
+    return str(path)
+
+
 def _run_pd(scenario, key, lc, duration, substeps):
     from ftc_controller.core.offline import Batch
     from studies.baselines import TUNED_GAINS, simulate_pd
@@ -231,7 +245,7 @@ def main(argv: list[str]) -> int:
             s = run.settings
             if settings is None:
                 settings = {k: s[k] for k in ("rate_hz", "dt", "substeps", "duration", "lc", "neurons", "preset")}
-                settings.update(scenario=path, rbf=dict(scenario.rbf),
+                settings.update(scenario=_shown(path), rbf=dict(scenario.rbf),
                                 preset_description=presets.PRESETS["paper"]["description"],
                                 plant=s["plant"], gains={}, options=s["options"],
                                 npcsc="reconstructed per control_law.md section 6: k1 = k3 = k5 = k7 = 0, "
