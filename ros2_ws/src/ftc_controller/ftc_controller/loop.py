@@ -50,7 +50,7 @@ import time
 
 import numpy as np
 
-from ftc_msgs_py.layouts import DIAGNOSTICS, FLAGS
+from ftc_msgs_py.layouts import FLAGS, diagnostics_layout
 from ftc_msgs_py.source_lock import SourceLock, source_name
 
 from arm_scenario.model import gravity, mass_matrix
@@ -94,7 +94,7 @@ class ControlLoop:
     assignment: :meth:`set_settings`); each step reads it once.
     After :meth:`on_state` returns :data:`STEPPED`, :attr:`tau` holds the
     saturated torques and :attr:`diag` (a float64 array in the layout of
-    ``ftc_msgs_py.layouts.DIAGNOSTICS``) the diagnostics; after
+    ``ftc_msgs_py.layouts.diagnostics_layout(n)``) the diagnostics; after
     :data:`NOT_ENGAGED` :attr:`diag` holds the measured state, the reference
     and the bounds (the law's fields NaN).
     """
@@ -103,10 +103,11 @@ class ControlLoop:
                  tau_out: np.ndarray | None = None):
         self._settings = settings
         n = settings.n
-        self.diag = diag_out if diag_out is not None else np.full(DIAGNOSTICS.size, np.nan)
+        layout = self.layout = diagnostics_layout(n)   # n from the joints
+        self.diag = diag_out if diag_out is not None else np.full(layout.size, np.nan)
         self.tau = tau_out if tau_out is not None else np.zeros(n)
-        if self.diag.shape != (DIAGNOSTICS.size,) or self.tau.shape != (n,):
-            raise ValueError(f"diag/tau buffers must have shapes ({DIAGNOSTICS.size},), ({n},)")
+        if self.diag.shape != (layout.size,) or self.tau.shape != (n,):
+            raise ValueError(f"diag/tau buffers must have shapes ({layout.size},), ({n},)")
         self.state = None               # core.law.ControllerState while engaged
         self._state_rbf_key = None
         self.last_t: float | None = None
@@ -129,26 +130,26 @@ class ControlLoop:
         self._n_times = 0
         self._last_bin = None
         self._max_time = 0.0
-        self._law_slices = [(DIAGNOSTICS.slice(k), k) for k in DIAG_JOINT_FIELDS]
-        starts = [DIAGNOSTICS.slice(k).start for k in DIAG_JOINT_FIELDS]
+        self._law_slices = [(layout.slice(k), k) for k in DIAG_JOINT_FIELDS]
+        starts = [layout.slice(k).start for k in DIAG_JOINT_FIELDS]
         contiguous = all(b - a == n for a, b in zip(starts, starts[1:]))
         self._joint_block = (slice(starts[0], starts[-1] + n) if contiguous else None)
         self._joint_shape = (len(DIAG_JOINT_FIELDS), n)
         # the law writes its per-joint diagnostics straight into this view of the buffer
         self._joint_out = (self.diag[self._joint_block].reshape(self._joint_shape)
                            if contiguous else None)
-        self._sl_t = DIAGNOSTICS.slice("t").start
-        self._sl_tau = DIAGNOSTICS.slice("tau")
-        self._sl_w = DIAGNOSTICS.slice("w_norm").start
-        self._sl_us = DIAGNOSTICS.slice("compute_us").start
-        self._sl_flags = DIAGNOSTICS.slice("flags").start
-        self._sl_q, self._sl_dq = DIAGNOSTICS.slice("q"), DIAGNOSTICS.slice("dq")
-        self._sl_mode = DIAGNOSTICS.slice("mode").start
-        self._sl_reason = DIAGNOSTICS.slice("reason").start
-        self._sl_use_lo, self._sl_use_hi = DIAGNOSTICS.slice("trk_use_lo"), DIAGNOSTICS.slice("trk_use_hi")
-        self._sl_trk_lo, self._sl_trk_hi = DIAGNOSTICS.slice("trk_lo"), DIAGNOSTICS.slice("trk_hi")
+        self._sl_t = layout.slice("t").start
+        self._sl_tau = layout.slice("tau")
+        self._sl_w = layout.slice("w_norm").start
+        self._sl_us = layout.slice("compute_us").start
+        self._sl_flags = layout.slice("flags").start
+        self._sl_q, self._sl_dq = layout.slice("q"), layout.slice("dq")
+        self._sl_mode = layout.slice("mode").start
+        self._sl_reason = layout.slice("reason").start
+        self._sl_use_lo, self._sl_use_hi = layout.slice("trk_use_lo"), layout.slice("trk_use_hi")
+        self._sl_trk_lo, self._sl_trk_hi = layout.slice("trk_lo"), layout.slice("trk_hi")
         for k in ("mode", "reason", "trk_use_lo", "trk_use_hi"):
-            self.diag[DIAGNOSTICS.slice(k)] = np.nan         # without the supervisor they stay nan
+            self.diag[layout.slice(k)] = np.nan         # without the supervisor they stay nan
         self.lock = SourceLock(settings.stale_timeout)   # the one /joint_states publisher followed
         self.supervisor: Supervisor | None = None   # created at the first supervised state
         self.plan = None           # core.funnel.FunnelPlan in use (None: the configured funnel)
@@ -156,7 +157,7 @@ class ControlLoop:
         self._fresh = True         # no engagement since the first state / a stale gap / a restart
         self.transition = None     # the latest supervisor Transition, until read (the node logs it)
         self.replanned: str | None = None   # the latest "funnel re-planned: ..." text, until read
-        self._sample_slices = [(DIAGNOSTICS.slice(k), k) for k in
+        self._sample_slices = [(layout.slice(k), k) for k in
                                ("yd", "yd_dot", "pos_lo", "pos_hi", "vel_lo", "vel_hi",
                                 "trk_lo", "trk_hi")]
 
@@ -272,8 +273,8 @@ class ControlLoop:
                 self.state = None
                 diag.fill(np.nan)
                 diag[self._sl_t] = t
-                diag[DIAGNOSTICS.slice("q")] = q
-                diag[DIAGNOSTICS.slice("dq")] = dq
+                diag[self.layout.slice("q")] = q
+                diag[self.layout.slice("dq")] = dq
                 for sl, name in self._sample_slices:
                     diag[sl] = getattr(sample, name)
                 diag[self._sl_flags] = _F_OUTSIDE

@@ -11,7 +11,7 @@ Topics (``ftc_msgs_py.names``; QoS ``ftc_msgs_py.qos``): subscribes
 the CDR, ``ftc_msgs_py.cdr.JointStateReader``; anything else is deserialised
 and matched by name), from the one publisher the source lock follows
 (``ControlLoop.admit``); publishes ``/effort_controller/commands`` and
-``/ftc_controller/diagnostics`` (``ftc_msgs_py.layouts.DIAGNOSTICS``) per
+``/ftc_controller/diagnostics`` (``ftc_msgs_py.layouts.diagnostics_layout(n)``) per
 state it steps (diagnostics alone while not engaged), and
 ``/ftc_controller/stats`` (JSON of the counters) once a second and at exit.
 With ``use_sim_time`` its clock reads sim time from the latest state's stamp
@@ -35,7 +35,7 @@ import numpy as np
 from ftc_msgs_py import names, qos
 from ftc_msgs_py.cdr import Float64ArrayWire, JointStateReader
 from ftc_msgs_py.convert import JointStateError
-from ftc_msgs_py.layouts import DIAGNOSTICS
+from ftc_msgs_py.layouts import diagnostics_layout
 from ftc_runtime.runner import NodeApp
 
 from .joint_input import state_from_message
@@ -81,13 +81,14 @@ class ControllerNode(NodeApp):
         self.sim_time = SimTimeSource(self.node, self._sim_time_source, lambda: self.loop.last_t)
         values = params.declare_all(self.node)
         signals = values.pop("__signals__")
+        self.realtime_priority = values["realtime_priority"]   # run_node: executor + DDS threads
         settings = build_settings(values, signals=signals)
         n = settings.n
 
         # reused, pre-serialised messages: the loop writes into numpy views of their bytes
         # (the diagnostics' labelled layout is encoded once)
         self._cmd = Float64ArrayWire(n)
-        self._diag = Float64ArrayWire(DIAGNOSTICS.size, DIAGNOSTICS.to_msg_layout())
+        self._diag = Float64ArrayWire((layout := diagnostics_layout(n)).size, layout.to_msg_layout())
         self.loop = ControlLoop(settings, diag_out=self._diag.values, tau_out=self._cmd.values)
         self._last_q = None
         self._last_dq = None

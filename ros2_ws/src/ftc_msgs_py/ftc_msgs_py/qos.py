@@ -23,7 +23,7 @@ from . import names
 
 __all__ = ["CONTROL_DEPTH", "profile", "publisher_profile", "recorder_profile", "bag_qos_dicts",
            "PUBLISHER_HISTORY_DEPTH", "latest_profile", "FINAL_ACK_TIMEOUT_S", "wait_for_acks",
-           "unacked_text"]
+           "unacked_text", "robot_description_profile"]
 
 CONTROL_DEPTH = 10
 _DEPTHS = {
@@ -48,6 +48,15 @@ def profile(topic: str):
         reliability=ReliabilityPolicy.RELIABLE,
         durability=DurabilityPolicy.VOLATILE,
     )
+
+
+def robot_description_profile():
+    """The profile of ``/robot_description`` (publisher and subscriber): reliable, transient
+    local, depth 1, as robot_state_publisher offers it (a late joiner gets the URDF)."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 #: History a publisher of a 1 kHz topic keeps for reliable repair: 1 s. A subscriber that
@@ -101,13 +110,15 @@ def recorder_profile(topic: str):
 
 
 def bag_qos_dicts(topic: str) -> list[dict]:
-    """``offered_qos_profiles`` of ``topic`` as rosbag2 (Jazzy) serialises them.
+    """One ``offered_qos_profiles`` entry for ``topic`` made from ``profile(topic)``, in rosbag2 Jazzy's form.
 
-    The keys and value forms are those of rosbag2's YAML QoS encoding:
-    enums as lower-case names, durations as ``{sec, nsec}`` with the
-    "infinite" value rosbag2 writes (2147483647, 4294967295).
+    For bags written without a graph (tests, synthetic bags); the recorder
+    records what each publisher offers, from the graph. The keys and value
+    forms are those of rosbag2's YAML QoS encoding: enums as lower-case
+    names, durations as ``{sec, nsec}`` with Jazzy's infinite value
+    ``RMW_DURATION_INFINITE`` (9223372036, 854775807).
     """
-    infinite = {"sec": 2147483647, "nsec": 4294967295}
+    infinite = {"sec": 9223372036, "nsec": 854775807}
     return [{
         "history": "keep_last",
         "depth": _DEPTHS.get(topic, 10),
