@@ -94,8 +94,7 @@ class ArmSimNode(Node, NodeApp):
         self._stop: threading.Event | None = None
         self.sim.reset(cfg.q0, cfg.dq0)
         self.run = Stepper(cfg, self.sim, self._publish_state, self.get_logger(), d_fns)
-        # header.frame_id: this process's source id, which the controller's source lock follows
-        self._js_wire = JointStateWire(cfg.joints, source_id(self.get_name()))
+        self._js_wire = JointStateWire(cfg.joints, source_id(self.get_name()))   # frame_id: source lock
         self._clock_wire = ClockWire()
         # deep publisher history: a reliable reader that stalled (a starved recorder) is
         # repaired from it instead of losing states (ftc_msgs_py.qos.publisher_profile)
