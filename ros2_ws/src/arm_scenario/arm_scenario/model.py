@@ -143,6 +143,8 @@ def mass_matrix(model: ArmModel, q: np.ndarray) -> np.ndarray:
     path): ``M`` as a list of rows of floats, for :func:`mass_times` and
     :func:`mass_solve` on lists.
     """
+    if not isinstance(model, ArmModel):      # any other DynamicsModel (a URDF arm): its own M(q)
+        return model.mass_matrix(q)
     p1, p2, p3, _, _ = model.p
     if type(q) is list or np.ndim(q) == 1:   # one configuration: float arithmetic
         q2 = float(q[1])
@@ -245,6 +247,8 @@ def coriolis_matrix(model: ArmModel, q: np.ndarray, dq: np.ndarray) -> np.ndarra
 
 def gravity(model: ArmModel, q: np.ndarray) -> np.ndarray:
     """Gravity vector ``G(q)``; ``q = 0`` is the arm horizontal, ``(..., 2)``."""
+    if not isinstance(model, ArmModel):      # any other DynamicsModel (a URDF arm): its own G(q)
+        return model.gravity(q)
     _, _, _, p4, p5 = model.p
     c1 = np.cos(q[..., 0])
     c12 = np.cos(q[..., 0] + q[..., 1])
