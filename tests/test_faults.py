@@ -291,6 +291,42 @@ def test_simulator_reset_mid_run_restarts_the_engaged_controller_at_once(system)
     assert ctl.stop() == 0
 
 
+def _wait_until_recorder_matched(env, topics, timeout: float) -> None:
+    """Until the recorder's status (``/ftc_recorder/status``) reports a publisher matched on each of ``topics``."""
+    import os
+
+    import rclpy
+    import rclpy.executors
+    from rclpy.context import Context
+    from std_msgs.msg import String
+
+    from ftc_msgs_py import qos
+
+    saved = {k: os.environ.get(k) for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")}
+    os.environ.update({k: env[k] for k in saved if k in env})
+    ctx = Context()
+    rclpy.init(context=ctx, args=[])
+    try:
+        node = rclpy.create_node("frozen_test_status", context=ctx)
+        seen: list[dict] = []
+        node.create_subscription(String, names.TOPIC_RECORDER_STATUS, lambda m: seen.append(json.loads(m.data)),
+                                 qos.profile(names.TOPIC_RECORDER_STATUS))
+        executor = rclpy.executors.SingleThreadedExecutor(context=ctx)
+        executor.add_node(node)
+        deadline = time.monotonic() + timeout
+        while not (seen and all(seen[-1].get("matched", {}).get(t, 0) >= 1 for t in topics)):
+            assert time.monotonic() < deadline, f"the recorder did not match {topics}: {seen[-1:] or 'no status'}"
+            executor.spin_once(timeout_sec=0.1)
+        node.destroy_node()
+    finally:
+        rclpy.shutdown(context=ctx)
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
 def test_a_recorder_frozen_as_the_run_ends_still_gets_every_state_and_command(system, tmp_path):
     # a writer's history lives in its process: the states a starved recorder has not received
     # when the simulator exits are lost unless it waits for their acknowledgement first
@@ -312,6 +348,12 @@ def test_a_recorder_frozen_as_the_run_ends_still_gets_every_state_and_command(sy
     bag = tmp_path / "bag"
     rec = system.recorder(bag)
     ctl = system.controller()
+    # the recorder must have matched the controller's writers before it is frozen, as the launcher
+    # waits for (start_system's start-up step 2): a writer with no matched reader neither keeps
+    # its samples for it nor waits for its acknowledgement (1 run in 6: a recorder frozen before
+    # it discovered the controller recorded 0 of 801 commands, diagnostics and stats)
+    _wait_until_recorder_matched(system.env, (names.TOPIC_COMMANDS, names.TOPIC_DIAGNOSTICS,
+                                              names.TOPIC_CONTROLLER_STATS), START)
     stats_file = tmp_path / "frozen_sim_stats.json"
     sim = system.sim(clock="lockstep", duration=steps_in_run / 1000.0, wait_for_controller=START,
                      wait_for_readers=2, stats_file=str(stats_file))
