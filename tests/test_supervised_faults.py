@@ -3,7 +3,7 @@
 Real processes (``studies.bench.procs``, ``ftc_runtime.child.ChildProcess``) in the test's
 own ROS domain; a probe node in this process records the wire. The arm's state is judged
 against the paper scenario's bounds at each state's own stamp (``arm_scenario``), the
-windows after a fault on the probe's receive clock with the slack the goals give (1 s).
+windows after a fault on the simulator's clock with the slack the goals give (1 s).
 """
 
 from __future__ import annotations
@@ -32,22 +32,33 @@ def _inside(states) -> np.ndarray:
 
 
 def _stall_and_check(system, **sim_params):  # noqa: F811
-    probe = system.probe()
+    # states only: a probe that also takes the 1 kHz commands fell seconds behind under load
+    probe = system.probe(commands=False)
     ctl = system.controller()
     system.sim(clock="realtime", wait_for_controller=START, **sim_params)
     probe.wait_for(lambda p: p.states and p.states[-1][1] >= 1.5, START + 10, "1.5 s of sim time")
     ctl.send(signal.SIGSTOP)
     time.sleep(0.3)
     ctl.send(signal.SIGCONT)
-    cont = time.monotonic()
-    probe.wait_for(lambda p: p.states[-1][0] > cont + 2.0, 30.0, "2 s of states after SIGCONT")
-    states = [s for s in probe.snapshot("states") if s[0] >= cont]
+    cont_wall = time.time()
+    probe.wait_for(lambda p: p.states[-1][6] > cont_wall + 2.0, 30.0, "2 s of states after SIGCONT")
+    states = probe.snapshot("states")
+    # judged on the simulator's clock: SIGCONT as sim time, from the last state the simulator
+    # wrote before it (its DDS source timestamp). Not on this probe's receive times: a probe
+    # starved under load received states up to 0.7 s after their step, and counted states
+    # stepped inside the 1 s as after it (4 of 10 runs under two busy loops at 5937179).
+    before = [s for s in states if s[6] <= cont_wall]
+    t_cont = before[-1][1] + (cont_wall - before[-1][6])
+    t = np.array([s[1] for s in states])
     inside = _inside(states)
-    recv = np.array([s[0] for s in states])
+    outside = t[(t >= t_cont) & ~inside]
+    back = (outside.max() - t_cont) if outside.size else 0.0
+    print(f"\nSIGCONT at sim t = {t_cont:.3f} s; back inside every bound {back:.3f} s after it")
     # back inside within 1 s after SIGCONT, and inside from then on (to the end of the window)
-    late = recv >= cont + 1.0
-    assert late.any() and inside[late].all(), (f"{int((~inside[late]).sum())} of {int(late.sum())} states "
-                                               "outside a bound from 1 s after SIGCONT")
+    late = t >= t_cont + 1.0
+    assert late.any() and inside[late].all(), (
+        f"{int((~inside[late]).sum())} of {int(late.sum())} states stepped 1 s or more after SIGCONT "
+        f"(sim t {t_cont:.3f} s) are outside a bound; back inside {back:.3f} s after it")
     return ctl
 
 
@@ -67,6 +78,10 @@ def test_a_foreign_joint_state_publisher_is_dropped_and_counted(system):  # noqa
     ctl = system.controller()
     system.sim(clock="realtime", wait_for_controller=START)
     probe.wait_for(lambda p: p.states and p.states[-1][1] >= 1.0, START + 10, "1 s of sim time")
+    # the second publisher must have matched the controller's reader (and the probe's own) before
+    # it sends: a message written before the match is lost (CI at 5937179, loaded: the 0.6 s
+    # were over before discovery, and the controller counted 0 foreign states)
+    probe.wait_for_subscribers(probe.state_publisher(), count=2, timeout=START)
     # 0.6 s of a second publisher: stamps of 0, positions and velocities far out of bounds
     end = time.monotonic() + 0.6
     sent = 0

@@ -7,7 +7,9 @@ domain of ``env`` (``ROS_DOMAIN_ID`` is put into ``os.environ`` before
 kill processes and look at what arrived. It records, with the receive time
 (``time.monotonic()``):
 
-- ``states``: ``(recv, stamp, names, position, velocity, effort)`` per JointState;
+- ``states``: ``(recv, stamp, names, position, velocity, effort, sent)`` per JointState,
+  ``sent`` the publisher's DDS source timestamp (wall clock, ``time.time()`` seconds): when
+  the state was written, however late this probe took it;
 - ``commands``: ``(recv, data)`` per ``/effort_controller/commands`` message;
 - ``diags``: the diagnostics messages (optional), unpacked by :meth:`diagnostics`;
 - ``sim_stats`` / ``controller_stats``: the JSON objects of the stats topics.
@@ -94,6 +96,8 @@ class SystemProbe:
     # -- spinning and callbacks (executor thread) ---------------------------------------------
 
     def _spin(self) -> None:
+        # timed: an untimed spin_once, woken by close(), ended 2 of 3 processes that made and
+        # closed 20 probes with "terminate called without an active exception"
         while not self._stop.is_set() and self.context.ok():
             try:
                 self.executor.spin_once(timeout_sec=0.05)
@@ -102,9 +106,10 @@ class SystemProbe:
                     return
                 raise
 
-    def _on_state(self, msg) -> None:
+    def _on_state(self, msg, info) -> None:
         rec = (time.monotonic(), msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9,
-               tuple(msg.name), tuple(msg.position), tuple(msg.velocity), tuple(msg.effort))
+               tuple(msg.name), tuple(msg.position), tuple(msg.velocity), tuple(msg.effort),
+               info["source_timestamp"] * 1e-9)
         with self.lock:
             self.states.append(rec)
 

@@ -144,8 +144,11 @@ def test_command_timeout_applies_zero_torque(sim_process, peer_factory):
 
 def test_realtime_clock_paces_at_the_rate_and_publishes_clock(sim_process, peer_factory):
     peer = peer_factory()
-    sim = sim_process(clock="realtime", duration=3.0, wait_for_controller=0.0)
-    assert sim.wait(timeout=60.0) == 0, sim.log()
+    # the peer is a controller to the simulator (it writes commands, reads states): state 0 waits
+    # until the peer's readers matched. With wait_for_controller=0 the 3 s run could be over before
+    # a starved peer matched (CI at 5937179: no state and no /clock at all reached it)
+    sim = sim_process(clock="realtime", duration=3.0, wait_for_controller=30.0)
+    assert sim.wait(timeout=90.0) == 0, sim.log()
     stats = sim.stats()
     print(f"\nrealtime 3 s: {stats['rate_hz']:.1f} Hz, late {stats['late_pct']:.2f} %, "
           f"max late {stats['max_late_us']:.0f} us")

@@ -134,14 +134,19 @@ def test_load_messages_reads_a_bag_written_by_the_rosbags_library(tmp_path):
 # --- ROS: a subscriber in this process ---------------------------------------------------------
 
 class Sink:
-    """Raw subscriptions in a Context of this test, recording (receive ns, bytes) per topic."""
+    """Raw subscriptions in a Context of this test, recording (receive ns, bytes) per topic.
+
+    ``sent[topic]``: each message's DDS source timestamp [ns, wall clock], the time the player
+    wrote it. A ``(msg, info)`` callback needs the ``SingleThreadedExecutor`` (the
+    ``EventsExecutor`` of rclpy 7.1.6 fails on it, ``ftc_msgs_py.source_lock``).
+    """
 
     def __init__(self, env: dict, topics: dict, monkeypatch):
         monkeypatch.setenv("ROS_DOMAIN_ID", env["ROS_DOMAIN_ID"])
         monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
         import rclpy
         from rclpy.context import Context
-        from rclpy.experimental import EventsExecutor
+        from rclpy.executors import SingleThreadedExecutor
         from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
         from rclpy.signals import SignalHandlerOptions
 
@@ -155,16 +160,21 @@ class Sink:
                              reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.VOLATILE)
         self.got = {t: [] for t in topics}
+        self.sent = {t: [] for t in topics}
         for topic, type_name in topics.items():
             self.node.create_subscription(message_class(type_name), topic, self._cb(topic), profile,
                                           raw=True)
-        self.executor = EventsExecutor(context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self._future = rclpy.task.Future()
 
     def _cb(self, topic):
-        got = self.got[topic]
-        return lambda data: got.append((time.perf_counter_ns(), data))
+        got, sent = self.got[topic], self.sent[topic]
+
+        def on_message(data, info):
+            got.append((time.perf_counter_ns(), data))
+            sent.append(info["source_timestamp"])
+        return on_message
 
     def spin_until(self, done, timeout: float) -> None:
         end = time.monotonic() + timeout
@@ -227,13 +237,18 @@ def test_play_bag_reproduces_recorded_messages_byte_for_byte_at_recorded_timing(
     # lateness of each publish behind its deadline: generous bounds (typical p50 ~ 10 us)
     assert stats["timing_error_us"]["p50"] < 5000
     assert abs(stats["wall_s"] - stats["bag_span_s"]) < 0.5
-    # at the subscriber: arrival times against the recorded receive times (up to one offset)
+    # seen from the subscriber: when the player wrote each message (its DDS source timestamp)
+    # against the recorded receive times, up to one offset. Not the arrival times: those add
+    # this process's scheduling and DDS's repair of a reader that matched after the player's
+    # writer did (CI at 5937179, loaded: the first 230 states arrived in one burst 270 ms late)
     log = np.array([m[2] for m in msgs if m[0] == names.TOPIC_JOINT_STATES], dtype=np.int64)
+    sent = np.array(sink.sent[names.TOPIC_JOINT_STATES], dtype=np.int64)
     arr = np.array([r for r, _ in sink.got[names.TOPIC_JOINT_STATES]], dtype=np.int64)
-    lag = arr - log
-    err_ms = np.abs(lag - np.median(lag)) * 1e-6
-    print(f"player lateness {stats['timing_error_us']} us; subscriber arrival error "
-          f"p50 {np.median(err_ms):.3f} ms, p99 {np.percentile(err_ms, 99):.3f} ms")
+    err_ms = np.abs((sent - log) - np.median(sent - log)) * 1e-6
+    arr_ms = np.abs((arr - log) - np.median(arr - log)) * 1e-6
+    print(f"player lateness {stats['timing_error_us']} us; write time error p50 "
+          f"{np.median(err_ms):.3f} ms, p99 {np.percentile(err_ms, 99):.3f} ms; arrival "
+          f"error p50 {np.median(arr_ms):.3f} ms, p99 {np.percentile(arr_ms, 99):.3f} ms")
     assert np.median(err_ms) < 20.0
 
 
