@@ -31,8 +31,32 @@ def _inside(states) -> np.ndarray:
     return np.all((q > s.pos_lo) & (q < s.pos_hi) & (dq > s.vel_lo) & (dq < s.vel_hi), axis=-1)
 
 
+def _sim_time_at(probe, clock: float) -> float:
+    """The simulator's sim time at ``clock`` (``time.time()``), from its own 1 Hz stats.
+
+    Each stats message pairs ``sim_time`` with ``last_step_clock``, when that step was taken;
+    between the last message before ``clock`` and the first after it, sim time is interpolated.
+    Not from this probe's receive times or the newest state it holds: a probe starved under
+    load held states 1.4 s old (load 4.5), and judged on them a recovery that took 0.75 s
+    failed the 1 s goal (CI at 5937179: 0.7 s behind; 4 of 10 runs under two busy loops).
+    """
+    def bracket(p):
+        st = [s for s in p.sim_stats if "last_step_clock" in s and not s.get("final")]
+        after = [s for s in st if s["last_step_clock"] >= clock]
+        before = [s for s in st if s["last_step_clock"] < clock]
+        return (before[-1], after[0]) if after and before else None
+
+    try:
+        s0, s1 = probe.wait_for(bracket, 30.0, "simulator stats on both sides of the instant")
+    except TimeoutError as exc:
+        raise AssertionError(f"{exc}: clock {clock:.3f}, stats "
+                             f"{[(s.get('last_step_clock'), s['sim_time']) for s in probe.snapshot('sim_stats')]}") from exc
+    rate = (s1["sim_time"] - s0["sim_time"]) / (s1["last_step_clock"] - s0["last_step_clock"])
+    return s0["sim_time"] + (clock - s0["last_step_clock"]) * rate
+
+
 def _stall_and_check(system, **sim_params):  # noqa: F811
-    # states only: a probe that also takes the 1 kHz commands fell seconds behind under load
+    # states only: no commands and diagnostics for a loaded test process to take
     probe = system.probe(commands=False)
     ctl = system.controller()
     system.sim(clock="realtime", wait_for_controller=START, **sim_params)
@@ -40,15 +64,10 @@ def _stall_and_check(system, **sim_params):  # noqa: F811
     ctl.send(signal.SIGSTOP)
     time.sleep(0.3)
     ctl.send(signal.SIGCONT)
-    cont_wall = time.time()
-    probe.wait_for(lambda p: p.states[-1][6] > cont_wall + 2.0, 30.0, "2 s of states after SIGCONT")
+    cont = time.time()
+    t_cont = _sim_time_at(probe, cont)
+    probe.wait_for(lambda p: p.states[-1][1] > t_cont + 2.0, 30.0, "2 s of states after SIGCONT")
     states = probe.snapshot("states")
-    # judged on the simulator's clock: SIGCONT as sim time, from the last state the simulator
-    # wrote before it (its DDS source timestamp). Not on this probe's receive times: a probe
-    # starved under load received states up to 0.7 s after their step, and counted states
-    # stepped inside the 1 s as after it (4 of 10 runs under two busy loops at 5937179).
-    before = [s for s in states if s[6] <= cont_wall]
-    t_cont = before[-1][1] + (cont_wall - before[-1][6])
     t = np.array([s[1] for s in states])
     inside = _inside(states)
     outside = t[(t >= t_cont) & ~inside]

@@ -2,14 +2,12 @@
 
 :class:`SystemProbe` lives in its own ``rclpy.context.Context`` on the
 domain of ``env`` (``ROS_DOMAIN_ID`` is put into ``os.environ`` before
-``rclpy.init``, as the team rules ask) and spins a
-``SingleThreadedExecutor`` in a thread of its own, so the caller can sleep,
+``rclpy.init``, as the team rules ask) and spins an
+``EventsExecutor`` in a thread of its own, so the caller can sleep,
 kill processes and look at what arrived. It records, with the receive time
 (``time.monotonic()``):
 
-- ``states``: ``(recv, stamp, names, position, velocity, effort, sent)`` per JointState,
-  ``sent`` the publisher's DDS source timestamp (wall clock, ``time.time()`` seconds): when
-  the state was written, however late this probe took it;
+- ``states``: ``(recv, stamp, names, position, velocity, effort)`` per JointState;
 - ``commands``: ``(recv, data)`` per ``/effort_controller/commands`` message;
 - ``diags``: the diagnostics messages (optional), unpacked by :meth:`diagnostics`;
 - ``sim_stats`` / ``controller_stats``: the JSON objects of the stats topics.
@@ -43,7 +41,7 @@ class SystemProbe:
         dds.adopt(env)
         import rclpy
         from rclpy.context import Context
-        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.experimental import EventsExecutor
         from rclpy.signals import SignalHandlerOptions
         from sensor_msgs.msg import JointState
         from std_msgs.msg import Float64MultiArray, String
@@ -87,7 +85,12 @@ class SystemProbe:
                                           lambda m: self._on_stats(self.controller_stats, m),
                                           qos.recorder_profile(names.TOPIC_CONTROLLER_STATS))
         self._triggers: dict = {}
-        self.executor = SingleThreadedExecutor(context=self.context)
+        # the EventsExecutor: with the SingleThreadedExecutor a probe of states, commands and
+        # diagnostics (3 kHz) took 70-130 messages per second per topic at load 3 and fell
+        # seconds behind (the stall and kill tests then judged states long after their
+        # step); the EventsExecutor kept up with all 3 kHz (a 5 s flood from another process,
+        # same load, 2026-12-21)
+        self.executor = EventsExecutor(context=self.context)
         self.executor.add_node(self.node)
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._spin, name="ftc_probe_spin", daemon=True)
@@ -96,8 +99,7 @@ class SystemProbe:
     # -- spinning and callbacks (executor thread) ---------------------------------------------
 
     def _spin(self) -> None:
-        # timed: an untimed spin_once, woken by close(), ended 2 of 3 processes that made and
-        # closed 20 probes with "terminate called without an active exception"
+        # timed slices (shared/dds/README.md: the EventsExecutor's untimed spin burns a core)
         while not self._stop.is_set() and self.context.ok():
             try:
                 self.executor.spin_once(timeout_sec=0.05)
@@ -106,10 +108,9 @@ class SystemProbe:
                     return
                 raise
 
-    def _on_state(self, msg, info) -> None:
+    def _on_state(self, msg) -> None:
         rec = (time.monotonic(), msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9,
-               tuple(msg.name), tuple(msg.position), tuple(msg.velocity), tuple(msg.effort),
-               info["source_timestamp"] * 1e-9)
+               tuple(msg.name), tuple(msg.position), tuple(msg.velocity), tuple(msg.effort))
         with self.lock:
             self.states.append(rec)
 

@@ -6,6 +6,9 @@ Keys of :meth:`RunStats.as_dict` (counts since the run started or was reset):
 ``clock``                   ``"realtime"`` or ``"lockstep"``
 ``steps``, ``sim_time``     physics steps taken and sim time reached [s]
 ``wall_time``               wall time since the run started [s]
+``last_step_clock``         when the step that reached ``sim_time`` was taken, on the
+                            system clock (``time.time()`` [s], as ROS stamps are): with
+                            ``sim_time`` it maps a wall instant to sim time
 ``rate_hz``                 achieved steps per wall second (``steps / wall_time``)
 ``realtime_factor``         ``sim_time / wall_time`` (lockstep: how much faster than real time)
 ``target_rate_hz``          the ``rate_hz`` parameter
@@ -123,7 +126,8 @@ class RunStats:
         return {"p50": pct(0.5), "p99": pct(0.99), "max": round(float(self._lat_max) * 1e6, 1),
                 "count": int(n)}
 
-    def as_dict(self, *, dt: float, wall_time: float, final: bool = False) -> dict:
+    def as_dict(self, *, dt: float, wall_time: float, last_step_clock: float,
+                final: bool = False) -> dict:
         """The JSON object of the module doc."""
         steps = self.steps
         sim_time = steps * dt
@@ -133,6 +137,7 @@ class RunStats:
             "steps": steps,
             "sim_time": round(sim_time, 9),
             "wall_time": round(wall, 6),
+            "last_step_clock": round(float(last_step_clock), 6),
             "rate_hz": round(steps / wall, 3),
             "realtime_factor": round(sim_time / wall, 4),
             "target_rate_hz": self.target_rate_hz,

@@ -275,8 +275,10 @@ class Stepper:
 
     def stats_dict(self, final: bool = False) -> dict:
         with self.lock:
-            wall = (self._last_step_at if self.k else time.monotonic()) - self._t_start
-            return self.stats.as_dict(dt=self._dt, wall_time=wall, final=final)
+            now = time.monotonic()
+            stepped_at = self._last_step_at if self.k else now
+            return self.stats.as_dict(dt=self._dt, wall_time=stepped_at - self._t_start,
+                                      last_step_clock=time.time() - (now - stepped_at), final=final)
 
     def warn_throttled(self, key: str, text: str) -> None:
         """``log.warning(text)`` at most once a second per ``key``."""

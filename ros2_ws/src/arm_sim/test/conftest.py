@@ -54,7 +54,7 @@ class Peer:
     def __init__(self, env, answer=None):
         import rclpy
         from rclpy.context import Context
-        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.experimental import EventsExecutor
         from rclpy.signals import SignalHandlerOptions
         from rosgraph_msgs.msg import Clock
         from sensor_msgs.msg import JointState
@@ -91,7 +91,10 @@ class Peer:
         self._clients = {name: self.node.create_client(Trigger, f"/{names.NODE_SIM}/{name}")
                          for name in ("reset", "start")}
         self._Trigger = Trigger
-        self.executor = SingleThreadedExecutor(context=self.ctx)
+        # the EventsExecutor keeps up at 1 kHz on a loaded machine; the SingleThreadedExecutor
+        # took about 100 states a second at load 5 and the realtime test found its peer at
+        # t = 1.4 s when the 3 s run had ended (studies/bench/probe.py measured the same)
+        self.executor = EventsExecutor(context=self.ctx)
         self.executor.add_node(self.node)
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()

@@ -156,6 +156,10 @@ def test_realtime_clock_paces_at_the_rate_and_publishes_clock(sim_process, peer_
     # paced by the wall clock: never ahead of real time (how close to 1000 Hz it keeps is a
     # benchmark figure, scripts/bench.py, not an assertion)
     assert stats["wall_time"] >= 3.0 - 0.002 and stats["realtime_factor"] <= 1.001
+    # every state and /clock tick was delivered to the peer's deep reliable queue before the
+    # simulator ended (it waits for the acknowledgements); a loaded peer takes them later
+    peer.wait_for(lambda p: p.states and p.clock and p.states[-1][1] >= 3.0 and max(p.clock) >= 3.0,
+                  30.0, "the last state and /clock tick")
     with peer.lock:
         stamps = [s[1] for s in peer.states]
         clock = list(peer.clock)
