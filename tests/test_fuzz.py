@@ -13,7 +13,8 @@ at every key path, keys deleted and added, expression texts edited.
 Properties: every input gives a ``Scenario`` or a ``ScenarioError`` (never
 another exception, never a hang); an error names a key path of the input or
 of the scenario format, in the ``"<key>: <reason>"`` form; a loaded scenario
-is finite, starts strictly inside its bounds and its raw form is strict JSON.
+is finite, its start is classified by where it lies (strictly inside its bounds, or noted as
+beginning in recovery: issue 15) and its raw form is strict JSON.
 ``derandomize=True`` keeps CI runs identical.
 """
 
@@ -168,8 +169,12 @@ def _check(data, where) -> bool:
             and s.rate_hz > 0, where
         assert np.isfinite(s.q0).all() and np.isfinite(s.dq0).all(), where
         smp = s.signals.sample(0.0)
-        assert np.all(smp.pos_lo < s.q0) and np.all(s.q0 < smp.pos_hi), where
-        assert np.all(smp.vel_lo < s.dq0) and np.all(s.dq0 < smp.vel_hi), where
+        inside = (np.all(smp.pos_lo < s.q0) and np.all(s.q0 < smp.pos_hi)
+                  and np.all(smp.vel_lo < s.dq0) and np.all(s.dq0 < smp.vel_hi))
+        # issue 15: a start outside the bounds loads, noted as beginning in recovery (refused before)
+        assert inside == (s.start.kind != "bounds"), (where, s.start)
+        assert all(n.startswith(("initial.q: ", "initial.dq: ")) for n in s.notes), (where, s.notes)
+        assert bool(s.notes) == (not s.start.inside), where
         json.dumps(s.raw, allow_nan=False)
         loaded = True
     elapsed = time.perf_counter() - t0

@@ -8,6 +8,7 @@ no controller. Modules:
 - :mod:`.expr`: the whitelist expression grammar (parsed, never executed);
 - :mod:`.signals`: time signals (reference, bounds, disturbance) built from it;
 - :mod:`.signal_check`: what the signals must satisfy over a horizon;
+- :mod:`.start_check`: where an initial state lies against the law's domain (notes, not errors);
 - :mod:`.scenario`: the scenario loader, and the paper's scenario as package data;
 - :mod:`.metrics`: IAE, ISE, CE and violation counts of a trace.
 """

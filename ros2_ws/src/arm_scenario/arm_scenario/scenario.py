@@ -22,11 +22,9 @@ paper's file only what does not depend on the arm (``duration``,
 ``rate_hz``, ``controller``); ``model``, ``initial`` and ``rbf`` are its own,
 and a per-joint list of the paper's (two entries) is refused for ``n != 2``.
 
-Besides the types, the loader checks what the law needs to start and run:
-``lo < hi`` for every bound, the initial state strictly inside the position
-and velocity bounds at ``t = 0``, the reference strictly inside the position
-bounds, and (for ``npftcsc``) the initial mapped tracking error ``e1(0)``
-inside the tracking bounds; and, over ``[0, duration]``, what
+Besides the types, the loader checks what the law needs to run: ``lo <
+hi`` for every bound and the reference strictly inside the position bounds
+at ``t = 0``; and, over ``[0, duration]``, what
 :func:`~.signal_check.check_signals` checks (every signal and its analytic
 derivative finite, no pole between grid points, ``lo < hi``, the reference
 strictly inside the position bounds) and a finite disturbance, on a grid
@@ -36,6 +34,16 @@ points)::
     constraints.position.hi[1]: time derivative not finite at t = 0.703 s (inf, joint 2) (got 'exp(1000*t)')
     constraints.velocity: lo >= hi for joint 1 at t = 0.893 s (0.786 >= 0.784094) (got {'hi': ..., 'lo': '-1 + 2*t'})
     reference: leaves the position bounds at t = 0.056 s (y_d = 0.456 not strictly inside (-0.522364, 0.455597), joint 1) (got '0.4 + t')
+
+Any finite start is taken (issue 15): a start outside the position or
+velocity bounds, or (``npftcsc``) with its mapped tracking error ``e1(0)``
+(eq. 9) outside the tracking bounds, loads; :attr:`Scenario.start`
+(:class:`~.start_check.StartCheck`) says so, with one note per joint and
+bound in the errors' ``"<key>: ..."`` form, and what the controller's
+supervisor does with it (``bounds``: the run begins in recovery;
+``funnel``: the law engages with a re-planned funnel, Remark 10)::
+
+    initial.q: q[0] = 0.5 is not strictly inside the position bounds (-0.55, 0.45) at t = 0 (joint 1): the run begins in recovery (...)
 
 ``controller.gains`` accepts any name ``[a-z_][a-z0-9_]*`` with a finite
 number and ``controller.options`` any such name with a number, a string or a
@@ -64,6 +72,7 @@ from . import signal_check as _signal_check
 from .metrics import TAU_RATED
 from .model import MODEL_SPECS, ArmModel
 from .signals import BoundPair, SignalError, TimeSignals, VectorSignal
+from .start_check import INSIDE, StartCheck, check_start
 
 __all__ = ["ScenarioError", "Scenario", "load_scenario", "default_scenario_path", "JOINTS", "LAWS",
            "RBF_LAYOUTS"]
@@ -144,6 +153,12 @@ class Scenario:
     controller: dict
     raw: dict
     source: str | None = None
+    start: StartCheck = INSIDE
+
+    @property
+    def notes(self) -> tuple:
+        """What the loader noticed but took (``start.notes``: a start outside the domain, issue 15)."""
+        return self.start.notes
 
     @property
     def dt(self) -> float:
@@ -415,9 +430,10 @@ def _fmt(x: float) -> str:
     return f"{x:.6g}"
 
 
-def _check_start(signals: TimeSignals, q0, dq0, law: str, texts: dict) -> None:
+def _check_start(signals: TimeSignals, q0, dq0, law: str, texts: dict) -> StartCheck:
+    """Bounds ordered and the reference strictly inside the position bounds at ``t = 0`` (else
+    :class:`ScenarioError`); where the initial state lies (:func:`~.start_check.check_start`)."""
     n = q0.shape[0]
-    """Bounds ordered and the initial state strictly inside them at ``t = 0``."""
     s = signals.sample(0.0)
     for kind, lo, hi in (("position", s.pos_lo, s.pos_hi), ("velocity", s.vel_lo, s.vel_hi),
                          ("tracking", s.trk_lo, s.trk_hi)):
@@ -425,25 +441,12 @@ def _check_start(signals: TimeSignals, q0, dq0, law: str, texts: dict) -> None:
             if not (math.isfinite(lo[j]) and math.isfinite(hi[j]) and lo[j] < hi[j]):
                 raise ScenarioError(f"constraints.{kind}", texts[f"constraints.{kind}"],
                                     f"lo(0) = {_fmt(lo[j])} must be below hi(0) = {_fmt(hi[j])} (joint {j + 1})")
-    for key, x, lo, hi, what in (("initial.q", q0, s.pos_lo, s.pos_hi, "position"),
-                                 ("initial.dq", dq0, s.vel_lo, s.vel_hi, "velocity"),
-                                 ("reference", s.yd, s.pos_lo, s.pos_hi, "position")):
-        for j in range(n):
-            if not lo[j] < x[j] < hi[j]:
-                name = "y_d(0)" if key == "reference" else f"{key.split('.')[1]}[{j}]"
-                raise ScenarioError(key, x.tolist() if key != "reference" else texts["reference"],
-                                    f"{name} = {_fmt(x[j])} is not strictly inside the {what} bounds "
-                                    f"({_fmt(lo[j])}, {_fmt(hi[j])}) at t = 0 (joint {j + 1})")
-    if law == "npftcsc":
-        # e1 = Phi1^-1(q) - Phi1^-1(y_d) (eq. 9, control_law.md s. 4) must start inside the tracking bounds
-        lo, hi = s.pos_lo, s.pos_hi
-        e1 = np.log((q0 - lo) / (hi - q0)) - np.log((s.yd - lo) / (hi - s.yd))
-        for j in range(n):
-            if not s.trk_lo[j] < e1[j] < s.trk_hi[j]:
-                raise ScenarioError("initial.q", q0.tolist(),
-                                    f"the initial tracking error e1 = {_fmt(e1[j])} (mapped, eq. 9) is not strictly "
-                                    f"inside the tracking bounds ({_fmt(s.trk_lo[j])}, {_fmt(s.trk_hi[j])}) "
-                                    f"at t = 0 (joint {j + 1})")
+    for j in range(n):
+        if not s.pos_lo[j] < s.yd[j] < s.pos_hi[j]:
+            raise ScenarioError("reference", texts["reference"],
+                                f"y_d(0) = {_fmt(s.yd[j])} is not strictly inside the position bounds "
+                                f"({_fmt(s.pos_lo[j])}, {_fmt(s.pos_hi[j])}) at t = 0 (joint {j + 1})")
+    return check_start(signals, q0, dq0, law)
 
 
 def _check_run(signals: TimeSignals, disturbance: VectorSignal, duration: float, rate_hz: float,
@@ -570,7 +573,7 @@ def _load(source, overrides, presets=None) -> Scenario:
         texts[f"constraints.{kind}"] = cons[kind]
         for side in ("lo", "hi"):
             texts[f"constraints.{kind}.{side}"] = cons[kind][side]
-    _check_start(signals, q0, dq0, controller["law"], texts)
+    start = _check_start(signals, q0, dq0, controller["law"], texts)
     _check_run(signals, disturbance, duration, rate_hz, texts)
 
     raw = {
@@ -589,4 +592,4 @@ def _load(source, overrides, presets=None) -> Scenario:
         raw["description"] = description
     return Scenario(model=model, q0=q0, dq0=dq0, duration=duration, rate_hz=rate_hz, reference=reference,
                     disturbance=disturbance, signals=signals, rbf=rbf, controller=controller, raw=raw,
-                    source=origin)
+                    source=origin, start=start)

@@ -92,11 +92,41 @@ def test_yaml_numbers_written_as_exponent_text_are_numbers(tmp_path):
     assert (s.rate_hz, s.duration) == (1000.0, 2.0)
 
 
-def test_npcsc_does_not_need_the_tracking_bounds_at_the_start():
+def test_a_start_outside_the_funnel_loads_with_a_note_npcsc_needs_no_funnel():
+    # issue 15: such a start gets a re-planned funnel instead of a refusal (this test asserted
+    # the refusal before); the note keeps the refusal's text: key, joint, e1(0) and the bounds
     bad_trk = {"constraints": {"tracking": {"lo": "-0.5", "hi": "0.5"}}}  # e1(0) = 0.898 on joint 1
-    with pytest.raises(ScenarioError, match=r"^initial.q: the initial tracking error e1 = 0.897942"):
-        load_scenario(bad_trk)
-    assert load_scenario({**bad_trk, "controller": {"law": "npcsc"}}).controller["law"] == "npcsc"
+    s = load_scenario(bad_trk)
+    assert s.start.kind == "funnel" and not s.start.inside and len(s.notes) == 1
+    assert s.notes[0].startswith("initial.q: the initial tracking error e1 = 0.897942 (mapped, eq. 9) is not "
+                                 "strictly inside the configured tracking bounds (-0.5, 0.5) at t = 0 (joint 1): "
+                                 "the law engages with a re-planned funnel")
+    npcsc = load_scenario({**bad_trk, "controller": {"law": "npcsc"}})
+    assert npcsc.controller["law"] == "npcsc" and npcsc.start.inside and npcsc.notes == ()
+    paper = load_scenario({})
+    assert paper.start.kind == "inside" and paper.notes == ()
+
+
+@pytest.mark.parametrize("mapping,notes", [
+    ({"initial": {"q": [0.5, 0.1]}},
+     ["initial.q: q[0] = 0.5 is not strictly inside the position bounds (-0.55, 0.45) at t = 0 (joint 1)"]),
+    ({"initial": {"q": [0.2, 0.45]}}, ["initial.q: q[1] = 0.45 is not strictly inside the position bounds"]),
+    ({"initial": {"q": [4.0, -3.0], "dq": [10.0, -0.5]}},
+     ["initial.q: q[0] = 4 is not strictly inside the position bounds (-0.55, 0.45) at t = 0 (joint 1)",
+      "initial.q: q[1] = -3 is not strictly inside the position bounds (-0.55, 0.45) at t = 0 (joint 2)",
+      "initial.dq: dq[0] = 10 is not strictly inside the velocity bounds (-0.5, 1) at t = 0 (joint 1)",
+      "initial.dq: dq[1] = -0.5 is not strictly inside the velocity bounds (-0.5, 1) at t = 0 (joint 2)"]),
+])
+def test_a_start_outside_the_bounds_loads_and_says_it_begins_in_recovery(mapping, notes):
+    # issue 15: "a start outside the bounds begins in recovery" (these starts were refused
+    # before, with the same text up to the colon after the joint)
+    s = load_scenario(mapping, presets=("paper", "robust_1khz"))
+    assert s.start.kind == "bounds" and len(s.notes) == len(notes)
+    for got, want in zip(s.notes, notes):
+        assert got.startswith(want), got
+        assert got.endswith("the run begins in recovery (the supervisor's recovery law brings the arm strictly "
+                            "inside its bounds, then the law engages with a re-planned funnel)")
+    assert s.q0.tolist() == [float(v) for v in mapping["initial"]["q"]]
 
 
 def test_options_are_passed_through_loosely():
@@ -148,16 +178,19 @@ ERRORS = [
     ({"constraints": {"velocity": {"lo": "-1 + 2*t"}}},
      # crosses hi(t) = 1 - 0.5 sin(0.5 t) between t = 0.892 s (0.784 < 0.78431) and 0.893 s
      "constraints.velocity: lo >= hi for joint 1 at t = 0.893 s (0.786 >= 0.784094)"),
-    ({"constraints": {"tracking": {"hi": "1/(t - 1)"}}}, "initial.q: the initial tracking error e1 = 0.897942"),
+    # the pole of hi at t = 1 s: hi(t) falls through lo(t) = -(2.4 exp(-5 t) + 0.1) first (this entry
+    # was refused at t = 0 for e1(0) = 0.898 outside (-2.5, -1) before issue 15: such starts load now)
+    ({"constraints": {"tracking": {"hi": "1/(t - 1)"}}},
+     "constraints.tracking: lo >= hi for joint 1 at t = 0.159 s (-1.18379 >= -1.18906)"),
     ({"constraints": {"tracking": {"hi": "2.5/(1 + 0*t) + 1/(t - 3)**2"}}},
      "constraints.tracking.hi: not finite at t = 3 s (inf, joint 1)"),
     ({"constraints": {"tracking": {"hi": "sqrt(3 - t) + 2"}}},  # d/dt = -0.5/sqrt(3 - t)
      "constraints.tracking.hi: time derivative not finite at t = 3 s (-inf, joint 1)"),
-    ({"initial": {"q": [0.5, 0.1]}},
-     "initial.q: q[0] = 0.5 is not strictly inside the position bounds (-0.55, 0.45) at t = 0 (joint 1)"),
-    ({"initial": {"q": [0.2, 0.45]}}, "initial.q: q[1] = 0.45 is not strictly inside the position bounds"),
-    ({"initial": {"dq": [0.4, -0.5]}},
-     "initial.dq: dq[1] = -0.5 is not strictly inside the velocity bounds (-0.5, 1) at t = 0 (joint 2)"),
+    # (starts outside the position or velocity bounds load since issue 15: see
+    # test_a_start_outside_the_bounds_loads_and_says_it_begins_in_recovery)
+    ({"initial": {"q": [0.2, float("nan")]}}, "initial.q: expected 2 finite numbers (got [0.2, nan])"),
+    ({"initial": {"dq": [float("inf"), 0.5]}}, "initial.dq: expected 2 finite numbers (got [inf, 0.5])"),
+    ({"initial": {"dq": [0.4, 0.5, 0.1]}}, "initial.dq: expected 2 numbers (got [0.4, 0.5, 0.1])"),
     ({"reference": "0.5 + t"}, "reference: y_d(0) = 0.5 is not strictly inside the position bounds"),
     # 0.4 + t meets 0.45 + 0.1 sin t between t = 0.055 s (0.455 < 0.4555) and 0.056 s
     ({"reference": "0.4 + t"}, "reference: leaves the position bounds at t = 0.056 s (y_d = 0.456 "),
@@ -265,12 +298,15 @@ def test_loader_does_not_mutate_its_inputs():
 
 
 def test_initial_state_on_the_bound_counts_as_outside():
-    # exactly on hi(0) = 0.45: "strictly inside" is required (mapping eq. 7 needs x < hi)
-    with pytest.raises(ScenarioError, match="not strictly inside"):
-        load_scenario({"initial": {"q": [0.45, 0.1]}})
-    # just inside is fine (npcsc: the tracking-error map, which e1 = 9.0 would leave, is not used)
+    # exactly on hi(0) = 0.45: "strictly inside" is required (mapping eq. 7 needs x < hi); since
+    # issue 15 such a start loads (it was refused before) and is noted as beginning in recovery
+    on = load_scenario({"initial": {"q": [0.45, 0.1]}})
+    assert on.start.kind == "bounds" and "not strictly inside" in on.notes[0]
+    # just inside is inside (npcsc: the tracking-error map, which e1 = 9.0 would leave, is not used)
     near = load_scenario({"initial": {"q": [0.4499, 0.1]}, "controller": {"law": "npcsc"}})
-    assert math.isclose(near.q0[0], 0.4499)
+    assert math.isclose(near.q0[0], 0.4499) and near.start.inside
+    # npftcsc: that e1 = 9.0 lies outside the tracking bounds (-2.5, 2.5): a re-planned funnel
+    assert load_scenario({"initial": {"q": [0.4499, 0.1]}}).start.kind == "funnel"
     assert np.all(np.isfinite(load_scenario({}).signals.sample(np.linspace(0, 20, 101)).trk_dlo))
 
 

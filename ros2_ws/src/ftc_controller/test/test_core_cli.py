@@ -75,3 +75,28 @@ def test_reproduce_paper_writes_table_json_and_figures(tmp_path):
     for k in range(3, 9):
         png = tmp_path / f"fig{k}.png"
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_simulate_from_a_start_outside_the_bounds_runs_the_supervised_path_and_says_so(tmp_path):
+    # issue 15: refused (exit 2) before; now the supervised path, as the node does
+    f = tmp_path / "outside.yaml"
+    f.write_text("initial: {q: [0.6, 0.1], dq: [0.4, 1.5]}\nduration: 1.0\n")
+    out = run(SIMULATE, "--scenario", str(f), "--json", "--preset", "robust_1khz")
+    assert out.returncode == 0, out.stderr
+    assert "simulate.py: note: initial.q: q[0] = 0.6 is not strictly inside the position bounds" in out.stderr
+    assert "simulate.py: note: initial.dq: dq[1] = 1.5 is not strictly inside the velocity bounds" in out.stderr
+    assert "running the supervised path" in out.stderr
+    m = json.loads(out.stdout)
+    for key in ("IAE", "ISE", "CE", "violations", "max_abs_tau", "steps", "completed"):
+        assert key in m
+    assert m["settings"]["path"] == "supervised" and m["start"]["kind"] == "bounds" and len(m["start"]["notes"]) == 2
+    assert m["supervisor"]["transitions"] == {"start_outside": 1, "back_inside": 1} and m["end_inside"] is True
+    assert m["violations"]["position"] > 0                       # counted from the start, which is outside
+    assert m["first_violation_at"]["position"] == {"t": 0.0, "joint": 1, "side": "hi"}
+    assert m["steps"] == 1000 and m["completed"] is True
+
+
+def test_simulate_inside_start_keeps_the_law_path():
+    out = run(SIMULATE, "--json", "--duration", "0.02")
+    assert out.returncode == 0 and "note" not in out.stderr, out.stderr
+    assert json.loads(out.stdout)["settings"]["path"] == "law"

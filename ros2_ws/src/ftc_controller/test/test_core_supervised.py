@@ -77,3 +77,36 @@ def test_starts_far_outside_recover_then_track(sc):
 def test_bad_estimates_policy_named():
     with pytest.raises(ValueError, match="estimates"):
         simulate_supervised(load_scenario(SCENARIO), estimates="guess", duration=0.01)
+
+
+def test_a_scenario_file_with_a_start_outside_the_funnel_loads_and_gets_a_replanned_funnel(tmp_path):
+    # issue 15: refused by the loader before; e1(0) = 0.898 (joint 1) outside (-0.5, 0.5)
+    f = tmp_path / "funnel.yaml"
+    f.write_text("constraints:\n  tracking: {lo: '-(0.4*exp(-5*t) + 0.1)', hi: '0.4*exp(-5*t) + 0.1'}\n"
+                 "duration: 3.0\n")
+    sc = load_scenario(f)
+    assert sc.start.kind == "funnel" and "e1 = 0.897942" in sc.notes[0]
+    r = simulate_supervised(sc, preset="robust_1khz", record=True)
+    m = r.metrics
+    assert r.summary["transitions"] == {"engaged": 1}             # the law from the first state, no recovery
+    assert int(m["replans"][0]) == 1
+    e1, lo, hi = r.trace["e1"][:, 0], r.trace["trk_lo"][:, 0], r.trace["trk_hi"][:, 0]
+    assert np.all((lo < e1) & (e1 < hi))                          # inside the funnel in use throughout
+    assert e1[0, 0] >= r.trace["trk_cfg_hi"][0, 0]                   # 0.898 >= 0.5: outside the configured one
+    assert int(m["violations"]["position"][0]) == 0 and int(m["violations"]["velocity"][0]) == 0
+    assert np.isfinite(m["time_to_funnel"][0])                    # then inside the configured funnel
+
+
+def test_a_scenario_file_with_a_start_outside_the_bounds_begins_in_recovery_and_ends_inside(tmp_path):
+    # issue 15: refused by the loader before; q1 = 0.6 > 0.45 and dq2 = 1.5 > 1 at t = 0
+    f = tmp_path / "outside.yaml"
+    f.write_text("initial: {q: [0.6, 0.1], dq: [0.4, 1.5]}\nduration: 2.0\n")
+    sc = load_scenario(f)
+    assert sc.start.kind == "bounds" and len(sc.notes) == 2
+    r = simulate_supervised(sc, preset="robust_1khz", record=True)
+    m = r.metrics
+    assert r.trace["mode"][0].tolist() == [2]                     # recovering from the first state
+    assert r.events[0].reason == 2                                # start_outside
+    assert r.summary["transitions"] == {"start_outside": 1, "back_inside": 1}
+    assert bool(m["end_inside"][0]) and r.trace["mode"][-1].tolist() == [1]   # tracking at the end
+    assert np.all(m["max_abs_tau"] <= LIMIT + 1e-9)

@@ -18,6 +18,7 @@ MODULES = sorted(f"{p.__name__}.{m.name}" for p in PACKAGES for m in pkgutil.ite
 
 #: Modules whose docstrings hold examples (a module that loses them fails here).
 WITH_EXAMPLES = {"arm_scenario.expr", "arm_scenario.model", "arm_scenario.signal_check", "arm_scenario.signals",
+                 "arm_scenario.start_check",
                  "ftc_controller.core.law", "ftc_controller.core.mapping", "ftc_controller.core.observer",
                  "ftc_controller.core.rbf"}
 

@@ -125,6 +125,7 @@ def parse_args(argv) -> argparse.Namespace:
     if args.duration is None:
         args.duration = args.scenario_values.pop("duration")
     args.scenario_values.pop("duration", None)
+    args.scenario_notes = args.scenario_values.pop("notes", [])
     if not (args.duration >= 0 and np.isfinite(args.duration)):
         p.error(f"--duration must be >= 0 (got {args.duration})")
     if args.params and not Path(args.params).is_file():
@@ -133,8 +134,11 @@ def parse_args(argv) -> argparse.Namespace:
 
 
 def _scenario_parameters(path) -> dict:
-    """``{"duration": s, node: {name: value}}`` of a scenario file (``None``: the paper's), from
-    the ``scenario:`` keys of each node's schema (``arm_scenario.spec.scenario_values``)."""
+    """``{"duration": s, "notes": [...], node: {name: value}}`` of a scenario file (``None``: the
+    paper's), from the ``scenario:`` keys of each node's schema (``arm_scenario.spec.scenario_values``).
+
+    ``notes``: what the loader took but says (``Scenario.notes``: a start outside the bounds
+    begins in recovery, one outside the funnel gets a re-planned funnel; issue 15)."""
     from arm_scenario.scenario import default_scenario_path, load_scenario
     from arm_scenario.spec import scenario_values
     from arm_sim.params import PARAMETERS as SIM
@@ -155,7 +159,7 @@ def _scenario_parameters(path) -> dict:
                     "model.g": float(sc.raw["robot"]["g"])})
         if "layout" in sc.rbf:
             ctl["rbf.layout"] = sc.rbf["layout"]
-    return {"duration": sc.duration, "arm_sim": sim, "ftc_controller": ctl}
+    return {"duration": sc.duration, "notes": list(sc.notes), "arm_sim": sim, "ftc_controller": ctl}
 
 
 def _default_out() -> Path:
@@ -428,6 +432,8 @@ def main(argv=None) -> int:
           f"{', yours' if user_domain else ', claimed'}); "
           f"{'lockstep' if args.lockstep else 'realtime'} clock, "
           f"{'until Ctrl-C' if args.duration == 0 else f'{args.duration:g} s'}", flush=True)
+    for note in getattr(args, "scenario_notes", []):
+        print(f"[start_system] note: {note}", flush=True)
 
     def on_signal(signum, _frame):
         if run.stop_requested is None:
@@ -481,7 +487,7 @@ def main(argv=None) -> int:
     summary["run"] = {
         "out": str(out), "domain_id": domain, "clock": "lockstep" if args.lockstep else "realtime",
         "duration_requested": args.duration, "preset": args.preset, "params": args.params,
-        "scenario": args.scenario,
+        "scenario": args.scenario, "scenario_notes": list(getattr(args, "scenario_notes", [])),
         "stopped_by": run.stop_requested or ("failure" if run.failed else "start-up"),
         "start_signal": run.start_signal,
         "exit_codes": codes, "logs": {n: str(c.log_path) for n, c in run.children.items()},

@@ -68,3 +68,21 @@ def test_a_bad_scenario_is_refused_before_anything_starts_naming_key_and_value(t
         launcher.parse_args(["--scenario", str(scenario)])
     err = capsys.readouterr().err
     assert "--scenario" in err and "initial.q" in err and "nope" in err
+
+
+def test_a_start_outside_the_bounds_or_the_funnel_is_taken_with_notes(tmp_path):
+    # issue 15: the launcher no longer refuses these starts; the simulator starts there, the
+    # controller's supervisor recovers (bounds) or re-plans the funnel (funnel), the notes say so
+    outside = tmp_path / "outside.yaml"
+    outside.write_text("initial: {q: [0.6, 0.1], dq: [0.4, 1.5]}\nduration: 2.0\n")
+    args, run = _run(tmp_path, ["--scenario", str(outside)])
+    _, sim = _params(run, "arm_sim")
+    assert list(sim["initial.q"]) == [0.6, 0.1] and list(sim["initial.dq"]) == [0.4, 1.5]
+    assert [n.split(" is ")[0] for n in args.scenario_notes] == ["initial.q: q[0] = 0.6", "initial.dq: dq[1] = 1.5"]
+    assert all("begins in recovery" in n for n in args.scenario_notes)
+    funnel = tmp_path / "funnel.yaml"
+    funnel.write_text("constraints: {tracking: {lo: '-0.5', hi: '0.5'}}\n")
+    args, _ = _run(tmp_path, ["--scenario", str(funnel)])
+    assert len(args.scenario_notes) == 1 and "re-planned funnel" in args.scenario_notes[0]
+    args, _ = _run(tmp_path, [])
+    assert args.scenario_notes == []

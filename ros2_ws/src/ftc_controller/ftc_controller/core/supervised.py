@@ -9,7 +9,8 @@ Per control period ``dt`` and run (batched over ``B`` runs)::
     tau      = law.step (tracking) | recovery_torque (recovering, holding) | 0 (state unusable)
     actuator = clip(tau, -torque_limit, torque_limit); during an outage the last torque is held for
                ``hold`` seconds (the simulator's command timeout), then zero
-    plant    = core.offline.plant_period (RK4 model of Section 4 of [1], the scenario's d(t))
+    plant    = core.offline.plant_period (RK4 model of Section 4 of [1]; for a robot: scenario the
+               model's forward dynamics, core.offline.plant_period_model), the scenario's d(t)
 
 Estimates at a re-engagement (``estimates``): ``"restart"`` (``init_state``:
 ``W_hat = 0``, ``D_hat = 0``) or ``"keep"`` (the weights ``W_hat`` learned
@@ -35,15 +36,15 @@ import numpy as np
 from arm_scenario import metrics as _metrics
 from .funnel import FunnelPlan, configured, mapped_error, plan_funnel, with_funnel
 from .law import init_state, make_config, step
-from .offline import plant_params, plant_period
-from .rbf import grid_layout
+from .offline import plant_params, plant_period, plant_period_model
+from .rbf import layout_from_spec
 from .recovery import RecoveryGains, braking_decel, recovery_torque
-from arm_scenario.model import gravity, mass_matrix
+from arm_scenario.model import ArmModel, gravity, mass_matrix
 from ..supervisor import HOLDING, REASONS, RECOVERING, TRACKING, Supervisor, SupervisorConfig
 
 REASON_CODES = {name: code for code, name in REASONS.items()}
 
-__all__ = ["Faults", "SupervisedResult", "simulate_supervised", "ESTIMATES"]
+__all__ = ["Faults", "SupervisedResult", "simulate_supervised", "json_metrics", "ESTIMATES"]
 
 #: Policies for the law's estimates at a re-engagement.
 ESTIMATES = ("restart", "keep", "seed")
@@ -124,7 +125,8 @@ def simulate_supervised(scenario, *, q0=None, dq0=None, batch: int | None = None
         Default: ``alpha`` per joint from :func:`core.recovery.braking_decel` (the scenario's
         disturbance bound over ten periods of ``2 pi``).
     torque_limit : array_like ``(n,)``
-        Actuator limit [N m] (default: the preset's ``tau_limit`` if finite, else [60, 30]).
+        Actuator limit [N m] (default: the preset's ``tau_limit`` if finite, else [60, 30], for a
+        robot: scenario its URDF's effort limits).
     estimates : {"restart", "keep"}
     funnel : dict
         Keyword arguments of :func:`core.funnel.plan_funnel`.
@@ -147,11 +149,15 @@ def simulate_supervised(scenario, *, q0=None, dq0=None, batch: int | None = None
     duration = float(scenario.duration if duration is None else duration)
     dt = scenario.dt
     T = max(1, int(round(duration / dt)))
+    two_link = isinstance(scenario.model, ArmModel)
+    if lc is not None and not two_link:
+        raise ValueError(f"lc: the centroid offsets are parameters of the two-link model, not of "
+                         f"{scenario.model!r}")
     model = scenario.model if lc is None else dataclasses.replace(scenario.model, lc1=float(lc), lc2=float(lc))
     ctrl = dict(scenario.controller)
     config = make_config(law=law or ctrl.get("law", "npftcsc"), preset=preset or ctrl.get("preset", "paper"),
                          gains={**(ctrl.get("gains") or {}), **(gains or {})}, model=model,
-                         rbf=grid_layout(**scenario.rbf), signals=scenario.signals, dt=dt,
+                         rbf=layout_from_spec(scenario.rbf, model.n), signals=scenario.signals, dt=dt,
                          options={**(ctrl.get("options") or {}), **(options or {})})
     n = scenario.n
     q_in = np.asarray(scenario.q0 if q0 is None else q0, dtype=float)
@@ -161,7 +167,7 @@ def simulate_supervised(scenario, *, q0=None, dq0=None, batch: int | None = None
     dq = np.broadcast_to(dq_in, (B, n)).copy()
     if torque_limit is None:
         lim = np.asarray(config.options["tau_limit"], dtype=float)
-        torque_limit = lim if np.all(np.isfinite(lim)) else [60.0, 30.0]
+        torque_limit = lim if np.all(np.isfinite(lim)) else [60.0, 30.0] if two_link else model.effort_limits
     L = np.broadcast_to(np.asarray(torque_limit, dtype=float), (n,)).copy()
     faults = faults or Faults()
     f_start = np.broadcast_to(np.asarray(faults.start, dtype=float), (B,))
@@ -173,7 +179,7 @@ def simulate_supervised(scenario, *, q0=None, dq0=None, batch: int | None = None
         d_max = np.max(np.abs(scenario.disturbance.value(np.linspace(0.0, 2.0 * np.pi * 10.0, 4001))), axis=0)
         recovery = RecoveryGains(alpha=tuple(float(a) for a in braking_decel(model, L, d_max)))
 
-    P = plant_params(model)
+    P = plant_params(model) if two_link else None
     h = dt / substeps
     t_grid = np.arange(T) * dt
     grid = scenario.signals.sample(t_grid)
@@ -261,7 +267,9 @@ def simulate_supervised(scenario, *, q0=None, dq0=None, batch: int | None = None
                                  ("trk_hi", np.broadcast_to(s_use.trk_hi, (B, n))),
                                  ("trk_cfg_lo", s_cfg.trk_lo), ("trk_cfg_hi", s_cfg.trk_hi)):
                     trace[key].append(np.array(val))
-            q, dq = plant_period(P, q, dq, applied, d[2 * substeps * k:2 * substeps * (k + 1) + 1, None], h)
+            d_k = d[2 * substeps * k:2 * substeps * (k + 1) + 1, None]
+            q, dq = (plant_period(P, q, dq, applied, d_k, h) if two_link
+                     else plant_period_model(model, q, dq, applied, d_k, h))
 
     t_end = t_grid[-1]
     base = np.where(np.isnan(f_start), 0.0, f_end)
@@ -278,6 +286,27 @@ def simulate_supervised(scenario, *, q0=None, dq0=None, batch: int | None = None
         trace["t"] = t_grid
     settings = {"law": config.law, "preset": config.preset, "dt": dt, "duration": duration, "runs": B,
                 "estimates": estimates, "supervisor": dataclasses.asdict(supervisor),
-                "recovery": dataclasses.asdict(recovery), "torque_limit": L.tolist(), "lc": [model.lc1, model.lc2]}
+                "recovery": dataclasses.asdict(recovery), "torque_limit": L.tolist(),
+                "lc": [model.lc1, model.lc2] if two_link else None}
     return SupervisedResult(metrics=metrics, summary=sup.summary(), trace=trace, events=list(sup.events),
                             settings=settings)
+
+
+def json_metrics(scenario, result: SupervisedResult) -> list:
+    """The JSON metrics of system.md ("JSON metrics") of each run of a recorded result (``record=True``).
+
+    ``IAE``, ``ISE``, ``CE``, ``violations``, ``max_abs_tau``, ``steps``, ``completed``,
+    ``first_violation_at``, ... by :func:`arm_scenario.metrics.summarize_batch` on the applied
+    torque and the *configured* bounds (the criterion of ``simulate.py --json`` for a plain
+    run and of the system summary), one dict per run.
+    """
+    tr = result.trace
+    if not tr:
+        raise ValueError("json_metrics: needs a result recorded with record=True")
+    t = tr["t"]
+    grid = scenario.signals.sample(t)
+    trace = {"t": t, "q": tr["q"], "dq": tr["dq"], "tau": tr["tau"], "e1": tr["e1"], "yd": grid.yd,
+             "pos_lo": grid.pos_lo, "pos_hi": grid.pos_hi, "vel_lo": grid.vel_lo, "vel_hi": grid.vel_hi,
+             "trk_lo": tr["trk_cfg_lo"], "trk_hi": tr["trk_cfg_hi"]}
+    return _metrics.summarize_batch(trace, tau_rated=scenario.tau_rated, duration=result.settings["duration"],
+                                    dt=result.settings["dt"])
