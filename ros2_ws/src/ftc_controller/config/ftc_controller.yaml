@@ -47,8 +47,10 @@ ftc_controller:
     margin_floor: 1.0e-09
     # joint names, in the order of the model (joint 1 at the base); data[i] of a command is the torque of joints[i]; read-only
     joints: ["joint1", "joint2"]
-    # URDF text of the arm (as the simulator publishes it on /robot_description): the law's M(q) from it (pinocchio), its joints matched to joints by name, any number of them (issue 17); '' = the two-link model of the model.* parameters (Assumption 3, eqs. 1-2); read-only
+    # URDF text of the arm (as the simulator publishes it on /robot_description): the law's M(q) from it (pinocchio), its joints matched to joints by name, any number of them (issue 17); '' = the model from robot_description_topic if that is set, else the two-link model of the model.* parameters (Assumption 3, eqs. 1-2); read-only
     robot_description: ""
+    # with robot_description '': the topic to take the URDF from (std_msgs/String, reliable, transient local, depth 1, as robot_state_publisher and arm_sim publish it), e.g. /robot_description. The controller starts unconfigured and does not engage (no /joint_states subscription, no command, parameter requests refused, a warning every 5 s says why) until the first URDF that gives a model, built as from robot_description (joints matched by name); a bad URDF is refused with the reason and the controller waits for another; the model is then fixed (a different text is ignored). '' = not used (the model from the parameters) (Assumption 3, eqs. 1-2); read-only
+    robot_description_topic: ""
     # npftcsc: the paper's law; npcsc: the baseline (k1 = k3 = k5 = k7 = 0, no observer, identity tracking map) (sections 5-6 of control_law.md)
     law: "npftcsc"
     # named gain set; setting it sets its gains and options except those given in the same request

@@ -16,6 +16,9 @@ state it steps (diagnostics alone while not engaged), and
 ``/ftc_controller/stats`` (JSON of the counters) once a second and at exit.
 With ``use_sim_time`` its clock reads sim time from the latest state's stamp
 (or ``/clock`` with ``sim_time_source: clock``, :mod:`ftc_controller.sim_time`).
+With ``robot_description`` '' and ``robot_description_topic`` set it subscribes to that
+topic (``qos.robot_description_profile``) and is unconfigured (no ``/joint_states``
+subscription, no command) until a URDF gives the model (:mod:`ftc_controller.description`).
 
 Event-driven: the subscription callback validates, steps and publishes; a
 10 Hz wall-clock timer watches for stale input and sends the stats. ``main``
@@ -38,11 +41,12 @@ from ftc_msgs_py.convert import JointStateError
 from ftc_msgs_py.layouts import diagnostics_layout
 from ftc_runtime.runner import NodeApp
 
+from .description import DescriptionSource, model_source, topic_of
 from .joint_input import state_from_message
 from .loop import DROPPED, NOT_ENGAGED, STEPPED, ControlLoop
 from .param_events import ParameterAnnouncer
-from .reports import (classify_drop, final_summary, foreign_text, gap_text, params_changed_texts,
-                      state_reports, stats_document, stats_json, supervisor_reports)
+from .reports import (Throttle, classify_drop, final_summary, foreign_text, gap_text, params_changed_texts,
+                      ready_text, state_reports, stats_document, stats_json, supervisor_reports)
 from .settings import Settings, build_settings
 from .sim_time import SimTimeSource
 
@@ -78,26 +82,29 @@ class ControllerNode(NodeApp):
         # before the declarations turn use_sim_time on: no /clock subscription until the
         # gate knows sim_time_source (sim_time.apply below)
         self.gate = None
-        self.sim_time = SimTimeSource(self.node, self._sim_time_source, lambda: self.loop.last_t)
+        self.loop = None              # ControlLoop once configured
+        self.sim_time = SimTimeSource(self.node, self._sim_time_source,
+                                      lambda: getattr(self.loop, "last_t", None))
         values = params.declare_all(self.node)
         signals = values.pop("__signals__")
         self.realtime_priority = values["realtime_priority"]   # run_node: executor + DDS threads
-        settings = build_settings(values, signals=signals)
-        n = settings.n
+        topic = topic_of(values)      # the model from a topic: unconfigured until its URDF
+        self.description = None if topic is None else DescriptionSource(
+            topic, values, signals, configure=self._configure, warn=self.log.warning)
+        settings = None if topic else build_settings(values, signals=signals)
+        n = len(values["joints"])
 
         # reused, pre-serialised messages: the loop writes into numpy views of their bytes
         # (the diagnostics' labelled layout is encoded once)
         self._cmd = Float64ArrayWire(n)
         self._diag = Float64ArrayWire((layout := diagnostics_layout(n)).size, layout.to_msg_layout())
-        self.loop = ControlLoop(settings, diag_out=self._diag.values, tau_out=self._cmd.values)
-        self._last_q = None
-        self._last_dq = None
-        self._param_changes = 0
-        self._last_change = None
-        self._throttle: dict = {}
+        self._last_q = self._last_dq = None
+        self._param_changes, self._last_change = 0, None
+        self._say = Throttle(self.log).say    # a text at most once per period per key
 
         self.gate = params.ParameterGate(self.node, values, settings, on_accept=self._on_params,
-                                         state=self._latest_state, before_set=self.sim_time.sync)
+                                         state=self._latest_state, before_set=self.sim_time.sync,
+                                         waiting=getattr(self.description, "waiting_text", None))
         self.sim_time.apply()
         self._param_service = params.AtomicParameterService(self.node, self.gate)
 
@@ -115,26 +122,33 @@ class ControllerNode(NodeApp):
         self.pub_stats = self.node.create_publisher(
             String, names.TOPIC_CONTROLLER_STATS, qos.publisher_profile(names.TOPIC_CONTROLLER_STATS))
         self._stats_msg = String()
-        # depth 1: a starved controller answers the newest state, never a backlog
-        # raw: the callback gets the CDR bytes and reads the ordinary state from them
-        # (ftc_msgs_py.cdr); anything else is deserialised and takes the message path
         self._js_type = JointState
         self._deserialize = deserialize_message
-        self._js_reader = JointStateReader(settings.joints)
-        self.sub = self.node.create_subscription(JointState, names.TOPIC_JOINT_STATES,
-                                                 self._on_joint_state_raw,
-                                                 qos.latest_profile(names.TOPIC_JOINT_STATES),
-                                                 raw=True)
+        self._js_reader = JointStateReader(tuple(values["joints"]))
+        self.sub = None               # /joint_states, once configured
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._ticks = 0
         self._announcer = ParameterAnnouncer(self.node)
         self.timer = self.node.create_timer(_WATCH_PERIOD, self._on_watch, clock=self._wall)
-        self.log.info(
-            f"ready: law {values['law']}, preset {values['preset']}, joints {list(settings.joints)}, "
-            f"{settings.law.rbf.size} RBF neurons, dt {settings.law.dt:g} s, torque_limit "
-            f"{settings.torque_limit.tolist()} N m, use_sim_time "
-            f"{self.node.get_parameter('use_sim_time').value} (sim time from "
-            f"{values['sim_time_source']}); waiting for {names.TOPIC_JOINT_STATES}")
+        if self.description is None:
+            self._configure(settings, model_source(values))
+        else:
+            self.sub_urdf = self.node.create_subscription(String, topic, self.description.on_message,
+                                                          qos.robot_description_profile())
+            self._say("unconfigured", self.description.waiting_text(), warn=True)
+
+    def _configure(self, settings: Settings, model_from: str, fixed: dict | None = None) -> None:
+        """The loop, the ``/joint_states`` subscription, the ready line (``fixed``: ParameterGate.fixed)."""
+        if fixed is not None:
+            self.gate.configure(settings, fixed)
+        self.loop = ControlLoop(settings, diag_out=self._diag.values, tau_out=self._cmd.values)
+        # depth 1: a starved controller answers the newest state, never a backlog
+        # raw: the callback gets the CDR bytes and reads the ordinary state from them
+        # (ftc_msgs_py.cdr); anything else is deserialised and takes the message path
+        self.sub = self.node.create_subscription(self._js_type, names.TOPIC_JOINT_STATES, self._on_joint_state_raw,
+                                                 qos.latest_profile(names.TOPIC_JOINT_STATES), raw=True)
+        self.log.info(ready_text(self.gate.values, settings, self.node.get_parameter("use_sim_time").value,
+                                 model_from))
 
     # -- the control path --------------------------------------------------------------------
 
@@ -183,8 +197,6 @@ class ControllerNode(NodeApp):
 
     def _on_joint_state(self, msg, started: int | None = None) -> None:
         """A JointState message: step (``compute``) and publish."""
-        if started is None:
-            started = time.perf_counter_ns()
         self._publish(self.compute(msg, started))
 
     def _publish(self, status: str) -> None:
@@ -208,7 +220,7 @@ class ControllerNode(NodeApp):
 
     def _latest_state(self):
         q, dq = self._last_q, self._last_dq
-        return (self.loop.last_t, None if q is None else np.asarray(q, dtype=float),
+        return (getattr(self.loop, "last_t", None), None if q is None else np.asarray(q, dtype=float),
                 None if dq is None else np.asarray(dq, dtype=float))
 
     # -- parameters --------------------------------------------------------------------------
@@ -230,7 +242,9 @@ class ControllerNode(NodeApp):
     def _on_watch(self) -> None:
         self.sim_time.sync()
         self._announcer.tick()
-        if self.loop.check_stale(time.monotonic()):
+        if self.loop is None:         # not configured: say so now and then
+            self._say("unconfigured", self.description.waiting_text(), warn=True, period=5.0)
+        elif self.loop.check_stale(time.monotonic()):
             self.log.warning(gap_text(self.loop))
         self._ticks += 1
         if self._ticks % round(_STATS_PERIOD / _WATCH_PERIOD) == 0:
@@ -238,22 +252,11 @@ class ControllerNode(NodeApp):
 
     def stats(self, *, final: bool = False) -> dict:
         return stats_document(self.loop, self.gate.values, self._param_changes, self._last_change,
-                              final=final)
+                              final=final, description=self.description)
 
     def publish_stats(self, *, final: bool = False) -> None:
         self._stats_msg.data = stats_json(self.stats(final=final))
         self.pub_stats.publish(self._stats_msg)
-
-    # -- logging -----------------------------------------------------------------------------
-
-    def _say(self, key: str, text: str, *, warn: bool = False, period: float = 1.0) -> None:
-        """Log ``text`` at most once per ``period`` seconds per ``key`` (wall clock)."""
-        now = time.monotonic()
-        last = self._throttle.get(key)
-        if last is not None and now - last < period:
-            return
-        self._throttle[key] = now
-        (self.log.warning if warn else self.log.info)(text)
 
     # -- the end (ftc_runtime.runner.run_node) ----------------------------------------------
 
@@ -285,9 +288,8 @@ def _build(context, _stop):
 def main(args=None) -> int:
     """Console entry ``ftc_controller``: spin until SIGINT/SIGTERM; exit 2 on bad parameters.
 
-    ``ftc_runtime.runner.run_node``: one executor call per ``_SPIN_SLICE`` s
-    (not one per message: measured with ``ftc_tools.bench.spin_cost``), the
-    start-up objects frozen out of the cyclic collector's generations.
+    ``ftc_runtime.runner.run_node``: one executor call per ``_SPIN_SLICE`` s, the start-up
+    objects frozen out of the cyclic collector's generations.
     """
     from ftc_runtime.runner import run_node
 

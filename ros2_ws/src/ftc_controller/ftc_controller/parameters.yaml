@@ -161,7 +161,14 @@ parameters:
   robot_description:
     type: string
     default: ""
-    description: "URDF text of the arm (as the simulator publishes it on /robot_description): the law's M(q) from it (pinocchio), its joints matched to joints by name, any number of them (issue 17); '' = the two-link model of the model.* parameters"
+    description: "URDF text of the arm (as the simulator publishes it on /robot_description): the law's M(q) from it (pinocchio), its joints matched to joints by name, any number of them (issue 17); '' = the model from robot_description_topic if that is set, else the two-link model of the model.* parameters"
+    eq: "Assumption 3, eqs. 1-2"
+    read_only: true
+    group: robot
+  robot_description_topic:
+    type: string
+    default: ""
+    description: "with robot_description '': the topic to take the URDF from (std_msgs/String, reliable, transient local, depth 1, as robot_state_publisher and arm_sim publish it), e.g. /robot_description. The controller starts unconfigured and does not engage (no /joint_states subscription, no command, parameter requests refused, a warning every 5 s says why) until the first URDF that gives a model, built as from robot_description (joints matched by name); a bad URDF is refused with the reason and the controller waits for another; the model is then fixed (a different text is ignored). '' = not used (the model from the parameters)"
     eq: "Assumption 3, eqs. 1-2"
     read_only: true
     group: robot

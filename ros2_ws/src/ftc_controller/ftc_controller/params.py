@@ -99,13 +99,21 @@ class ParameterGate:
     before anything is validated or published (the node brings its ROS clock
     up to date there, so the request's ``ParameterEvent`` carries the time of
     the latest state).
+
+    ``settings`` ``None``: not configured yet (the model is to come from
+    ``robot_description_topic``, :mod:`ftc_controller.description`); every
+    request is refused with ``waiting()`` until :meth:`configure`.
     """
 
-    def __init__(self, node, values: dict, settings: Settings, *, on_accept, state,
-                 before_set=None):
+    def __init__(self, node, values: dict, settings: Settings | None, *, on_accept, state,
+                 before_set=None, waiting=None):
         self._node = node
         self.values = {k: v for k, v in values.items() if k in schema.SPECS}
         self.settings = settings
+        #: values fixed at run time under every request (the robot description received on
+        #: robot_description_topic; the parameter itself keeps its value)
+        self.fixed: dict = {}
+        self.waiting = waiting or (lambda: "not configured yet")
         self._on_accept = on_accept
         self._state = state
         self._before_set = before_set
@@ -140,6 +148,8 @@ class ParameterGate:
                    if k in schema.SPECS and not schema.SPECS[k].rclpy}
         if not changes:
             return None, None, None
+        if self.settings is None:
+            return self.waiting(), None, None
         values = {**self.values, **changes}
         changed = {k for k, v in changes.items() if self.values.get(k) != v}
         t, q, dq = self._state()
@@ -150,7 +160,8 @@ class ParameterGate:
         if not checked.ok:
             return checked.reason, None, None
         try:
-            settings = build_settings(values, signals=checked.signals, previous=self.settings)
+            settings = build_settings({**values, **self.fixed}, signals=checked.signals,
+                                      previous=self.settings)
         except (ValueError, TypeError) as exc:
             return str(exc), None, None
         return None, values, settings
@@ -181,6 +192,11 @@ class ParameterGate:
                      if rbf_changed else "")
         self.values, self.settings = values, settings
         self._on_accept(settings, changes, rbf_changed)
+
+    def configure(self, settings: Settings, fixed: dict) -> None:
+        """The node is configured (from ``robot_description_topic``): requests are evaluated on
+        ``settings`` from now on, with ``fixed`` under every one."""
+        self.settings, self.fixed = settings, dict(fixed)
 
     # service-side pre-check -----------------------------------------------------------------
 

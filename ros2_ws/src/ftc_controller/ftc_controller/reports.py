@@ -19,10 +19,26 @@ from .loop import NOT_ENGAGED, STEPPED, source_name
 from .supervisor import MODES
 
 __all__ = ["classify_drop", "gap_text", "foreign_text", "supervisor_reports", "state_reports", "params_changed_texts",
-           "stats_document", "stats_json", "final_summary"]
+           "stats_document", "stats_json", "final_summary", "ready_text", "Throttle"]
 
 _FINAL_KEYS = ("received", "stepped", "dropped_total", "not_engaged", "saturations", "floors",
                "violations", "stale_events", "engagements", "step_us", "supervisor")
+
+
+class Throttle:
+    """``say(key, text)``: log ``text`` at most once per ``period`` seconds per ``key`` (wall clock)."""
+
+    def __init__(self, logger):
+        self._log = logger
+        self._last: dict = {}
+
+    def say(self, key: str, text: str, *, warn: bool = False, period: float = 1.0) -> None:
+        now = time.monotonic()
+        last = self._last.get(key)
+        if last is not None and now - last < period:
+            return
+        self._last[key] = now
+        (self._log.warning if warn else self._log.info)(text)
 
 
 def classify_drop(error) -> str:
@@ -116,12 +132,28 @@ def params_changed_texts(settings, changes: dict, rbf_changed: bool) -> tuple[st
     return f"parameters changed ({text}); effective at the next step", warn
 
 
-def stats_document(loop, values: dict, param_changes: int, last_change, *, final: bool) -> dict:
-    """The JSON document of ``/ftc_controller/stats``: the loop's counters and the law in use."""
-    out = {"node": names.NODE_CONTROLLER, "wall_time": round(time.time(), 3)}
-    out.update(loop.stats())
-    if loop.supervisor is not None:
-        out["supervisor"] = loop.supervisor.summary()
+def ready_text(values: dict, settings, use_sim_time, model_from: str) -> str:
+    """The log line of a configured controller (``ready: ...``): law, joints, RBF, limits, clock."""
+    return (f"ready: law {values['law']}, preset {values['preset']}, joints {list(settings.joints)}, "
+            f"{settings.law.rbf.size} RBF neurons, model from {model_from}, dt {settings.law.dt:g} s, "
+            f"torque_limit {settings.torque_limit.tolist()} N m, use_sim_time {use_sim_time} (sim time "
+            f"from {values['sim_time_source']}); waiting for {names.TOPIC_JOINT_STATES}")
+
+
+def stats_document(loop, values: dict, param_changes: int, last_change, *, final: bool,
+                   description=None) -> dict:
+    """The JSON document of ``/ftc_controller/stats``: the loop's counters and the law in use.
+
+    ``loop`` ``None``: not configured yet (``configured: false``, no counters); ``description``:
+    the :class:`~ftc_controller.description.DescriptionSource` when the model comes from a topic.
+    """
+    out = {"node": names.NODE_CONTROLLER, "wall_time": round(time.time(), 3), "configured": loop is not None}
+    if loop is not None:
+        out.update(loop.stats())
+        if loop.supervisor is not None:
+            out["supervisor"] = loop.supervisor.summary()
+    if description is not None:
+        out["robot_description"] = description.stats()
     out.update({"law": values["law"], "preset": values["preset"], "param_changes": param_changes,
                 "last_param_change": last_change, "final": final})
     return out

@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import re
 import sys
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -197,16 +198,17 @@ class Rule:
 
 def joint_vectors_match_joints(v: dict, ctx: RuleContext) -> str | None:
     """Joint names are unique and non-empty, two of them for the two-link model (any number with
-    a ``robot_description``); per-joint arrays
+    a ``robot_description`` or a ``robot_description_topic``); per-joint arrays
     have one item per joint (or one for all where allowed); the RBF arrays have one item per
     entry of ``Z = [q, q']``."""
     joints = list(v["joints"])
     n = len(joints)
     if n == 0 or len(set(joints)) != n or any(not j for j in joints):
         return f"joints: names must be non-empty and unique, got {joints}"
-    if n != _MODEL_JOINTS and not v.get("robot_description"):
+    if n != _MODEL_JOINTS and not v.get("robot_description") and not v.get("robot_description_topic"):
         return (f"joints: the model.* parameters are the two-link arm of Section 4: need "
-                f"{_MODEL_JOINTS} joints, got {n}: {joints} (any other arm: robot_description)")
+                f"{_MODEL_JOINTS} joints, got {n}: {joints} (any other arm: robot_description or "
+                "robot_description_topic)")
     per_joint = v.get("rbf.layout") == "per_joint"
     for s in PARAMETERS:
         if s.length is None:
@@ -219,6 +221,20 @@ def joint_vectors_match_joints(v: dict, ctx: RuleContext) -> str | None:
             text = " or ".join(str(w) for w in want)
             return f"{s.name}: needs {text} items for {n} joints {joints}, got {size}: {list(v[s.name])}"
     return None
+
+
+def robot_description_topic_is_a_name(v: dict, ctx: RuleContext) -> str | None:
+    """``robot_description_topic`` is '' or a ROS topic name (``/robot_description``: letters,
+    digits, ``_`` and ``/``-separated tokens that do not start with a digit; relative names resolve
+    in the node's namespace)."""
+    topic = v.get("robot_description_topic", "")
+    if topic and not _TOPIC_RE.match(topic):
+        return (f"robot_description_topic: not a topic name (tokens of letters, digits and _ "
+                f"separated by /, none starting with a digit), got {topic!r}")
+    return None
+
+
+_TOPIC_RE = re.compile(r"/?[A-Za-z_][A-Za-z0-9_]*(/[A-Za-z_][A-Za-z0-9_]*)*\Z")
 
 
 def rbf_box_is_ordered(v: dict, ctx: RuleContext) -> str | None:
@@ -341,8 +357,8 @@ def signals_hold_over_horizon(v: dict, ctx: RuleContext) -> str | None:
 
 RULES: tuple[Rule, ...] = tuple(
     Rule(f.__name__, " ".join((f.__doc__ or "").split()), f)
-    for f in (joint_vectors_match_joints, rbf_box_is_ordered, supervisor_margins_ordered, signals_build,
-              bounds_ordered_now, reference_inside_position_bounds,
+    for f in (joint_vectors_match_joints, robot_description_topic_is_a_name, rbf_box_is_ordered,
+              supervisor_margins_ordered, signals_build, bounds_ordered_now, reference_inside_position_bounds,
               state_inside_changed_bounds, signals_hold_over_horizon))
 
 

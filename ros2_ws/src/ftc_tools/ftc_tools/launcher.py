@@ -295,8 +295,11 @@ class SystemRun:
                 return False
         self.children["ftc_controller"].start(self.env)
         ctl_topics = (names.TOPIC_COMMANDS, names.TOPIC_DIAGNOSTICS, names.TOPIC_CONTROLLER_STATS)
+        # a controller that takes its model from the simulator's URDF (robot_description_topic)
+        # reads /joint_states only once configured: up when it waits on /robot_description
         if not self._wait_for("ftc_controller", lambda: (
-                m.has(names.TOPIC_JOINT_STATES, names.NODE_CONTROLLER, "sub")
+                (m.has(names.TOPIC_JOINT_STATES, names.NODE_CONTROLLER, "sub")
+                 or m.has(names.TOPIC_ROBOT_DESCRIPTION, names.NODE_CONTROLLER, "sub"))
                 and all(m.has(t, names.NODE_CONTROLLER, "pub") for t in ctl_topics)
                 and (m.recorder_matched(ctl_topics) if recording else m.diagnostics_matched())), timeout):
             return False

@@ -260,3 +260,24 @@ def test_no_record_run_draws_figures_from_the_live_diagnostics_and_names_a_forei
     assert summary["run"]["foreign_joint_state_publishers"] == ["/ftc_test_foreign"], summary["run"]
     assert "/ftc_test_foreign publishes on /joint_states" in text, text
     assert code in (0, 1), text
+
+
+def test_a_controller_taking_its_model_from_the_simulators_robot_description_runs(tmp_path, ros_env):
+    # issue 17: robot_description '' and robot_description_topic /robot_description: the controller
+    # is up (waiting on the topic) before the simulator exists, configures from the URDF the
+    # simulator publishes, and only then reads /joint_states (the simulator holds state 0 until then)
+    out = tmp_path / "run"
+    params = tmp_path / "topic.yaml"
+    params.write_text("ftc_controller:\n  ros__parameters:\n    robot_description: ''\n"
+                      "    robot_description_topic: /robot_description\n")
+    code, text = _Launcher(["--duration", "1", "--lockstep", "--no-record", "--no-figures", "--out", str(out),
+                            "--preset", "robust_1khz", "--params", str(params)], ros_env).finish()
+    assert code == 0, text
+    log = (out / "logs" / "ftc_controller.log").read_text()
+    assert "not configured: no usable robot description received on /robot_description" in log
+    ready = next(line for line in log.splitlines() if "ready: " in line)
+    assert "model from /robot_description (" in ready and "joints ['joint1', 'joint2']" in ready
+    summary = json.loads((out / "summary.json").read_text())
+    missed = summary["diagnostics_missed"] or 0
+    assert summary["steps"] + missed == 1001 and summary["completed"] is True
+    assert summary["violations"] == {"position": 0, "velocity": 0, "tracking": 0}
