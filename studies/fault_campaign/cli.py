@@ -33,7 +33,11 @@ from .report import markdown_table, recovery_figure, summarise, write_json
 
 __all__ = ["main", "parser"]
 
-_RT_EXTRA = (("answered min [%]", "answered_min_pct", "{:.2f}"), ("missed max", "missed_max", "{}"),
+#: realtime columns beside the common ones: the share of the simulator's states the probe took
+#: (and judged; below 100 it lost some), the share the controller answered (stepped), the most
+#: states one run's controller never received, its restarts and not-engaged states (all runs)
+_RT_EXTRA = (("probe took min [%]", "probe_min_pct", "{:.2f}"),
+             ("answered min [%]", "answered_min_pct", "{:.2f}"), ("missed max", "missed_max", "{}"),
              ("restarts", "restarts", "{}"), ("not engaged", "not_engaged", "{}"), ("failed", "failed", "{}"))
 _STARTS_EXTRA = (("viable", "viable", "{}"), ("viable with a violation", "viable_crossing", "{}"))
 
@@ -110,6 +114,7 @@ def _realtime(args, faults, sc, values, out: Path) -> tuple[dict, dict]:
         ctl = [r["controller"] for r in ok if r.get("controller")]
         answered = [r["answered_pct"] for r in ok if r.get("answered_pct") is not None]
         row.update(failed=len(results) - len(ok), answered_min_pct=min(answered) if answered else None,
+                   probe_min_pct=min((r["probe_pct"] for r in ok), default=None),
                    missed_max=max((r["missed"] for r in ok if r.get("missed") is not None), default=None),
                    restarts=sum(c.get("restarts", 0) for c in ctl),
                    not_engaged=sum(c.get("not_engaged", 0) for c in ctl))
@@ -160,7 +165,7 @@ def main(argv=None) -> int:
     sc = load_scenario(Path(args.scenario) if args.scenario else default_scenario_path())
     out = Path(args.out) if args.out else ROOT / "runs" / "fault_campaign" / time.strftime("%Y%m%d-%H%M%S")
     out.mkdir(parents=True, exist_ok=True)
-    doc = {"settings": {k: v for k, v in vars(args).items()}, "machine": {"before": _machine_load()}}
+    doc = {"settings": dict(vars(args)), "machine": {"before": _machine_load()}}
     text = []
     started = time.monotonic()
     if not args.offline_only:

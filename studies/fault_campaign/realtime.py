@@ -29,8 +29,11 @@ from studies.bench.probe import SystemProbe
 from .faults import Fault
 from .judge import Trace, judge, sim_time_at, trace_of
 
-__all__ = ["run_fault", "transitions_of", "FOREIGN_STATE"]
+__all__ = ["run_fault", "transitions_of", "FOREIGN_STATE", "PROBE_DDS_PRIORITY"]
 
+#: SCHED_FIFO priority of the probe's Fast DDS threads: below the nodes' (50, their
+#: ``realtime_priority``), above the normal scheduling of the machine's other load
+PROBE_DDS_PRIORITY = 10
 #: what the foreign publisher sends: stamp 0, ``(position, velocity)`` far out of every bound
 FOREIGN_STATE = ([3.0, -3.0], [9.0, -9.0])
 _TRANSITION = re.compile(r"supervisor: t=(?P<t>-?[\d.]+): (?P<src>\w+) -> (?P<dst>\w+) \((?P<reason>\w+)")
@@ -81,6 +84,23 @@ def _inject(fault: Fault, *, ctl, sim, probe, client, rate_hz: float) -> tuple[f
         return w0, time.time(), info
     now = time.time()
     return now, now, info
+
+
+def _probe_dds_fifo() -> int:
+    """This process's Fast DDS threads (the probe's reception) to ``SCHED_FIFO`` :data:`PROBE_DDS_PRIORITY`;
+    how many are so now (0 where the OS refuses).
+
+    Measured: at load average 4-7 the probe, at normal scheduling, took 16-70 % of a 12 s
+    run's states -- its reception thread starved, the shared-memory port overflowed and the
+    writer's 1 s history had moved on before the repair (gaps of 3-60 states from t = 1.3 s).
+    The reception threads only move each sample into the reader's 5,000-deep history
+    (``qos.recorder_profile``), microseconds a sample; the Python callbacks stay at normal
+    scheduling and may lag up to that depth.
+    """
+    from ftc_runtime.realtime import dds_threads, set_threads_fifo
+
+    done, _refused = set_threads_fifo(PROBE_DDS_PRIORITY, dds_threads())
+    return len(done)
 
 
 def _read_json(path: Path) -> dict:
@@ -147,6 +167,7 @@ def run_fault(fault: Fault, *, phase: float, duration: float, values: dict, sign
     probe = ctl = sim = client = None
     try:
         probe = SystemProbe(env, commands=False)
+        dds_fifo = _probe_dds_fifo()
         pub = probe.state_publisher() if fault.kind == "foreign" else None
         ctl = procs.controller(env, out_dir, preset=preset, **values["ftc_controller"])
         # state 0 waits for the probe's reader too (as the launcher's for its recorder's): a probe
@@ -164,8 +185,10 @@ def run_fault(fault: Fault, *, phase: float, duration: float, values: dict, sign
             # written before the match is lost (tests/test_supervised_faults.py)
             probe.wait_for_subscribers(pub, count=2, timeout=start_timeout)
         try:
-            probe.wait_for(lambda p: p.states and p.states[-1][1] >= phase, start_timeout + phase + 10.0,
-                           f"a state at sim t = {phase:.3f} s")
+            # the simulator's clock now, from the newest state's stamp and source timestamp: a probe
+            # that falls behind under load still injects at the phase (it took states seconds late)
+            probe.wait_for(lambda p: p.states and p.states[-1][1] + time.time() - p.states[-1][6] >= phase,
+                           start_timeout + phase + 10.0, f"sim t = {phase:.3f} s")
         except TimeoutError as exc:
             raise RuntimeError(f"{exc}; controller: {ctl.tail(6)}; simulator: {sim.tail(6)}") from exc
         w0, w1, info = _inject(fault, ctl=ctl, sim=sim, probe=probe, client=client,
@@ -175,6 +198,13 @@ def run_fault(fault: Fault, *, phase: float, duration: float, values: dict, sign
                                f"{sim.last_errors()}; controller: {ctl.last_errors()}")
         counters = _controller_counters(probe, time.monotonic() + 1.2, 10.0)
         sim_doc = _read_json(out_dir / "arm_sim_stats.json")
+        # the simulator ended once every reader's DDS layer had every state; this probe's callbacks
+        # may still be working through them (under load it ran seconds behind): wait for the last
+        last = float(sim_doc.get("sim_time", duration)) - 0.5 * dt
+        try:
+            probe.wait_for(lambda p: p.states and p.states[-1][1] >= last, 120.0, "the probe's last state")
+        except TimeoutError:
+            pass   # judged on what came; probe_pct says how much
         ctl_rc = ctl.stop()
         states = probe.snapshot("states")
         if fault.kind == "foreign":   # the probe's own foreign messages (stamp 0) are no simulator state
@@ -183,14 +213,17 @@ def run_fault(fault: Fault, *, phase: float, duration: float, values: dict, sign
         runs = fault.sim_clock_runs
         result = judge(trace, signals, t_start=sim_time_at(trace, w0, clock_runs=runs),
                        t_end=sim_time_at(trace, w1, clock_runs=runs), dt=dt)
-        published = int(round((trace.t[-1] - trace.t[0]) / dt)) + 1
+        # states written: one per step and state 0 (the simulator's count; the probe may have lost
+        # some, were it more than the writer's 1 s history behind)
+        published = int(sim_doc["steps"]) + 1 if "steps" in sim_doc else int(round(trace.t[-1] / dt)) + 1
         from_sim = counters.get("received", 0) - counters.get("foreign", 0)
         transitions = transitions_of(ctl.log())
         result.update(fault=fault.name, phase=float(phase), controller=counters, controller_rc=ctl_rc,
-                      published=published, missed=published - from_sim if counters else None,
+                      published=published, probe_pct=100.0 * trace.t.size / published,
+                      missed=published - from_sim if counters else None,
                       answered_pct=100.0 * counters["stepped"] / published if "stepped" in counters else None,
                       sim={k: sim_doc[k] for k in _SIM_STATS if k in sim_doc},
-                      transitions=len(transitions), logs=str(out_dir), **info)
+                      transitions=len(transitions), probe_dds_fifo=dds_fifo, logs=str(out_dir), **info)
         return result, trace, transitions
     finally:
         for closer in (client, probe):
