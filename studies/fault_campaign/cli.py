@@ -10,8 +10,8 @@ and simulator, ``--duration`` sim seconds, the fault at a random phase (uniform 
 random starts inside the bounds, ``--offline-outside`` states outside them and
 ``--outage-runs`` outages per length, ``--batch`` rows per call. Prints a markdown table per
 part (:mod:`.report`), writes ``fault_campaign.json``, ``tables.md`` and the figure of one
-recovery (the realtime run longest outside its bounds after its fault; ``offline_recovery.png``:
-a 3 s outage offline) to ``--out`` (default ``runs/fault_campaign/<stamp>``).
+recovery (``recovery.png``: the realtime run that went farthest past a bound and ended inside;
+``offline_recovery.png``: a 3 s outage offline) to ``--out`` (default ``runs/fault_campaign/<stamp>``).
 """
 
 from __future__ import annotations
@@ -35,10 +35,12 @@ __all__ = ["main", "parser"]
 
 #: realtime columns beside the common ones: the share of the simulator's states the probe took
 #: (and judged; below 100 it lost some), the share the controller answered (stepped), the most
-#: states one run's controller never received, its restarts and not-engaged states (all runs)
+#: states one run's controller never received, its restarts and not-engaged states (all runs),
+#: the largest 1-minute load average at a run's end
 _RT_EXTRA = (("probe took min [%]", "probe_min_pct", "{:.2f}"),
              ("answered min [%]", "answered_min_pct", "{:.2f}"), ("missed max", "missed_max", "{}"),
-             ("restarts", "restarts", "{}"), ("not engaged", "not_engaged", "{}"), ("failed", "failed", "{}"))
+             ("restarts", "restarts", "{}"), ("not engaged", "not_engaged", "{}"), ("failed", "failed", "{}"),
+             ("load max", "load_max", "{:.1f}"))
 _STARTS_EXTRA = (("viable", "viable", "{}"), ("viable with a violation", "viable_crossing", "{}"))
 
 
@@ -73,10 +75,9 @@ def _machine_load() -> str:
         return "load average " + ", ".join(f"{x:.2f}" for x in os.getloadavg())
 
 
-def _figure_key(res: dict) -> float:
-    """The run drawn: the one longest outside its bounds after its fault among those back inside."""
-    t = res.get("time_outside_after_end")
-    return -1.0 if t is None or np.isnan(t) else float(t)
+def _figure_key(res: dict) -> tuple:
+    """The run drawn: among those that end inside every bound, the one that went farthest out."""
+    return bool(res.get("end_inside")), float(res.get("max_excursion") or 0.0)
 
 
 def _realtime(args, faults, sc, values, out: Path) -> tuple[dict, dict]:
@@ -115,6 +116,7 @@ def _realtime(args, faults, sc, values, out: Path) -> tuple[dict, dict]:
         answered = [r["answered_pct"] for r in ok if r.get("answered_pct") is not None]
         row.update(failed=len(results) - len(ok), answered_min_pct=min(answered) if answered else None,
                    probe_min_pct=min((r["probe_pct"] for r in ok), default=None),
+                   load_max=max((r["load"][0] for r in ok), default=None),
                    missed_max=max((r["missed"] for r in ok if r.get("missed") is not None), default=None),
                    restarts=sum(c.get("restarts", 0) for c in ctl),
                    not_engaged=sum(c.get("not_engaged", 0) for c in ctl))

@@ -5,18 +5,21 @@ Per run, in a ROS domain of its own (``studies.bench.procs.system_env``): the co
 ``realtime``, ``duration`` sim seconds, then it ends by itself), both configured from the
 scenario as ``scripts/start_system.py`` configures them, and a probe node in this process
 (``studies.bench.probe.SystemProbe``: states and the nodes' stats; no commands: a probe that
-also took the 1 kHz commands fell seconds behind under load). Once the probe has seen a state
-stamped at or after ``phase``, the fault (``studies.fault_campaign.faults``) is injected; its
-start and end, taken on the wall clock around the signals and messages, become simulator
+also took the 1 kHz commands fell seconds behind under load; its Fast DDS threads at
+``SCHED_FIFO`` :data:`PROBE_DDS_PRIORITY`, below the nodes'). Once the simulator's clock --
+the newest state's stamp plus the wall time since its DDS source timestamp -- reaches
+``phase``, the fault (``studies.fault_campaign.faults``) is injected; its start and end,
+taken on the wall clock around the signals and messages, become simulator
 times through the states' DDS source timestamps (:func:`.judge.sim_time_at`). When the
 simulator has ended its run (it waits until every reliable reader has every state), the run
-is judged (:func:`.judge.judge`) and the controller's counters are read from its stats topic;
+(and this probe has taken the last one) is judged (:func:`.judge.judge`) and the controller's counters are read from its stats topic;
 its supervisor transitions come from its log (``supervisor: t=...: a -> b (reason: ...)``).
 """
 
 from __future__ import annotations
 
 import json
+import os
 import re
 import signal
 import time
@@ -223,7 +226,8 @@ def run_fault(fault: Fault, *, phase: float, duration: float, values: dict, sign
                       missed=published - from_sim if counters else None,
                       answered_pct=100.0 * counters["stepped"] / published if "stepped" in counters else None,
                       sim={k: sim_doc[k] for k in _SIM_STATS if k in sim_doc},
-                      transitions=len(transitions), probe_dds_fifo=dds_fifo, logs=str(out_dir), **info)
+                      transitions=len(transitions), probe_dds_fifo=dds_fifo, load=list(os.getloadavg()),
+                      logs=str(out_dir), **info)
         return result, trace, transitions
     finally:
         for closer in (client, probe):

@@ -110,7 +110,7 @@ def recovery_figure(path, *, t, q, dq, signals, mode_t, mode, window, title: str
     Parameters
     ----------
     t, q, dq : arrays ``(T,)``, ``(T, n)``
-        The run's states (sim time).
+        The run's states (sim time); no line is drawn across a gap in ``t``.
     signals : arm_scenario.signals.Signals
         Bounds to draw.
     mode_t, mode : sequences
@@ -123,7 +123,11 @@ def recovery_figure(path, *, t, q, dq, signals, mode_t, mode, window, title: str
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    s = signals.sample(np.asarray(t, dtype=float))
+    t = np.asarray(t, dtype=float)
+    s = signals.sample(t)
+    q, dq = np.array(q, dtype=float), np.array(dq, dtype=float)
+    gap = np.concatenate(([False], np.diff(t) > 1.5 * np.median(np.diff(t))))
+    q[gap], dq[gap] = np.nan, np.nan          # no line drawn across states the probe has not got
     n = q.shape[1]
     fig, axes = plt.subplots(2 * n + 1, 1, sharex=True, figsize=(9, 2.0 * (2 * n + 1)))
     for j in range(n):
@@ -133,8 +137,8 @@ def recovery_figure(path, *, t, q, dq, signals, mode_t, mode, window, title: str
             ax.plot(t, lo, "r--", lw=0.8)
             ax.plot(t, hi, "r--", lw=0.8, label="bounds")
             span = max(float(np.max(hi) - np.min(lo)), 1e-3)
-            ax.set_ylim(min(float(np.min(lo)), float(np.percentile(x, 1))) - 0.2 * span,
-                        max(float(np.max(hi)), float(np.percentile(x, 99))) + 0.2 * span)
+            ax.set_ylim(min(float(np.min(lo)), float(np.nanpercentile(x, 1))) - 0.2 * span,
+                        max(float(np.max(hi)), float(np.nanpercentile(x, 99))) + 0.2 * span)
             ax.set_ylabel(what)
             ax.axvspan(*window, color="0.85")
     axes[0].legend(loc="upper right", fontsize=7)
