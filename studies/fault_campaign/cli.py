@@ -128,7 +128,8 @@ def _realtime(args, faults, sc, values, out: Path) -> tuple[dict, dict]:
         recovery_figure(out / "recovery.png", t=trace.t, q=trace.q, dq=trace.dq, signals=sc.signals,
                         mode_t=mode_t, mode=mode, window=(res["t_start"], res["t_end"]),
                         title=f"realtime {f.name} at t = {res['t_start']:.2f} s: back inside "
-                              f"{res['time_outside_after_end']:.3f} s after the fault ends")
+                              f"{res['time_outside_after_end']:.3f} s after the fault ends (load "
+                              f"{res['load'][0]:.1f})")
     return table, runs
 
 
