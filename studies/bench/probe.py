@@ -7,7 +7,11 @@ domain of ``env`` (``ROS_DOMAIN_ID`` is put into ``os.environ`` before
 kill processes and look at what arrived. It records, with the receive time
 (``time.monotonic()``):
 
-- ``states``: ``(recv, stamp, names, position, velocity, effort)`` per JointState;
+- ``states``: ``(recv, stamp, names, position, velocity, effort)`` per JointState, and with
+  ``source_times=True`` a seventh element ``sent``: the publisher's DDS source timestamp
+  (``time.time()`` seconds), when the state was written however late the probe took it.
+  That needs a ``(msg, info)`` callback, which only the ``SingleThreadedExecutor`` runs
+  (``ftc_msgs_py.source_lock``), and that executor takes far fewer messages a second;
 - ``commands``: ``(recv, data)`` per ``/effort_controller/commands`` message;
 - ``diags``: the diagnostics messages (optional), unpacked by :meth:`diagnostics`;
 - ``sim_stats`` / ``controller_stats``: the JSON objects of the stats topics.
@@ -35,12 +39,14 @@ class SystemProbe:
     """See the module doc. Use as a context manager or call :meth:`close`."""
 
     def __init__(self, env: dict, *, joint_states: bool = True, commands: bool = True,
-                 diagnostics: bool = False, stats: bool = True, node_name: str | None = None):
+                 diagnostics: bool = False, stats: bool = True, node_name: str | None = None,
+                 source_times: bool = False):
         env = dict(env)
         dds.ensure_local_dds(env)
         dds.adopt(env)
         import rclpy
         from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
         from rclpy.experimental import EventsExecutor
         from rclpy.signals import SignalHandlerOptions
         from sensor_msgs.msg import JointState
@@ -67,8 +73,9 @@ class SystemProbe:
         self.pub_state = self.pub_command = None
         self.sub_state = self.sub_command = None
         if joint_states:
+            on_state = self._on_state_sent if source_times else self._on_state
             self.sub_state = self.node.create_subscription(
-                JointState, names.TOPIC_JOINT_STATES, self._on_state,
+                JointState, names.TOPIC_JOINT_STATES, on_state,
                 qos.recorder_profile(names.TOPIC_JOINT_STATES))
         if commands:
             self.sub_command = self.node.create_subscription(
@@ -90,7 +97,8 @@ class SystemProbe:
         # seconds behind (the stall and kill tests then judged states long after their
         # step); the EventsExecutor kept up with all 3 kHz (a 5 s flood from another process,
         # same load, 2026-12-21)
-        self.executor = EventsExecutor(context=self.context)
+        executor = SingleThreadedExecutor if source_times else EventsExecutor
+        self.executor = executor(context=self.context)
         self.executor.add_node(self.node)
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._spin, name="ftc_probe_spin", daemon=True)
@@ -111,6 +119,13 @@ class SystemProbe:
     def _on_state(self, msg) -> None:
         rec = (time.monotonic(), msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9,
                tuple(msg.name), tuple(msg.position), tuple(msg.velocity), tuple(msg.effort))
+        with self.lock:
+            self.states.append(rec)
+
+    def _on_state_sent(self, msg, info) -> None:
+        rec = (time.monotonic(), msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9,
+               tuple(msg.name), tuple(msg.position), tuple(msg.velocity), tuple(msg.effort),
+               info["source_timestamp"] * 1e-9)
         with self.lock:
             self.states.append(rec)
 

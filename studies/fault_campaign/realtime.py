@@ -169,7 +169,7 @@ def run_fault(fault: Fault, *, phase: float, duration: float, values: dict, sign
     env = procs.system_env()
     probe = ctl = sim = client = None
     try:
-        probe = SystemProbe(env, commands=False)
+        probe = SystemProbe(env, commands=False, source_times=True)
         dds_fifo = _probe_dds_fifo()
         pub = probe.state_publisher() if fault.kind == "foreign" else None
         ctl = procs.controller(env, out_dir, preset=preset, **values["ftc_controller"])
