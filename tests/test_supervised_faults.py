@@ -60,7 +60,10 @@ def _stall_and_check(system, **sim_params):  # noqa: F811
     probe = system.probe(commands=False)
     ctl = system.controller()
     system.sim(clock="realtime", wait_for_controller=START, **sim_params)
-    probe.wait_for(lambda p: p.states and p.states[-1][1] >= 1.5, START + 10, "1.5 s of sim time")
+    # and a stats message of the simulator's before the stall, to map SIGCONT by: the probe's
+    # stats reader matches in its own time (under load, after the first two 1 Hz messages)
+    probe.wait_for(lambda p: p.states and p.states[-1][1] >= 1.5 and p.sim_stats, START + 10,
+                   "1.5 s of sim time and a simulator stats message")
     ctl.send(signal.SIGSTOP)
     time.sleep(0.3)
     ctl.send(signal.SIGCONT)
