@@ -39,7 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = ["BOUNDS", "TAU_RATED", "METRIC_FIELDS", "Totals", "accumulate", "merge", "finish",
-           "summarize", "summarize_batch", "completed_steps", "violation_masks"]
+           "summarize", "summarize_batch", "completed_steps", "violation_masks", "rated_torques"]
 
 #: Bound name -> (state field, lower bound field, upper bound field).
 BOUNDS = {
@@ -50,6 +50,35 @@ BOUNDS = {
 
 #: Rated torques of Section 4 of [1] [N m].
 TAU_RATED = (20.0, 5.0)
+
+
+def rated_torques(effort_limits=None) -> tuple:
+    """The rated torque per joint of CE [N m]: the one rule for every arm.
+
+    Parameters
+    ----------
+    effort_limits : sequence of float, optional
+        The URDF's effort limit per joint of a robot (``inf``, ``0`` or
+        ``nan`` where it names none). ``None``: the paper's two-link arm of
+        the ``model:`` block.
+
+    Returns
+    -------
+    tuple of float
+        ``TAU_RATED`` = ``(20, 5)`` (Section 4 of [1]) for the two-link arm;
+        else the effort limits, 1 N m where a joint has none.
+
+    Examples
+    --------
+    >>> rated_torques()
+    (20.0, 5.0)
+    >>> rated_torques([300.0, float("inf"), 0.0])
+    (300.0, 1.0, 1.0)
+    """
+    if effort_limits is None:
+        return TAU_RATED
+    return tuple(float(v) if np.isfinite(v) and v > 0 else 1.0
+                 for v in np.asarray(effort_limits, dtype=float).reshape(-1))
 
 #: Trace fields the metrics read (besides ``t``).
 METRIC_FIELDS = ("q", "dq", "yd", "e1", "tau", "tau_cmd", "floored",

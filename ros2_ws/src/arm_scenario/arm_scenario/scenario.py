@@ -69,7 +69,7 @@ import numpy as np
 import yaml
 
 from . import signal_check as _signal_check
-from .metrics import TAU_RATED
+from .metrics import rated_torques
 from .model import MODEL_SPECS, ArmModel
 from .signals import BoundPair, SignalError, TimeSignals, VectorSignal
 from .start_check import INSIDE, StartCheck, check_start
@@ -179,9 +179,7 @@ class Scenario:
     def tau_rated(self) -> tuple:
         """Rated torque per joint [N m] of the CE metric: the paper's ``(20, 5)`` for the
         two-link model, the URDF's effort limits (1 where it has none) for a robot."""
-        if isinstance(self.model, ArmModel):
-            return TAU_RATED
-        return tuple(float(v) if math.isfinite(v) and v > 0 else 1.0 for v in self.model.effort_limits)
+        return rated_torques(None if isinstance(self.model, ArmModel) else self.model.effort_limits)
 
 
 # ---------------------------------------------------------------------------

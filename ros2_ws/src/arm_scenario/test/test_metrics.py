@@ -66,3 +66,12 @@ def test_batched_trace_with_shared_bounds():
     assert runs[1]["first_violation"]["position"] == pytest.approx(0.1)
     with pytest.raises(ValueError, match="summarize_batch"):
         metrics.summarize(batch)
+
+
+def test_rated_torques_are_the_papers_for_the_two_link_arm_and_the_effort_limits_of_a_robot():
+    assert metrics.rated_torques() == metrics.TAU_RATED == (20.0, 5.0)
+    # a joint whose URDF names no effort (inf, or 0 as pybullet reports it) is rated 1 N m
+    assert metrics.rated_torques([300.0, np.inf, 0.0, np.nan]) == (300.0, 1.0, 1.0, 1.0)
+    # CE = 2^2 / 10^2 + 1^2 / 2^2 = 0.04 + 0.25 with the trace's constant torque [2, 1]
+    m = metrics.summarize(trace(), tau_rated=metrics.rated_torques([10.0, 2.0]), duration=0.4)
+    assert m["CE"] == pytest.approx(0.29)

@@ -31,6 +31,10 @@ Keys of :meth:`RunStats.as_dict` (counts since the run started or was reset):
 ``answer_latency_us``       ``{"p50", "p99", "max", "count"}``: JointState published to the
                             first valid command received after it (10 us bins; max exact)
 ``resets``                  ``~/reset`` calls
+``tau_rated``               the rated torque per joint of the arm simulated [N m], what CE
+                            divides by (``arm_scenario.metrics.rated_torques``: the paper's
+                            ``[20, 5]`` for the two-link model, else the URDF's effort limits,
+                            1 where it names none), so a bag says how to normalise CE
 ``final``                   true in the message published at shutdown
 ==========================  =======================================================
 """
@@ -53,8 +57,9 @@ LATENCY_BINS = 10_000  # 0 .. 100 ms; later answers land in the last bin
 class RunStats:
     """Counters of one run; cheap to update on the 1 kHz path."""
 
-    def __init__(self, n_joints: int, clock: str, target_rate_hz: float):
+    def __init__(self, n_joints: int, clock: str, target_rate_hz: float, tau_rated=None):
         self.n = n_joints
+        self.tau_rated = None if tau_rated is None else [float(x) for x in tau_rated]
         self.clock = clock
         self.target_rate_hz = float(target_rate_hz)
         self._hist = np.zeros(LATENCY_BINS, dtype=np.int64)
@@ -158,6 +163,7 @@ class RunStats:
             "disturbance_nonfinite": self.disturbance_nonfinite,
             "answer_latency_us": self.latency_us(),
             "resets": self.resets,
+            "tau_rated": self.tau_rated,
             "final": bool(final),
         }
 

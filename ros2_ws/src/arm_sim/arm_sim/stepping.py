@@ -31,6 +31,7 @@ import math
 import threading
 import time
 
+from arm_scenario.metrics import rated_torques
 from arm_scenario.signals import VectorSignal
 from ftc_msgs_py import names
 from ftc_runtime.realtime import set_fifo
@@ -72,7 +73,9 @@ class Stepper:
         self._limit = tuple(float(x) for x in cfg.torque_limit)
         self._zero = (0.0,) * cfg.n
         self._brake = cfg.command_timeout_action == "brake"
-        self.stats = RunStats(cfg.n, cfg.clock, cfg.rate_hz)
+        # CE's rated torques: the two-link model's are the paper's, a robot file's its effort limits
+        rated = rated_torques(sim.effort if cfg.robot_file else None)
+        self.stats = RunStats(cfg.n, cfg.clock, cfg.rate_hz, tau_rated=rated)
         self.lock = threading.Lock()
         self.running = False
         self._answered = threading.Event()   # the answer to state 0 came

@@ -50,3 +50,26 @@ def test_make_sim_takes_joints_and_torque_limits_from_the_robot_file():
     bad = load_config({"robot_file": IIWA, "joints": [], "initial.q": [0.1] * 2, "initial.dq": [0.0] * 7})
     with pytest.raises(ConfigError, match="initial.q: needs 7 values"):
         make_sim(bad)
+
+
+def test_the_stats_name_the_rated_torques_of_the_arm_simulated():
+    # CE's normalisation goes into every /arm_sim/stats (and the bag): the robot file's effort
+    # limits, the paper's (20, 5) for the two-link model, as Scenario.tau_rated has them
+    import logging
+
+    from arm_scenario.metrics import TAU_RATED
+    from arm_sim.params import load_config
+    from arm_sim.robot_sim import make_sim
+    from arm_sim.stepping import Stepper
+
+    log = logging.getLogger("test")
+    for values, rated in (({"robot_file": IIWA, "joints": [], "initial.q": [0.1] * 7,
+                            "initial.dq": [0.0] * 7, "disturbance": ["0"]}, [300.0] * 7),
+                          ({}, list(TAU_RATED))):
+        sim, cfg = make_sim(load_config(values))
+        try:
+            run = Stepper(cfg, sim, lambda *a: None, log)
+            assert run.stats_dict()["tau_rated"] == rated
+            assert run.stats_dict(final=True)["tau_rated"] == rated
+        finally:
+            sim.close()

@@ -41,11 +41,11 @@ import numpy as np
 from ftc_msgs_py import names
 from ftc_msgs_py.layouts import FLAGS
 
-from .run_record import Diagnostics, JointStates, RunRecord, read_run
+from .run_record import Diagnostics, JointStates, RunRecord, rated_torques_of, read_run
 
-__all__ = ["AnalysisError", "analyze", "summary", "format_summary", "compare_table", "figures",
-           "loop_statistics", "violation_intervals", "supervision", "parameter_events", "label_of",
-           "figures_dir_for", "SUMMARY_KEYS"]
+__all__ = ["AnalysisError", "analyze", "summary", "format_summary",
+           "compare_table", "figures", "loop_statistics", "violation_intervals", "supervision",
+           "parameter_events", "label_of", "figures_dir_for", "SUMMARY_KEYS"]
 
 #: Keys of :func:`summary` beyond the metrics (system.md "JSON metrics", system summary).
 SUMMARY_KEYS = ("bag", "rate_hz", "late_steps", "latency_us", "dropped")
@@ -344,9 +344,10 @@ def analyze(run, *, rebuild_metadata: bool = True, tau_rated=None) -> dict:
     ``run``: a :class:`~ftc_tools.run_record.RunRecord`, or the path of a bag,
     read once with ``read_run(path, rebuild_metadata=...)`` (``rebuild_metadata``:
     write ``metadata.yaml`` when the bag has none, the counts of what the file
-    holds). The report keeps the record as ``_run``.
+    holds). The report keeps the record as ``_run``. ``tau_rated``: CE's rated torque
+    per joint; default :func:`rated_torques_of` the simulator's records in the bag.
     """
-    from arm_scenario.metrics import TAU_RATED, summarize
+    from arm_scenario.metrics import summarize
 
     if not isinstance(run, RunRecord):
         run = read_run(run, rebuild_metadata=rebuild_metadata)
@@ -360,11 +361,12 @@ def analyze(run, *, rebuild_metadata: bool = True, tau_rated=None) -> dict:
         "trace_steps": int(trace["t"].size) if trace else 0,
     }
     if trace and trace["t"].size:
-        n = trace["q"].shape[-1]
-        # CE's rated torques: the paper's for its two joints; 1 N m per joint for any other arm
-        # (the bag names no rated torque; pass tau_rated for the URDF's effort limits)
-        report["metrics"] = summarize(trace, tau_rated=tau_rated or (TAU_RATED if n == len(TAU_RATED)
-                                                                     else (1.0,) * n))
+        if tau_rated is None:
+            tau_rated, report["tau_rated_source"] = rated_torques_of(run.sim_stats, trace["q"].shape[-1])
+        else:
+            report["tau_rated_source"] = "given"
+        report["tau_rated"] = [float(x) for x in tau_rated]
+        report["metrics"] = summarize(trace, tau_rated=tau_rated)
     else:
         report["metrics"] = None
     report["violations"] = violation_intervals(trace) if trace else {}
@@ -404,6 +406,7 @@ def summary(report: dict) -> dict:
         "unanswered": loop.get("unanswered"),
         "missing_steps": loop.get("missing_steps"),
         "diagnostics_missed": loop.get("diagnostics_missed"),
+        "tau_rated": report.get("tau_rated"),
         "law": report.get("law"),
         "preset": report.get("preset"),
         "clock": report.get("clock"),
@@ -441,6 +444,9 @@ def format_summary(report: dict) -> str:
         lines.append(f"steps {m['steps']} ({m['duration']:.3f} s sim), completed {m['completed']}")
         lines.append(f"IAE {m['IAE']:.6g}   ISE {m['ISE']:.6g}   CE {m['CE']:.6g}   "
                      f"max|tau| {[round(x, 3) for x in m['max_abs_tau']]}")
+        if report.get("tau_rated_source") == "default" and len(m["max_abs_tau"]) != 2:
+            lines.append(f"warning: the simulator's stats name no rated torques: CE with "
+                         f"{report['tau_rated']} N m")
         lines.append(f"violations (steps on/outside the bound): position {v['position']}, "
                      f"velocity {v['velocity']}, tracking {v['tracking']}")
         for name, entry in report["violations"].items():

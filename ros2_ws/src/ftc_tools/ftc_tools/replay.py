@@ -63,7 +63,7 @@ from ftc_msgs_py import names
 from ftc_msgs_py.layouts import FLAGS
 
 from . import bag_reader
-from .run_record import RunRecord, read_run
+from .run_record import RunRecord, rated_torques_of, read_run
 
 __all__ = ["ReplayError", "Retune", "ParameterHistory", "ReplayInput", "ReplayPass", "ReplayResult",
            "recorded_parameters", "defaults_values", "load_overrides", "replay_input",
@@ -274,7 +274,8 @@ class ReplayInput:
     no JointState for a step; the law's option ``applied_torque`` reads it);
     ``fresh``: True where the recorded controller (re)started its state;
     ``recorded``: the recorded trace on those steps (diagnostics fields);
-    ``from_diag``: steps whose state came from the diagnostics (no JointState).
+    ``from_diag``: steps whose state came from the diagnostics (no JointState);
+    ``tau_rated``: CE's rated torque per joint (``run_record.rated_torques_of``).
     """
 
     t: np.ndarray
@@ -288,6 +289,7 @@ class ReplayInput:
     notes: list = field(default_factory=list)
     source: str = "diagnostics"
     effort: np.ndarray | None = None
+    tau_rated: tuple | None = None
 
 
 def _reorder(names_in_bag, joints):
@@ -316,8 +318,10 @@ def replay_input(run: RunRecord, history: ParameterHistory | None = None) -> Rep
         eff = eff[:, idx] if eff.ndim == 2 and eff.shape[1] >= n else np.full(pos.shape, np.nan)
     trace = run.trace
     if trace and "t" in trace and "flags" in trace:
-        return _from_diagnostics(trace, stamps, pos, vel, eff, joints, history, notes)
-    return _from_commands(run, stamps, pos, vel, eff, joints, history, notes)
+        inp = _from_diagnostics(trace, stamps, pos, vel, eff, joints, history, notes)
+    else:
+        inp = _from_commands(run, stamps, pos, vel, eff, joints, history, notes)
+    return dataclasses.replace(inp, tau_rated=rated_torques_of(run.sim_stats, n)[0])
 
 
 def _from_diagnostics(trace, stamps, pos, vel, eff, joints, history, notes) -> ReplayInput:
@@ -584,14 +588,16 @@ def _diff_stats(a: np.ndarray, b: np.ndarray) -> dict:
     return {"max_abs": mx, "rms": rms}
 
 
-def _metrics(trace: dict) -> dict | None:
+def _metrics(trace: dict, tau_rated) -> dict | None:
     from arm_scenario.metrics import summarize
 
     needed = ("q", "dq", "yd", "e1", "pos_lo", "pos_hi", "vel_lo", "vel_hi", "trk_lo", "trk_hi")
     if any(k not in trace for k in needed):
         return None
     try:
-        return summarize(trace)      # steps from diff(t), as analyze_bag.py
+        if tau_rated is None:
+            tau_rated = rated_torques_of({}, np.shape(trace["q"])[-1])[0]
+        return summarize(trace, tau_rated=tau_rated)      # steps from diff(t), as analyze_bag.py
     except (ValueError, KeyError):
         return None
 
@@ -608,9 +614,9 @@ def compare(inp: ReplayInput, rep: ReplayPass) -> dict:
             continue
         out["signals"][name] = _diff_stats(value, rec[name])
     base = {k: v for k, v in rec.items() if k != "flags"}
-    out["metrics"]["recorded"] = _metrics(base)
+    out["metrics"]["recorded"] = _metrics(base, inp.tau_rated)
     out["metrics"]["replayed"] = _metrics({**base, **{k: v for k, v in rep.trace.items()
-                                                      if k != "flags"}})
+                                                      if k != "flags"}}, inp.tau_rated)
     return out
 
 

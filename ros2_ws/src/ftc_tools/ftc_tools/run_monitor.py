@@ -6,7 +6,8 @@ diagnostics as they arrive: steps, the latest step and the violations so far,
 counted with ``arm_scenario.metrics.violation_masks`` (the criterion of the
 summary's counts and intervals, so the live line and the summary agree).
 With ``keep_all`` (``--no-record``) it keeps every diagnostics row, and
-:func:`no_record_report` makes of them a report like ``analysis.analyze``'s.
+:func:`no_record_report` makes of them a report like ``analysis.analyze``'s (CE
+with the rated torques the simulator's stats file names, as the bag's analysis).
 
 :meth:`RunMonitor.foreign_publishers` names the nodes other than the
 simulator that publish JointStates: rclpy 7.1.6 does not give a subscription
@@ -194,12 +195,16 @@ def no_record_report(monitor: RunMonitor, sim_stats_file, *, preset=None) -> dic
     from arm_scenario.metrics import summarize
 
     from . import analysis
+    from .run_record import rated_torques_of
 
     trace = monitor.trace()
     try:
         sim = json.loads(Path(sim_stats_file).read_text())
     except (OSError, ValueError):
         sim = {}
+    if not isinstance(sim, dict):
+        sim = {}
+    rated, rated_source = (rated_torques_of(sim, trace["q"].shape[-1]) if trace else (None, None))
     lat = sim.get("answer_latency_us") or {}
     loop = {"rate_hz": sim.get("rate_hz"), "sim_rate_hz": sim.get("target_rate_hz"),
             "realtime_factor": sim.get("realtime_factor"), "late_steps": sim.get("late_steps"),
@@ -214,7 +219,8 @@ def no_record_report(monitor: RunMonitor, sim_stats_file, *, preset=None) -> dic
         sent = int(ctl.get("stepped", 0)) + int(ctl.get("not_engaged", 0))
         loop["diagnostics_missed"] = max(0, sent - monitor.count)
     return {"bag": None, "truncated": False, "damage": [], "metadata": "none", "topics": {},
-            "metrics": summarize(trace) if trace else None,
+            "metrics": summarize(trace, tau_rated=rated) if trace else None,
+            "tau_rated": None if rated is None else list(rated), "tau_rated_source": rated_source,
             "violations": analysis.violation_intervals(trace) if trace else {},
             "loop": loop, "parameters": [], "retunes": [], "law": None, "preset": preset,
             "clock": sim.get("clock"), "_trace": trace, "trace_steps": int(trace["t"].size) if trace else 0}

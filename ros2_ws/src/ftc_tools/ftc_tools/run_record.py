@@ -11,7 +11,8 @@ it once, and returns a :class:`RunRecord`:
   of those topics, with the stamps (JointState header; the diagnostics' own
   ``t``) and the values the loop statistics and the replay use;
 - ``sim_stats``, ``controller_stats``: the JSON records of ``/arm_sim/stats``
-  and ``/ftc_controller/stats``;
+  and ``/ftc_controller/stats`` (the simulator's name the rated torques of CE,
+  :func:`rated_torques_of`);
 - ``parameter_events``: ``/parameter_events`` as a list of changes;
 - the bag's metadata (``metadata.yaml``, or the one rebuilt from the file when
   the bag has none and ``rebuild_metadata``), message counts, truncation.
@@ -34,7 +35,7 @@ from . import bag_reader
 from .bag_writer import write_metadata_yaml
 
 __all__ = ["Stream", "JointStates", "Commands", "Diagnostics", "RunRecord", "read_run",
-           "trace_of"]
+           "trace_of", "rated_torques_of"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -97,6 +98,33 @@ class RunRecord:
     sim_stats: list
     controller_stats: list
     parameter_events: list
+
+
+def rated_torques_of(sim_stats, n: int) -> tuple:
+    """CE's rated torque per joint of a run of ``n`` joints, and where it came from.
+
+    ``sim_stats``: the simulator's statistics, one record (its ``stats_file``) or
+    the records of ``/arm_sim/stats`` in a bag. Their ``tau_rated`` is the rule of
+    ``arm_scenario.metrics.rated_torques`` applied to the arm the simulator ran (the
+    paper's ``(20, 5)`` for the two-link model, a robot file's effort limits), the
+    values ``simulate.py`` takes from the same scenario. A record without it (a bag
+    of an older simulator, a run whose simulator wrote nothing) gets the paper's for
+    two joints and 1 N m per joint otherwise.
+
+    Returns
+    -------
+    (tuple of float, str)
+        The rated torques, and ``"simulator"`` or ``"default"``.
+    """
+    from arm_scenario.metrics import TAU_RATED
+
+    records = [sim_stats] if isinstance(sim_stats, dict) else list(sim_stats or [])
+    for rec in reversed(records):
+        rated = rec.get("tau_rated") if isinstance(rec, dict) else None
+        if isinstance(rated, list) and len(rated) == n and all(
+                isinstance(x, (int, float)) and np.isfinite(x) and x > 0 for x in rated):
+            return tuple(float(x) for x in rated), "simulator"
+    return (TAU_RATED if n == len(TAU_RATED) else (1.0,) * n), "default"
 
 
 def trace_of(diag: bag_reader.TopicData | None) -> dict:

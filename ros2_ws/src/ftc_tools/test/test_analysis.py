@@ -291,3 +291,29 @@ def test_violation_intervals_count_the_steps_the_metrics_count():
     assert metrics["violations"]["position"] == 3
     assert iv["position"]["intervals"] == [{"start": t[10], "end": t[12], "steps": 3, "joints": [2],
                                             "sides": ["hi"]}]
+
+
+def test_ce_takes_the_rated_torques_the_simulators_stats_name(tmp_path):
+    """The bag says how to normalise CE (``tau_rated`` of /arm_sim/stats); a bag without it
+    gets the paper's two rated torques for two joints, and 1 N m each for any other count."""
+    from arm_scenario.metrics import TAU_RATED, summarize
+    from ftc_tools.run_record import rated_torques_of
+
+    smooth = _smooth_trace(300)
+    _write_run(tmp_path / "rated", smooth, latency_ns=np.full(300, 250_000),
+               sim_stats={"steps": 299, "final": True, "tau_rated": [300.0, 40.0]})
+    report = analysis.analyze(tmp_path / "rated")
+    assert report["tau_rated"] == [300.0, 40.0] and report["tau_rated_source"] == "simulator"
+    assert report["metrics"]["CE"] == summarize(smooth, tau_rated=(300.0, 40.0))["CE"]
+    assert report["metrics"]["CE"] != summarize(smooth)["CE"]
+    assert analysis.summary(report)["tau_rated"] == [300.0, 40.0]
+    _write_run(tmp_path / "unrated", smooth, latency_ns=np.full(300, 250_000),
+               sim_stats={"steps": 299, "final": True})
+    report = analysis.analyze(tmp_path / "unrated")
+    assert report["tau_rated"] == list(TAU_RATED) and report["tau_rated_source"] == "default"
+    assert report["metrics"]["CE"] == summarize(smooth)["CE"]
+    # the simulator's values for another joint count, or bad ones, are not taken
+    assert rated_torques_of({"tau_rated": [300.0] * 7}, 7) == ((300.0,) * 7, "simulator")
+    assert rated_torques_of([{"tau_rated": [300.0] * 7}], 2) == (TAU_RATED, "default")
+    assert rated_torques_of({"tau_rated": [300.0, -1.0]}, 2) == (TAU_RATED, "default")
+    assert rated_torques_of({}, 7) == ((1.0,) * 7, "default")
