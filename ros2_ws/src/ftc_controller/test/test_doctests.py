@@ -17,7 +17,7 @@ PACKAGES = (arm_scenario, ftc_controller.core)
 MODULES = sorted(f"{p.__name__}.{m.name}" for p in PACKAGES for m in pkgutil.iter_modules(p.__path__))
 
 #: Modules whose docstrings hold examples (a module that loses them fails here).
-WITH_EXAMPLES = {"arm_scenario.expr", "arm_scenario.metrics", "arm_scenario.model",
+WITH_EXAMPLES = {"arm_scenario.expr", "arm_scenario.kinematics", "arm_scenario.metrics", "arm_scenario.model",
                  "arm_scenario.signal_check", "arm_scenario.signals", "arm_scenario.start_check",
                  "ftc_controller.core.law", "ftc_controller.core.mapping", "ftc_controller.core.observer",
                  "ftc_controller.core.rbf"}

@@ -1,7 +1,9 @@
-"""The live view: a Foxglove WebSocket client on loopback receives /joint_states as raw CDR."""
+"""The live view: a Foxglove WebSocket client on loopback receives /joint_states as raw CDR,
+the URDF of /robot_description, and the arm's frames on /tf (foxglove.FrameTransforms)."""
 
 import asyncio
 import json
+import math
 import socket
 import struct
 import subprocess
@@ -43,32 +45,81 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-async def _receive_joint_states(port: int, want: int, timeout: float):
+async def _receive(port: int, wants: dict, timeout: float, later=()):
     """Foxglove WebSocket protocol: serverInfo/advertise (JSON), subscribe, message data (binary:
-    opcode 1, u32 subscription id, u64 log time, payload)."""
+    opcode 1, u32 subscription id, u64 log time, payload). ``wants``: topic -> messages to
+    receive; a topic of ``later`` is subscribed only once every other one has delivered."""
     import websockets
 
     uri = f"ws://127.0.0.1:{port}"
     async with websockets.connect(uri, subprotocols=["foxglove.sdk.v1", "foxglove.websocket.v1"],
                                   open_timeout=timeout) as ws:
-        channels, payloads = {}, []
+        channels, payloads, topic_of = {}, {t: [] for t in wants}, {}
         deadline = time.monotonic() + timeout
-        subscribed = False
-        while len(payloads) < want and time.monotonic() < deadline:
+        while any(len(payloads[t]) < n for t, n in wants.items()) and time.monotonic() < deadline:
+            first = [t for t in wants if t not in later]
+            for topic in wants:
+                if topic in channels and topic not in topic_of.values() and (
+                        topic not in later or all(payloads[t] for t in first)):
+                    sub_id = 7 + len(topic_of)
+                    topic_of[sub_id] = topic
+                    await ws.send(json.dumps({"op": "subscribe", "subscriptions": [
+                        {"id": sub_id, "channelId": channels[topic]["id"]}]}))
             frame = await asyncio.wait_for(ws.recv(), timeout=max(0.1, deadline - time.monotonic()))
             if isinstance(frame, str):
                 doc = json.loads(frame)
                 if doc.get("op") == "advertise":
                     channels.update({c["topic"]: c for c in doc["channels"]})
-                if JS in channels and not subscribed:
-                    await ws.send(json.dumps({"op": "subscribe", "subscriptions": [
-                        {"id": 7, "channelId": channels[JS]["id"]}]}))
-                    subscribed = True
             elif frame[0] == 1:
                 sub_id, _t = struct.unpack_from("<IQ", frame, 1)
-                assert sub_id == 7
-                payloads.append(bytes(frame[13:]))
+                payloads[topic_of[sub_id]].append(bytes(frame[13:]))
         return channels, payloads
+
+
+async def _receive_joint_states(port: int, want: int, timeout: float):
+    channels, payloads = await _receive(port, {JS: want}, timeout)
+    return channels, payloads[JS]
+
+
+def _protobuf_fields(buf: bytes):
+    """``(field number, value)`` of a protobuf message (wire types varint, fixed64, bytes)."""
+    def varint(i):
+        value = shift = 0
+        while True:
+            b = buf[i]
+            value |= (b & 0x7F) << shift
+            i, shift = i + 1, shift + 7
+            if b < 0x80:
+                return value, i
+
+    i = 0
+    while i < len(buf):
+        key, i = varint(i)
+        kind = key & 7
+        if kind == 0:
+            value, i = varint(i)
+        elif kind == 1:
+            value, i = struct.unpack_from("<d", buf, i)[0], i + 8
+        elif kind == 2:
+            size, i = varint(i)
+            value, i = buf[i:i + size], i + size
+        else:
+            raise AssertionError(f"protobuf wire type {kind} not expected here")
+        yield key >> 3, value
+
+
+def _frame_transforms(payload: bytes) -> dict:
+    """foxglove.FrameTransforms (protobuf) -> {child: (parent, translation, rotation (x, y, z, w))}:
+    transforms = 1; FrameTransform: parent_frame_id = 2, child_frame_id = 3, translation = 4
+    (Vector3 x y z = 1 2 3), rotation = 5 (Quaternion x y z w = 1 2 3 4); zeros are omitted."""
+    out = {}
+    for number, tf in _protobuf_fields(payload):
+        assert number == 1
+        f = dict(_protobuf_fields(tf))
+        vec, rot = dict(_protobuf_fields(f.get(4, b""))), dict(_protobuf_fields(f.get(5, b"")))
+        out[f[3].decode()] = (f.get(2, b"").decode(), tuple(vec.get(k, 0.0) for k in (1, 2, 3)),
+                              tuple(rot.get(k, 0.0) for k in (1, 2, 3, 4)))
+    return out
 
 
 def test_a_client_on_loopback_receives_joint_states_as_raw_cdr(ros_env):
@@ -107,11 +158,101 @@ def test_a_client_on_loopback_receives_joint_states_as_raw_cdr(ros_env):
     assert view.returncode == 0, err[-2000:]
 
 
+_ARM = r"""
+import sys, time
+from arm_scenario.model import ArmModel
+from arm_scenario.urdf import urdf_text
+from ftc_msgs_py import dds, names, qos
+dds.ensure_local_dds()
+import rclpy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import String
+rclpy.init()
+node = rclpy.create_node("ftc_test_live_arm", start_parameter_services=False)
+desc = node.create_publisher(String, names.TOPIC_ROBOT_DESCRIPTION, qos.robot_description_profile())
+desc.publish(String(data=urdf_text(ArmModel(), joints=names.JOINTS)))   # transient local, once
+pub = node.create_publisher(JointState, names.TOPIC_JOINT_STATES, 10)
+msg = JointState(name=list(names.JOINTS), position=[0.0, 0.0], velocity=[0.0, 0.0], effort=[0.0, 0.0])
+print("publishing", flush=True)
+k, end = 0, time.monotonic() + float(sys.argv[1])
+while time.monotonic() < end:   # the arm moves: q1 = 0.002 k, q2 = -0.001 k at 100 Hz
+    msg.position = [0.002 * k, -0.001 * k]
+    pub.publish(msg)
+    k += 1
+    time.sleep(0.01)
+"""
+
+
+def test_a_client_on_loopback_receives_the_arms_frames_from_its_urdf_and_joint_states(ros_env):
+    """/tf: foxglove.FrameTransforms, one per URDF joint (parent link -> child link), moving with
+    the joint states; /robot_description: the URDF, sent again to a client subscribing late."""
+    pytest.importorskip("foxglove")
+    pytest.importorskip("websockets")
+    from rclpy.serialization import deserialize_message
+    from std_msgs.msg import String
+
+    from arm_scenario.kinematics import KinematicTree
+    from arm_scenario.model import ArmModel
+    from arm_scenario.urdf import LINK_NAMES, urdf_text
+    from ftc_tools.live_frames import TF_TOPIC
+
+    port = _free_port()
+    view = subprocess.Popen([sys.executable, "-m", "ftc_tools.live_view", "--port", str(port),
+                             "--tf-rate", "50"],
+                            env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    arm = subprocess.Popen([sys.executable, "-c", _ARM, "60"], env=ros_env,
+                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        line = view.stdout.readline()
+        assert f"ws://127.0.0.1:{port}" in line and f"frames on {TF_TOPIC} at 50 Hz" in line, \
+            line + view.stderr.read()
+        assert arm.stdout.readline().strip() == "publishing"
+        # /robot_description only once the frames came: the URDF was logged before this
+        # subscription, so what arrives is the copy sent to a new subscriber
+        channels, payloads = asyncio.run(_receive(
+            port, {TF_TOPIC: 20, names.TOPIC_ROBOT_DESCRIPTION: 1}, 60.0,
+            later=(names.TOPIC_ROBOT_DESCRIPTION,)))
+    finally:
+        arm.terminate()
+        arm.wait(timeout=10)
+        view.send_signal(2)
+        _out, err = view.communicate(timeout=30)
+    assert view.returncode == 0, err[-2000:]
+    ch = channels[TF_TOPIC]
+    assert (ch["encoding"], ch["schemaName"]) == ("protobuf", "foxglove.FrameTransforms")
+    urdf = urdf_text(ArmModel(), joints=names.JOINTS)
+    [desc] = payloads[names.TOPIC_ROBOT_DESCRIPTION]
+    assert deserialize_message(desc, String).data == urdf
+    assert channels[names.TOPIC_ROBOT_DESCRIPTION]["schemaName"] == names.ROBOT_DESCRIPTION_TYPE
+    frames = [_frame_transforms(p) for p in payloads[TF_TOPIC]]
+    assert len(frames) == 20
+    # the arm's frames: link i's parent is link i-1 (base_link, link1, link2)
+    for f in frames:
+        assert {child: parent for child, (parent, _, _) in f.items()} == \
+            {LINK_NAMES[1]: LINK_NAMES[0], LINK_NAMES[2]: LINK_NAMES[1]}
+    # each set is the tree at the joint state it came from: q1 from link1's rotation about -y
+    tree = KinematicTree(urdf)
+    angles = set()
+    for f in frames:
+        _parent, _xyz, (qx, qy, qz, qw) = f[LINK_NAMES[1]]
+        q1 = -2.0 * math.atan2(qy, qw)
+        k = round(q1 / 0.002)
+        want = {t.child: t for t in tree.transforms({"joint1": 0.002 * k, "joint2": -0.001 * k})}
+        for child, (_parent, xyz, rot) in f.items():
+            assert xyz == pytest.approx(want[child].translation, abs=1e-12), child
+            assert rot == pytest.approx(want[child].rotation, abs=1e-12), child
+        angles.add(k)
+    assert len(angles) >= 5   # the transforms change as the joints move
+
+
 def test_start_system_live_serves_the_simulators_joint_states(tmp_path, ros_env):
     pytest.importorskip("foxglove")
     pytest.importorskip("websockets")
     from rclpy.serialization import deserialize_message
     from sensor_msgs.msg import JointState
+
+    from arm_scenario.urdf import LINK_NAMES
+    from ftc_tools.live_frames import TF_TOPIC
 
     port = _free_port()
     root = HERE.parents[3]
@@ -125,11 +266,30 @@ def test_start_system_live_serves_the_simulators_joint_states(tmp_path, ros_env)
         while not (log.is_file() and f"ws://127.0.0.1:{port}" in log.read_text()):
             assert time.monotonic() - t0 < 60 and launcher.poll() is None, "live view not up"
             time.sleep(0.1)
-        _channels, payloads = asyncio.run(_receive_joint_states(port, 3, 60.0))
+        _channels, payloads = asyncio.run(_receive(port, {JS: 3, TF_TOPIC: 2}, 60.0))
     finally:
         out, _ = launcher.communicate(timeout=120)
     assert launcher.returncode == 0, out
-    states = [deserialize_message(p, JointState) for p in payloads]
+    states = [deserialize_message(p, JointState) for p in payloads[JS]]
     assert len(states) == 3 and all(list(s.name) == list(names.JOINTS) for s in states)
+    # the frames of the URDF the simulator loaded (its /robot_description)
+    frames = [_frame_transforms(p) for p in payloads[TF_TOPIC]]
+    assert len(frames) == 2 and all(sorted(f) == list(LINK_NAMES[1:]) for f in frames)
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert summary["run"]["exit_codes"]["live_view"] == 0
+
+
+def test_the_shipped_layout_draws_the_arm_from_the_channels_the_live_view_serves():
+    from ftc_tools.live_view import layout_path
+
+    layout = json.loads(layout_path().read_text())
+    panels = layout["configById"]
+    [urdf] = [layer for layer in panels["3D!arm"]["layers"].values() if layer["layerId"] == "foxglove.Urdf"]
+    # the URDF from the topic the live view forwards, its links placed by the /tf frames (no prefix)
+    assert (urdf["sourceType"], urdf["topic"], urdf["framePrefix"]) == \
+        ("topic", names.TOPIC_ROBOT_DESCRIPTION, "")
+
+    def leaves(node):
+        return [node] if isinstance(node, str) else leaves(node["first"]) + leaves(node["second"])
+
+    assert sorted(leaves(layout["layout"])) == sorted(panels)   # every panel is placed, once
