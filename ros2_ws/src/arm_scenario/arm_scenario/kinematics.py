@@ -21,10 +21,11 @@ Rotations are unit quaternions ``(x, y, z, w)``, the order of
 from __future__ import annotations
 
 import math
-import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 
 import numpy as np
+
+from .robot_files import urdf_root
 
 __all__ = ["JointFrame", "Transform", "KinematicTree", "rpy_quaternion", "quaternion_multiply"]
 
@@ -121,12 +122,7 @@ class KinematicTree:
     """
 
     def __init__(self, urdf: str):
-        try:
-            root = ET.fromstring(urdf)
-        except ET.ParseError as exc:
-            raise ValueError(f"robot description is not valid XML: {exc}") from None
-        if root.tag != "robot":
-            raise ValueError(f"robot description's root element is <{root.tag}>, not <robot>")
+        root = urdf_root(urdf)
         joints, parent_of = [], {}
         for j in root.findall("joint"):
             name, kind = j.get("name"), j.get("type")

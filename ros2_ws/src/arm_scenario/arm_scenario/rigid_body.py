@@ -38,7 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from arm_scenario.robot_files import read_robot_file
+from arm_scenario.robot_files import read_robot_file, urdf_root
 
 __all__ = ["RigidBodyModel", "JointLimits", "urdf_joints", "MOVABLE_TYPES", "DEFAULT_TYPES"]
 
@@ -78,12 +78,7 @@ def urdf_joints(text: str) -> dict[str, JointLimits]:
     prismatic one has the URDF's ``lower``/``upper`` (default 0, as the URDF
     specification says); ``effort``/``velocity`` are ``inf`` when absent.
     """
-    try:
-        root = ET.fromstring(text)
-    except ET.ParseError as exc:
-        raise ValueError(f"robot description is not valid XML: {exc}") from None
-    if root.tag != "robot":
-        raise ValueError(f"robot description's root element is <{root.tag}>, not <robot>")
+    root = urdf_root(text)
     out = {}
     for j in root.findall("joint"):
         name, kind = j.get("name"), j.get("type")

@@ -1,4 +1,5 @@
-"""Where a robot file is: a path, or a path inside pybullet_data (``kuka_iiwa/model.urdf``).
+"""Where a robot file is: a path, or a path inside pybullet_data (``kuka_iiwa/model.urdf``);
+the ``<robot>`` element of a URDF text (:func:`urdf_root`).
 
 pybullet ships its robot files as a separate top-level package,
 ``pybullet_data``; its directory is found with :func:`importlib.util.find_spec`
@@ -8,9 +9,21 @@ without importing it (nor pybullet): arm_scenario stays free of pybullet.
 from __future__ import annotations
 
 import importlib.util
+import xml.etree.ElementTree as ET
 from pathlib import Path
 
-__all__ = ["pybullet_data_dir", "resolve_robot_file", "read_robot_file"]
+__all__ = ["pybullet_data_dir", "resolve_robot_file", "read_robot_file", "urdf_root"]
+
+
+def urdf_root(text: str) -> ET.Element:
+    """The ``<robot>`` element of a URDF document; ``ValueError`` saying why it is not one."""
+    try:
+        root = ET.fromstring(text)
+    except ET.ParseError as exc:
+        raise ValueError(f"robot description is not valid XML: {exc}") from None
+    if root.tag != "robot":
+        raise ValueError(f"robot description's root element is <{root.tag}>, not <robot>")
+    return root
 
 
 def pybullet_data_dir() -> Path | None:
