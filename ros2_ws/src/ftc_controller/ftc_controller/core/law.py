@@ -564,8 +564,9 @@ def joint_terms(config, q, dq, sample, xi, z1, z2, a_d, Wphi) -> JointTerms:
     g = {name: _expand(value, 1) for name, value in config.gains.items()}
     with np.errstate(all="ignore"):                 # a blow-up is reported as inf/nan, not warned
         values = joint_law(config, g, q, dq, _sample_columns(sample), xi, z1, z2, a_d, Wphi)
-    shape = np.broadcast_shapes(*(np.shape(v) for v in values))
-    full = [np.broadcast_to(v, shape) for v in values[:-1]]
+    shapes = {np.shape(v) for v in values}
+    shape = shapes.pop() if len(shapes) == 1 else np.broadcast_shapes(*shapes)
+    full = [v if np.shape(v) == shape else np.broadcast_to(v, shape) for v in values[:-1]]
     return JointTerms(np.stack(full[:_N_DIAG_TERMS]), *full[_N_DIAG_TERMS:], np.any(values[-1], axis=-1))
 
 
