@@ -133,7 +133,12 @@ def margins(x, lo, hi):
     """Per-joint margin ``min(x - lo, hi - x) / (hi - lo)`` (``(..., n)``; < 0 outside, nan if not finite)."""
     x, lo, hi = (np.asarray(v, dtype=float) for v in (x, lo, hi))
     with np.errstate(all="ignore"):
-        return np.minimum(x - lo, hi - x) / (hi - lo)
+        return _margins(x, lo, hi)
+
+
+def _margins(x, lo, hi):
+    """:func:`margins` of arrays (the caller ignores the floating-point warnings)."""
+    return np.minimum(x - lo, hi - x) / (hi - lo)
 
 
 def _f(sample, name):
@@ -200,15 +205,16 @@ class Supervisor:
         valid = np.all(np.isfinite(pl) & np.isfinite(ph) & np.isfinite(vl) & np.isfinite(vh)
                        & (pl < ph) & (vl < vh), axis=-1)
         valid = np.broadcast_to(valid, self.shape)
-        mp = np.min(margins(q, pl, ph), axis=-1)
-        mv = np.min(margins(dq, vl, vh), axis=-1)
-        # the margins ``lookahead`` states on, extrapolated from the last state (the law's trend)
+        # the margins now and ``lookahead`` states on, extrapolated from the last state (the law's trend)
         k = cfg.lookahead
         fresh = (np.isnan(self.t_last) | ((t - self.t_last) > cfg.gap_timeout))[..., None]
-        q_ahead = np.where(fresh, q, q + k * (q - self.q_last))
-        dq_ahead = np.where(fresh, dq, dq + k * (dq - self.dq_last))
-        mp_ahead = np.minimum(mp, np.min(margins(q_ahead, pl, ph), axis=-1))
-        mv_ahead = np.minimum(mv, np.min(margins(dq_ahead, vl, vh), axis=-1))
+        with np.errstate(all="ignore"):
+            mp = np.min(_margins(q, pl, ph), axis=-1)
+            mv = np.min(_margins(dq, vl, vh), axis=-1)
+            q_ahead = np.where(fresh, q, q + k * (q - self.q_last))
+            dq_ahead = np.where(fresh, dq, dq + k * (dq - self.dq_last))
+            mp_ahead = np.minimum(mp, np.min(_margins(q_ahead, pl, ph), axis=-1))
+            mv_ahead = np.minimum(mv, np.min(_margins(dq_ahead, vl, vh), axis=-1))
         mp = np.where(finite & valid, mp, -np.inf)
         mv = np.where(finite & valid, mv, -np.inf)
         m_all = np.minimum(mp, mv)
@@ -230,13 +236,7 @@ class Supervisor:
         new = mode.copy()
         reason = np.zeros(self.shape, dtype=np.int64)
         engage = np.zeros(self.shape, dtype=bool)
-
-        def go(mask, dst, why, eng=False):
-            mask = mask & (reason == 0) & act
-            new[mask] = dst
-            reason[mask] = _R[why]
-            if eng:
-                engage[mask] = True
+        free = act.copy()                   # the runs no condition has decided yet
 
         settled = np.ones(self.shape, dtype=bool) if ready is None else np.broadcast_to(np.asarray(ready, bool),
                                                                                         self.shape)
@@ -249,7 +249,12 @@ class Supervisor:
         released = np.where(self.hold_cause == _R["recovery_budget"], t - self.mode_since >= cfg.hold_time, True)
         for mask, dst, why, eng in _table(cfg, mode, finite, valid, self.hold_cause, inside_enter, gap, mp_ahead,
                                           mv_ahead, funnel_out, rc, over, released, np.logical_not):
-            go(mask, dst, why, eng)
+            hit = mask & free               # the first condition that holds decides a run's step
+            if hit.any():
+                new[hit] = dst
+                reason[hit] = _R[why]
+                engage[hit] = eng
+                free &= ~hit
         for idx in zip(*np.nonzero(reason == _R["hold_released"])):
             self.recovery_times[self._flat(idx)].clear()   # a hold spends the budget
 
@@ -260,8 +265,13 @@ class Supervisor:
         dt_last = np.where(np.isnan(self.t_last) | ~act | gap, 0.0, t - self.t_last)   # an outage counts in no mode
         for m in MODES:
             # the time since the last state is counted in the mode that was in force over it
-            self.time[m] += np.where(mode == m, dt_last, 0.0)
-            self.steps[m] += (new == m) & act
+            # (a mode no run is in gets + 0)
+            was = mode == m
+            if was.any():
+                self.time[m] += np.where(was, dt_last, 0.0)
+            now = (new == m) & act
+            if now.any():
+                self.steps[m] += now
         self.mode_since = np.where(changed & (new != mode) | np.isnan(self.mode_since), t, self.mode_since)
         self.hold_cause = np.where(new == HOLDING, np.where(changed, reason, self.hold_cause), 0)
         self.mode = new
