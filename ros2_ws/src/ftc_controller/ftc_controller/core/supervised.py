@@ -19,6 +19,18 @@ compensating, so the hand-over is bumpless; the model's ``G`` enters only this i
 the observer of eq. 6 then runs as printed). The first engagement from ``waiting`` always
 uses ``init_state`` as it is (the paper's start is unchanged).
 
+Evaluation. One run (``B = 1``, float gains) is stepped as the controller node steps it
+(``ftc_controller.loop.ControlLoop``): the supervisor, the law and the recovery law on their
+single-run paths in plain floats, the plant by ``core.offline.plant_period_floats`` (about ten
+times cheaper than numpy on ``(1, n)`` arrays); a batch on ``(B, n)`` arrays. Both take the time
+signals as rows of one vectorised evaluation on the time grid and call the same functions, which
+give the same numbers on floats and on arrays (``test_core_law_paths``) but for the order of the
+sum in ``W_hat^T phi`` (eq. 4): a batch carries ``W_hat`` as the C-ordered array
+:func:`_select_state` builds, one run in the law's own layout, as the node and
+``core.offline.simulate`` do (the paper's 20 s run: IAE equal to 4e-16). The metrics are
+evaluated a block of steps at a time (:class:`_Measures`), element by element as at each step,
+the IAE added in step order.
+
 References
 ----------
 [1] Lou, Wen, Shavetov, Mathematics 13(15) 2336, 2025, Section 4.
@@ -32,13 +44,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from arm_scenario import metrics as _metrics
 from .funnel import FunnelPlan, configured, mapped_error, plan_funnel, with_funnel
 from .law import init_state, make_config, step
-from .offline import plant_params, plant_period
+from .offline import plant_params, plant_period, plant_period_floats
 from .rbf import grid_layout
 from .recovery import RecoveryGains, braking_decel, recovery_torque
 from arm_scenario.model import gravity, mass_matrix
+from arm_scenario.signals import SAMPLE_FIELDS, SampleRow
 from ..supervisor import HOLDING, REASONS, RECOVERING, TRACKING, Supervisor, SupervisorConfig
 
 REASON_CODES = {name: code for code, name in REASONS.items()}
@@ -73,6 +85,39 @@ class SupervisedResult:
     settings: dict
 
 
+#: Steps whose metrics are evaluated at once (:class:`_Measures`).
+_CHUNK = 1000
+
+_ENGAGED = REASON_CODES["engaged"]
+
+
+@dataclass(frozen=True)
+class _Run:
+    """What every step reads, set up once by :func:`simulate_supervised`."""
+
+    config: object              # core.law.LawConfig
+    signals: object             # the scenario's TimeSignals (re-planned funnels)
+    grid: object                # Sample of the time signals on t_grid (fields (T, n))
+    t_grid: np.ndarray          # (T,) [s]
+    d: np.ndarray               # the disturbance at the half sub-steps, (2 substeps T + 1, n)
+    P: tuple                    # core.offline.plant_params of the plant
+    h: float                    # RK4 sub-step [s]
+    substeps: int
+    L: np.ndarray               # actuator limit (n,) [N m]
+    f_start: np.ndarray         # outages (B,) [s]
+    f_end: np.ndarray
+    hold: float
+    supervisor: SupervisorConfig
+    recovery: RecoveryGains
+    estimates: str
+    funnel: dict
+
+    def disturbance(self, k):
+        """The rows of :attr:`d` over control period ``k`` (``2 substeps + 1``)."""
+        S2 = 2 * self.substeps
+        return self.d[S2 * k:S2 * (k + 1) + 1]
+
+
 def _select_state(mask, new, old):
     """The law state of ``new`` on the runs of ``mask`` (``(B,)``), of ``old`` elsewhere.
 
@@ -102,6 +147,213 @@ def _plan_rows(plan: FunnelPlan, rows, t, q, signals, options) -> tuple:
         arr[rows] = getattr(sub, f)
         fields[f] = arr
     return FunnelPlan(**fields), np.any(sub.replanned, axis=-1)
+
+
+def _engaged_state(t, q, dq, sample, reengaged, old, run: _Run):
+    """The law's state at an engagement at ``t`` (module doc, ``estimates``).
+
+    ``init_state``; where ``reengaged`` (not the first engagement from ``waiting``) under
+    ``"seed"`` the observer starts at ``D_hat = -M^-1 G(q)``; under ``"keep"`` the weights of
+    ``old`` (the state before) are kept. One run (lists, a bool) or a batch (``(B, n)``, ``(B,)``).
+    """
+    config = run.config
+    fresh = init_state(t, q, dq, config, sample=sample)
+    if run.estimates == "seed" and np.any(reengaged) and config.ftc:
+        # D_hat = gamma (dq - xi) (eq. 6): xi = dq - D_hat0 / gamma
+        q, dq = np.asarray(q, dtype=float), np.asarray(dq, dtype=float)
+        d0 = -np.linalg.solve(mass_matrix(config.model, q), gravity(config.model, q)[..., None])[..., 0]
+        xi_seed = dq - d0 / np.asarray(config.gains["gamma"], dtype=float)
+        fresh.xi = np.where(np.asarray(reengaged)[..., None], xi_seed, fresh.xi)
+    if run.estimates == "keep" and old is not None:
+        fresh.W_hat = np.asarray(old.W_hat).copy()
+    return fresh
+
+
+def _last_time(hit, t, last):
+    """Per run, ``t`` of the last step (row of ``hit`` ``(c, B)``) where ``hit`` holds; ``last`` where none does."""
+    k = hit.shape[0] - 1 - np.argmax(hit[::-1], axis=0)
+    return np.where(np.any(hit, axis=0), t[k], last)
+
+
+class _Measures:
+    """The metrics of :func:`simulate_supervised` (and its trace) from each step's state and applied torque.
+
+    :meth:`add` keeps the state at ``t_k`` and the torque applied over the period after it; each
+    block of ``chunk`` steps (the whole run when the trace is kept) is evaluated at once against
+    the configured bounds of its steps, element by element as at each step; the IAE is added up
+    in step order.
+    """
+
+    _BOUNDS = ("yd", "pos_lo", "pos_hi", "vel_lo", "vel_hi", "trk_lo", "trk_hi")
+
+    def __init__(self, run: _Run, B, n, inside_margin, record, chunk=_CHUNK):
+        T = run.t_grid.size
+        self.run, self.T, self.wm = run, T, inside_margin
+        self.bounds = [np.asarray(getattr(run.grid, f)) for f in self._BOUNDS]
+        self.size = T if record else min(T, chunk)
+        self.q, self.dq, self.tau = (np.empty((self.size, B, n)) for _ in range(3))
+        self.trace = {}
+        if record:
+            self.trace = {"q": self.q, "dq": self.dq, "tau": self.tau, "mode": np.empty((T, B), dtype=np.int64),
+                          "reason": np.empty((T, B), dtype=np.int64), "e1": np.empty((T, B, n)),
+                          "trk_lo": np.empty((T, B, n)), "trk_hi": np.empty((T, B, n)),
+                          "trk_cfg_lo": np.array(run.grid.trk_lo), "trk_cfg_hi": np.array(run.grid.trk_hi)}
+        self.k0 = 0                                      # the first step not evaluated yet
+        self.iae = np.zeros(B)
+        self.viol = {k: np.zeros(B, dtype=np.int64) for k in ("position", "velocity", "tracking")}
+        self.max_tau = np.zeros((B, n))
+        self.last_out = np.full(B, np.nan)               # last time outside (after the fault's end)
+        self.last_off_funnel = np.full(B, np.nan)        # last time outside the configured funnel
+        self.max_exc = np.zeros(B)
+
+    def add(self, k, q, dq, applied, mode, reason, use):
+        """Step ``k``: the state ``(q, dq)`` at ``t_k``, the torque applied after it; mode, reason, the sample in use."""
+        i = k % self.size
+        self.q[i] = q
+        self.dq[i] = dq
+        self.tau[i] = applied
+        if self.trace:
+            tr = self.trace
+            tr["mode"][k] = mode
+            tr["reason"][k] = reason
+            tr["trk_lo"][k] = use.trk_lo
+            tr["trk_hi"][k] = use.trk_hi
+        if i == self.size - 1 or k == self.T - 1:
+            self._evaluate(k + 1)
+
+    def _evaluate(self, k1):
+        """The metrics of the steps ``k0 .. k1 - 1`` (module doc of :func:`simulate_supervised`)."""
+        k0, run = self.k0, self.run
+        i0 = k0 % self.size
+        q, dq, tau = (a[i0:i0 + k1 - k0] for a in (self.q, self.dq, self.tau))
+        yd, pl, ph, vl, vh, tl, th = (b[k0:k1, None] for b in self.bounds)     # (c, 1, n)
+        t = run.t_grid[k0:k1, None]                                            # (c, 1)
+        out_p = np.any((q <= pl) | (q >= ph), axis=-1)
+        out_v = np.any((dq <= vl) | (dq >= vh), axis=-1)
+        e1 = mapped_error(q, yd, pl, ph)
+        out_f = np.any(~((e1 > tl) & (e1 < th)), axis=-1)
+        self.viol["position"] += np.sum(out_p, axis=0)
+        self.viol["velocity"] += np.sum(out_v, axis=0)
+        self.viol["tracking"] += np.sum(out_f, axis=0)
+        wm = self.wm
+        wp, wv = ph - pl, vh - vl
+        not_in = np.any((q <= pl + wm * wp) | (q >= ph - wm * wp) | (dq <= vl + wm * wv)
+                        | (dq >= vh - wm * wv), axis=-1)
+        self.last_out = _last_time(not_in & (t >= run.f_end) | not_in & np.isnan(run.f_start), t[:, 0],
+                                   self.last_out)
+        self.last_off_funnel = _last_time(out_f, t[:, 0], self.last_off_funnel)
+        self.max_exc = np.maximum(self.max_exc, np.max(np.maximum(pl - q, q - ph), axis=(0, 2)))
+        step_iae = np.sum(np.abs(q - yd), axis=-1) * run.config.dt
+        self.iae = np.add.accumulate(np.concatenate((self.iae[None], step_iae)), axis=0)[-1]
+        self.max_tau = np.maximum(self.max_tau, np.max(np.abs(tau), axis=0))
+        if self.trace:
+            self.trace["e1"][k0:k1] = e1
+        self.k0 = k1
+
+
+def _run_batch(run: _Run, q, dq, measures: _Measures):
+    """``B`` runs on ``(B, n)`` arrays (module doc); returns the supervisor and the re-plans per run."""
+    B, n = q.shape
+    config, grid, L, f_start = run.config, run.grid, run.L, run.f_start
+    sup = Supervisor(run.supervisor, shape=(B,))
+    plan = configured((B,), n)
+    excess = False                          # the plan in use has an excess on some run
+    state = None
+    last_tau = np.zeros((B, n))
+    settled = np.zeros(B, dtype=bool)       # the recovery law settled at the last step it ran
+    replans = np.zeros(B, dtype=np.int64)
+    for k, t in enumerate(run.t_grid):
+        s_cfg = grid[k]
+        running = ~((f_start <= t) & (t < run.f_end))
+        s_use = with_funnel(s_cfg, t, plan) if excess else s_cfg
+        rec = sup.update(t, q, dq, s_use, active=running, ready=settled)
+        eng = rec.engage
+        if np.any(eng):
+            rows = np.nonzero(eng)[0]
+            plan, got = _plan_rows(plan, rows, t, q, run.signals, run.funnel)
+            replans[rows] += got
+            excess = bool(np.any(plan.replanned))
+            s_use = with_funnel(s_cfg, t, plan)
+            fresh = _engaged_state(t, q, dq, s_use, eng & (rec.reason != _ENGAGED), state, run)
+            state = fresh if state is None else _select_state(eng, fresh, state)
+        mode = rec.mode
+        tau = np.zeros((B, n))
+        tracking = (mode == TRACKING) & running      # an outage freezes the law
+        if state is not None and np.any(tracking):
+            tau_law, nxt, _ = step(t, q, dq, state, config, sample=s_use)
+            state = _select_state(tracking, nxt, state)
+            tau = np.where(tracking[:, None], tau_law, tau)
+        rec_rows = (mode == RECOVERING) | (mode == HOLDING)
+        if np.any(rec_rows):
+            out = recovery_torque(q, dq, s_cfg, config.model, L, run.recovery)
+            ok = np.all(np.isfinite(q) & np.isfinite(dq), axis=-1)
+            tau = np.where((rec_rows & ok)[:, None], out.tau, tau)
+            settled = np.where(running, out.settled, settled)
+        tau = np.clip(np.nan_to_num(tau), -L, L)
+        held = ~running & (t < f_start + run.hold)
+        applied = np.where(running[:, None], tau, np.where(held[:, None], last_tau, 0.0))
+        last_tau = np.where(running[:, None], tau, last_tau)
+        measures.add(k, q, dq, applied, mode, rec.reason, s_use)
+        q, dq = plant_period(run.P, q, dq, applied, run.disturbance(k)[:, None], run.h)
+    return sup, replans
+
+
+def _run_one(run: _Run, q, dq, measures: _Measures):
+    """One run in plain floats, as ``ControlLoop`` steps it (module doc): :func:`_run_batch` for ``B = 1``."""
+    config, L = run.config, run.L
+    limit = L.tolist()
+    block = np.stack([np.asarray(getattr(run.grid, f)) for f in SAMPLE_FIELDS], axis=1)   # (T, 14, n)
+    d = run.d.tolist()
+    S2 = 2 * run.substeps
+    f_start, f_end = float(run.f_start[0]), float(run.f_end[0])
+    hold_end = f_start + run.hold
+    q, dq = q[0].tolist(), dq[0].tolist()
+    sup = Supervisor(run.supervisor)
+    plan = None                             # the configured funnel, or the re-planned one with its excess
+    state = None
+    zero = [0.0] * len(q)
+    last_tau = zero
+    settled = False                         # the recovery law settled at the last step it ran
+    replans = 0
+    for k, t in enumerate(run.t_grid.tolist()):
+        s_cfg = SampleRow(block[k].tolist())
+        running = not (f_start <= t < f_end)
+        s_use = s_cfg if plan is None else with_funnel(s_cfg, t, plan)
+        rec = sup.update(t, q, dq, s_use, active=running, ready=settled)
+        if rec.engage:
+            plan = plan_funnel(t, np.array(q), run.signals, **run.funnel)
+            if np.any(plan.replanned):
+                replans += 1
+            else:
+                plan = None
+            s_use = with_funnel(s_cfg, t, plan)
+            state = _engaged_state(t, q, dq, s_use, rec.reason != _ENGAGED, state, run)
+        mode = rec.mode
+        tau = zero
+        if mode == TRACKING and running and state is not None:    # an outage freezes the law
+            tau_law, state, _ = step(t, q, dq, state, config, sample=s_use)
+            tau = tau_law.tolist()
+        elif mode == RECOVERING or mode == HOLDING:
+            out = recovery_torque(q, dq, s_cfg, config.model, L, run.recovery)
+            if all(map(math.isfinite, q + dq)):
+                tau = out.tau if type(out.tau) is list else out.tau.tolist()
+            if running:
+                settled = bool(out.settled)
+        # np.clip(np.nan_to_num(tau), -L, L) in floats
+        tau = [min(max(0.0 if x != x else x, -lim), lim) for x, lim in zip(tau, limit)]
+        if running:
+            applied = last_tau = tau
+        else:
+            applied = last_tau if t < hold_end else zero
+        measures.add(k, q, dq, applied, mode, rec.reason, s_use)
+        x, finite = plant_period_floats(run.P, (*q, *dq), *applied, d[S2 * k:S2 * (k + 1) + 1], run.h)
+        if finite:
+            q, dq = [x[0], x[1]], [x[2], x[3]]
+        else:                               # inf/nan as the arrays carry them
+            qa, dqa = plant_period(run.P, np.array([q]), np.array([dq]), np.array([applied]),
+                                   run.disturbance(k)[:, None], run.h)
+            q, dq = qa[0].tolist(), dqa[0].tolist()
+    return sup, np.array([replans], dtype=np.int64)
 
 
 def simulate_supervised(scenario, *, q0=None, dq0=None, batch: int | None = None, preset=None, law=None,
@@ -166,8 +418,6 @@ def simulate_supervised(scenario, *, q0=None, dq0=None, batch: int | None = None
     faults = faults or Faults()
     f_start = np.broadcast_to(np.asarray(faults.start, dtype=float), (B,))
     f_len = np.broadcast_to(np.asarray(faults.length, dtype=float), (B,))
-    f_end = f_start + f_len
-    funnel = dict(funnel or {})
     if recovery is None:
         # the braking curve from the torque the limits leave after gravity and the disturbance bound
         d_max = np.max(np.abs(scenario.disturbance.value(np.linspace(0.0, 2.0 * np.pi * 10.0, 4001))), axis=0)
@@ -176,108 +426,36 @@ def simulate_supervised(scenario, *, q0=None, dq0=None, batch: int | None = None
     P = plant_params(model)
     h = dt / substeps
     t_grid = np.arange(T) * dt
-    grid = scenario.signals.sample(t_grid)
     d = np.asarray(scenario.disturbance.value(np.arange(2 * substeps * T + 1) * (0.5 * h)), dtype=float)
-
-    sup = Supervisor(supervisor, shape=(B,))
-    plan = configured((B,), n)
-    state = None
-    last_tau = np.zeros((B, n))
-    settled = np.zeros(B, dtype=bool)      # the recovery law settled at the last step it ran
-    replans = np.zeros(B, dtype=np.int64)
-    iae = np.zeros(B)
-    viol = {k: np.zeros(B, dtype=np.int64) for k in ("position", "velocity", "tracking")}
-    max_tau = np.zeros((B, n))
-    last_out = np.full(B, np.nan)          # last time outside (after the fault's end)
-    last_off_funnel = np.full(B, np.nan)   # last time outside the configured funnel
-    max_exc = np.zeros(B)
-    trace = {k: [] for k in ("q", "dq", "tau", "mode", "reason", "e1", "trk_lo", "trk_hi", "trk_cfg_lo",
-                             "trk_cfg_hi")} if record else {}
+    run = _Run(config=config, signals=scenario.signals, grid=scenario.signals.sample(t_grid), t_grid=t_grid, d=d,
+               P=P, h=h, substeps=substeps, L=L, f_start=f_start, f_end=f_start + f_len, hold=faults.hold,
+               supervisor=supervisor, recovery=recovery, estimates=estimates, funnel=dict(funnel or {}))
+    measures = _Measures(run, B, n, inside_margin, record)
+    one = B == 1 and all(np.ndim(v) == 0 for v in config.gains.values())
     with np.errstate(all="ignore"):
-        for k in range(T):
-            t = t_grid[k]
-            s_cfg = grid[k]
-            running = ~((f_start <= t) & (t < f_end))
-            s_use = with_funnel(s_cfg, t, plan)
-            rec = sup.update(t, q, dq, s_use, active=running, ready=settled)
-            eng = rec.engage
-            if np.any(eng):
-                rows = np.nonzero(eng)[0]
-                plan, got = _plan_rows(plan, rows, t, q, scenario.signals, funnel)
-                replans[rows] += got
-                s_use = with_funnel(s_cfg, t, plan)
-                fresh = init_state(t, q, dq, config, sample=s_use)
-                reengaged = eng & (rec.reason != REASON_CODES["engaged"])
-                if estimates == "seed" and np.any(reengaged) and config.ftc:
-                    # D_hat = gamma (dq - xi) (eq. 6): xi = dq - D_hat0 / gamma
-                    d0 = -np.linalg.solve(mass_matrix(config.model, q), gravity(config.model, q)[..., None])[..., 0]
-                    xi_seed = dq - d0 / np.asarray(config.gains["gamma"], dtype=float)
-                    fresh.xi = np.where(reengaged[:, None], xi_seed, fresh.xi)
-                if state is None:
-                    state = fresh
-                else:
-                    if estimates == "keep":
-                        fresh.W_hat = np.asarray(state.W_hat).copy()
-                    state = _select_state(eng, fresh, state)
-            mode = rec.mode
-            tau = np.zeros((B, n))
-            tracking = (mode == TRACKING) & running      # an outage freezes the law
-            if state is not None and np.any(tracking):
-                tau_law, nxt, diag = step(t, q, dq, state, config, sample=s_use)
-                state = _select_state(tracking, nxt, state)
-                tau = np.where(tracking[:, None], tau_law, tau)
-            rec_rows = (mode == RECOVERING) | (mode == HOLDING)
-            if np.any(rec_rows):
-                out = recovery_torque(q, dq, s_cfg, config.model, L, recovery)
-                ok = np.all(np.isfinite(q) & np.isfinite(dq), axis=-1)
-                tau = np.where((rec_rows & ok)[:, None], out.tau, tau)
-                settled = np.where(running, out.settled, settled)
-            tau = np.clip(np.nan_to_num(tau), -L, L)
-            held = ~running & (t < f_start + faults.hold)
-            applied = np.where(running[:, None], tau, np.where(held[:, None], last_tau, 0.0))
-            last_tau = np.where(running[:, None], tau, last_tau)
+        sup, replans = (_run_one if one else _run_batch)(run, q, dq, measures)
+    summary = sup.summary()
+    events = list(sup.events)
+    if one:     # as a batch of one reports them: no one mode, the run's index (0,)
+        summary["mode"] = None
+        events = [dataclasses.replace(e, index=(0,)) for e in events]
 
-            # metrics of this step (the state at t)
-            pl, ph, vl, vh = s_cfg.pos_lo, s_cfg.pos_hi, s_cfg.vel_lo, s_cfg.vel_hi
-            out_p = np.any((q <= pl) | (q >= ph), axis=-1)
-            out_v = np.any((dq <= vl) | (dq >= vh), axis=-1)
-            e1 = mapped_error(q, s_cfg.yd, pl, ph)
-            out_f = np.any(~((e1 > s_cfg.trk_lo) & (e1 < s_cfg.trk_hi)), axis=-1)
-            viol["position"] += out_p
-            viol["velocity"] += out_v
-            viol["tracking"] += out_f
-            wm = inside_margin
-            wp, wv = ph - pl, vh - vl
-            not_in = np.any((q <= pl + wm * wp) | (q >= ph - wm * wp) | (dq <= vl + wm * wv)
-                            | (dq >= vh - wm * wv), axis=-1)
-            last_out = np.where(not_in & (t >= f_end) | not_in & np.isnan(f_start), t, last_out)
-            last_off_funnel = np.where(out_f, t, last_off_funnel)
-            max_exc = np.maximum(max_exc, np.max(np.maximum(pl - q, q - ph), axis=-1))
-            iae += np.sum(np.abs(q - s_cfg.yd), axis=-1) * dt
-            max_tau = np.maximum(max_tau, np.abs(applied))
-            if record:
-                for key, val in (("q", q), ("dq", dq), ("tau", applied), ("mode", mode), ("reason", rec.reason),
-                                 ("e1", e1), ("trk_lo", np.broadcast_to(s_use.trk_lo, (B, n))),
-                                 ("trk_hi", np.broadcast_to(s_use.trk_hi, (B, n))),
-                                 ("trk_cfg_lo", s_cfg.trk_lo), ("trk_cfg_hi", s_cfg.trk_hi)):
-                    trace[key].append(np.array(val))
-            q, dq = plant_period(P, q, dq, applied, d[2 * substeps * k:2 * substeps * (k + 1) + 1, None], h)
-
+    f_end = run.f_end
     t_end = t_grid[-1]
     base = np.where(np.isnan(f_start), 0.0, f_end)
+    last_out, last_off_funnel = measures.last_out, measures.last_off_funnel
     inside_at = np.where(np.isnan(last_out), base, last_out + dt)
     end_inside = ~(last_out >= t_end)
     time_to_inside = np.where(end_inside, np.maximum(inside_at - base, 0.0), np.nan)
     funnel_at = np.where(np.isnan(last_off_funnel) | (last_off_funnel < inside_at), inside_at, last_off_funnel + dt)
     time_to_funnel = np.where(end_inside & ~(last_off_funnel >= t_end), funnel_at - inside_at, np.nan)
-    metrics = {"IAE": iae, "violations": viol, "max_abs_tau": max_tau, "end_inside": end_inside,
-               "time_to_inside": time_to_inside, "time_to_funnel": time_to_funnel,
-               "max_excursion": np.maximum(max_exc, 0.0), "replans": replans, "torque_limit": L}
+    metrics = {"IAE": measures.iae, "violations": measures.viol, "max_abs_tau": measures.max_tau,
+               "end_inside": end_inside, "time_to_inside": time_to_inside, "time_to_funnel": time_to_funnel,
+               "max_excursion": np.maximum(measures.max_exc, 0.0), "replans": replans, "torque_limit": L}
+    trace = measures.trace
     if record:
-        trace = {k: np.stack(v) for k, v in trace.items()}
         trace["t"] = t_grid
     settings = {"law": config.law, "preset": config.preset, "dt": dt, "duration": duration, "runs": B,
                 "estimates": estimates, "supervisor": dataclasses.asdict(supervisor),
                 "recovery": dataclasses.asdict(recovery), "torque_limit": L.tolist(), "lc": [model.lc1, model.lc2]}
-    return SupervisedResult(metrics=metrics, summary=sup.summary(), trace=trace, events=list(sup.events),
-                            settings=settings)
+    return SupervisedResult(metrics=metrics, summary=summary, trace=trace, events=events, settings=settings)
