@@ -158,18 +158,44 @@ def rk4_step(P, x, u0, um, u1, h, xp=math):
             w2 + h6 * (a2 + 2.0 * b2 + 2.0 * c2 + d2))
 
 
+#: Batches of up to this many runs of one model are stepped run by run in floats (:func:`plant_period`).
+_FLOAT_RUNS = 16
+
+
 def plant_period(P, q, dq, tau, d, h):
     """The plant over one control period, batched: ``tau`` held, ``d`` sampled at half sub-steps.
 
     ``q``, ``dq``, ``tau``: ``(B, 2)``; ``d``: ``(2 S + 1, B or 1, 2)`` the disturbance at
     ``t_k + j h / 2`` for the ``S`` RK4 sub-steps of length ``h`` (already scaled;
     broadcast against ``tau``). Returns ``(q, dq)`` at the end of the period.
+
+    Up to :data:`_FLOAT_RUNS` runs of one model (``P`` of floats) are stepped run by run by
+    :func:`plant_period_floats`, the same operations on the same doubles (about 9 us a run
+    against 300 us for the arrays, whatever ``B``); the arrays take over when a state
+    leaves the finite floats.
     """
+    if q.shape[0] <= _FLOAT_RUNS and type(P[0]) is float:
+        runs = _plant_runs(P, q, dq, tau, d, h)
+        if runs is not None:
+            return runs
     x = (q[:, 0], q[:, 1], dq[:, 0], dq[:, 1])
     for m in range(0, d.shape[0] - 1, 2):
         u0, um, u1 = tau + d[m], tau + d[m + 1], tau + d[m + 2]
         x = rk4_step(P, x, (u0[:, 0], u0[:, 1]), (um[:, 0], um[:, 1]), (u1[:, 0], u1[:, 1]), h, np)
     return np.stack(x[:2], axis=-1), np.stack(x[2:], axis=-1)
+
+
+def _plant_runs(P, q, dq, tau, d, h):
+    """:func:`plant_period` run by run in floats; None when a run's state is not finite at the end."""
+    d = np.broadcast_to(d, (d.shape[0],) + tau.shape).transpose(1, 0, 2).tolist()     # (B, 2 S + 1, 2)
+    qs, dqs = [], []
+    for (q1, q2), (w1, w2), (u1, u2), d_run in zip(q.tolist(), dq.tolist(), tau.tolist(), d):
+        x, finite = plant_period_floats(P, (q1, q2, w1, w2), u1, u2, d_run, h)
+        if not finite:
+            return None
+        qs.append(x[:2])
+        dqs.append(x[2:])
+    return np.array(qs), np.array(dqs)
 
 
 def plant_period_floats(P, x, u1, u2, d, h):
