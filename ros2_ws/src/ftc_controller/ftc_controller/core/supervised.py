@@ -24,12 +24,11 @@ Evaluation. One run (``B = 1``, float gains) is stepped as the controller node s
 single-run paths in plain floats, the plant by ``core.offline.plant_period_floats`` (about ten
 times cheaper than numpy on ``(1, n)`` arrays); a batch on ``(B, n)`` arrays. Both take the time
 signals as rows of one vectorised evaluation on the time grid and call the same functions, which
-give the same numbers on floats and on arrays (``test_core_law_paths``) but for the order of the
-sum in ``W_hat^T phi`` (eq. 4): a batch carries ``W_hat`` as the C-ordered array
-:func:`_select_state` builds, one run in the law's own layout, as the node and
-``core.offline.simulate`` do (the paper's 20 s run: IAE equal to 4e-16). The metrics are
-evaluated a block of steps at a time (:class:`_Measures`), element by element as at each step,
-the IAE added in step order.
+give the same numbers on floats and on arrays; one run also carries ``W_hat`` in the C order that
+:func:`_select_state` gives a batch's (the order of the sum in ``W_hat^T phi``, eq. 4, follows the
+memory layout), so a run gives the same numbers alone and in a batch
+(``test_core_supervised_paths``). The metrics are evaluated a block of steps at a time
+(:class:`_Measures`), element by element as at each step, the IAE added in step order.
 
 References
 ----------
@@ -332,6 +331,9 @@ def _run_one(run: _Run, q, dq, measures: _Measures):
         tau = zero
         if mode == TRACKING and running and state is not None:    # an outage freezes the law
             tau_law, state, _ = step(t, q, dq, state, config, sample=s_use)
+            # W_hat in the C order _select_state gives a batch's: the same order of the sum in
+            # W_hat^T phi (eq. 4), so that one run is the batch of one to the bit (module doc)
+            state.W_hat = np.ascontiguousarray(state.W_hat)
             tau = tau_law.tolist()
         elif mode == RECOVERING or mode == HOLDING:
             out = recovery_torque(q, dq, s_cfg, config.model, L, run.recovery)
