@@ -72,7 +72,11 @@ async def _receive(port: int, wants: dict, timeout: float, later=()):
                     channels.update({c["topic"]: c for c in doc["channels"]})
             elif frame[0] == 1:
                 sub_id, _t = struct.unpack_from("<IQ", frame, 1)
-                payloads[topic_of[sub_id]].append(bytes(frame[13:]))
+                got = payloads[topic_of[sub_id]]
+                # the wanted count of each topic, no more: the others keep coming until every
+                # topic has its count (a clean-clone run got a third /tf while waiting for states)
+                if len(got) < wants[topic_of[sub_id]]:
+                    got.append(bytes(frame[13:]))
         return channels, payloads
 
 
