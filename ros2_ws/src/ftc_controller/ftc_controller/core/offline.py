@@ -42,7 +42,7 @@ from arm_scenario.model import ArmModel
 from .rbf import layout_from_spec
 
 __all__ = ["Batch", "SimResult", "simulate", "plant_params", "accel", "rk4_step", "plant_period", "plant_period_floats",
-           "rk4_model_step", "plant_period_model", "DelayLine"]
+           "rk4_model_step", "plant_period_model", "scenario_model", "DelayLine"]
 
 
 @dataclass
@@ -105,6 +105,20 @@ class SimResult:
     metrics: object
     settings: dict
     config: LawConfig
+
+
+def scenario_model(scenario, lc=None):
+    """The scenario's plant model, with both centroid offsets set to ``lc`` when given.
+
+    ``lc`` is a parameter of the two-link model only (Section 4 of [1]); for a robot's model
+    it is refused, naming it.
+    """
+    if lc is None:
+        return scenario.model
+    if not isinstance(scenario.model, ArmModel):
+        raise ValueError(f"lc: the centroid offsets are parameters of the two-link model, not of "
+                         f"{scenario.model!r}")
+    return dataclasses.replace(scenario.model, lc1=float(lc), lc2=float(lc))
 
 
 def plant_params(model: ArmModel | None = None, models=None) -> tuple:
@@ -297,11 +311,8 @@ def simulate(scenario, *, substeps: int = 2, lc: float | None = None, law: str |
         raise ValueError(f"duration: must be a positive number, got {duration!r}")
     dt = 1.0 / rate_hz
     T = max(1, int(round(duration * rate_hz)))
-    two_link = isinstance(scenario.model, ArmModel)
-    if lc is not None and not two_link:
-        raise ValueError(f"lc: the centroid offsets are parameters of the two-link model, not of "
-                         f"{scenario.model!r}")
-    model = scenario.model if lc is None else dataclasses.replace(scenario.model, lc1=float(lc), lc2=float(lc))
+    model = scenario_model(scenario, lc)
+    two_link = isinstance(model, ArmModel)
     ctrl = dict(scenario.controller)
     all_gains = dict(ctrl.get("gains") or {})
     all_gains.update(gains or {})

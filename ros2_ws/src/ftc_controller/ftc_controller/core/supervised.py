@@ -47,7 +47,8 @@ import numpy as np
 from arm_scenario import metrics as _metrics
 from .funnel import FunnelPlan, configured, mapped_error, plan_funnel, with_funnel
 from .law import init_state, make_config, step
-from .offline import plant_params, plant_period, plant_period_floats, plant_period_model
+from .offline import (plant_params, plant_period, plant_period_floats, plant_period_model,
+                      scenario_model)
 from .rbf import layout_from_spec
 from .recovery import RecoveryGains, braking_decel, recovery_torque
 from arm_scenario.model import ArmModel, gravity, mass_matrix
@@ -406,11 +407,8 @@ def simulate_supervised(scenario, *, q0=None, dq0=None, batch: int | None = None
     duration = float(scenario.duration if duration is None else duration)
     dt = scenario.dt
     T = max(1, int(round(duration / dt)))
-    two_link = isinstance(scenario.model, ArmModel)
-    if lc is not None and not two_link:
-        raise ValueError(f"lc: the centroid offsets are parameters of the two-link model, not of "
-                         f"{scenario.model!r}")
-    model = scenario.model if lc is None else dataclasses.replace(scenario.model, lc1=float(lc), lc2=float(lc))
+    model = scenario_model(scenario, lc)
+    two_link = isinstance(model, ArmModel)
     ctrl = dict(scenario.controller)
     config = make_config(law=law or ctrl.get("law", "npftcsc"), preset=preset or ctrl.get("preset", "paper"),
                          gains={**(ctrl.get("gains") or {}), **(gains or {})}, model=model,
