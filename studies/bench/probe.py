@@ -91,7 +91,14 @@ class SystemProbe:
             self.node.create_subscription(String, names.TOPIC_CONTROLLER_STATS,
                                           lambda m: self._on_stats(self.controller_stats, m),
                                           qos.recorder_profile(names.TOPIC_CONTROLLER_STATS))
-        self._triggers: dict = {}
+        # the simulator's Trigger clients exist from the start: rmw_fastrtps sends a response
+        # only to a client reader the service has matched, waiting 100 ms for it
+        # (ros2/rmw_fastrtps#390, #467), and a client made just before its call can lose that
+        # race under load ("failed to send response (timeout)" in the server, and the call is
+        # never answered: a full suite at load 5, 2026-12-21)
+        self._triggers: dict = {
+            service: self.node.create_client(Trigger, service)
+            for service in (f"/{names.NODE_SIM}/reset", f"/{names.NODE_SIM}/start")}
         # the EventsExecutor: with the SingleThreadedExecutor a probe of states, commands and
         # diagnostics (3 kHz) took 70-130 messages per second per topic at load 3 and fell
         # seconds behind (the stall and kill tests then judged states long after their
