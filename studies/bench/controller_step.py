@@ -1,6 +1,6 @@
 """Benchmark of the controller step: the node's whole callback minus DDS, in process.
 
-``python -m studies.bench.controller_step [--steps N] [--json FILE] [--profile] [--paced]``
+``python -m studies.bench.controller_step [--steps N] [--json FILE] [--profile] [--paced] [--scenario FILE]``
 
 Times the node's ``/joint_states`` callback on the serialised message, as
 the running node takes it (``ControllerNode._on_joint_state_raw``: read the
@@ -17,6 +17,14 @@ the same inputs, so the core law's share is visible:
 - ``convert_us``: ``ftc_msgs_py.convert.joint_state_arrays`` (the full
   by-name matching; the node takes a checked fast path when the names come
   in the order of ``joints``, as here).
+
+``--scenario FILE`` (e.g. ``scenarios/iiwa7.yaml``, issue 17): the controller configured
+from that scenario file as ``start_system.py --scenario`` configures it
+(``ftc_tools.launcher``'s parameters of the ``ftc_controller`` node, in a
+parameters file: a robot's URDF text, its joints, the ``rbf:`` layout), driven
+by states 1 mrad above the scenario's reference with its velocity (inside
+every bound and the configured tracking funnel); without it, the paper's arm
+as above.
 
 Prints JSON: ``controller_step_us`` (``{"p50", "p99"}``), the parts, and
 the machine's load average (the numbers are only as quiet as the machine).
@@ -57,14 +65,40 @@ def _states(steps: int, dt: float):
         yield t, q, dq
 
 
+def _scenario_states(signals, steps: int, dt: float):
+    """(t, q, dq) 1 mrad above a scenario's reference, at its velocity: inside every bound and funnel."""
+    for k in range(steps):
+        t = k * dt
+        cols = signals.sample_row(t).columns
+        yield t, [y + 1e-3 for y in cols[0]], list(cols[1])
+
+
+def _scenario_args(path: str) -> list[str]:
+    """``--params-file`` of the controller's parameters from the scenario file ``path`` (as the launcher's)."""
+    import tempfile
+
+    from arm_scenario.spec import parameters_file_text
+    from ftc_tools.launcher import _scenario_parameters
+
+    values = _scenario_parameters(path)["ftc_controller"]
+    with tempfile.NamedTemporaryFile("w", prefix="ftc_bench_step_", suffix=".yaml", delete=False) as f:
+        f.write(parameters_file_text({"ftc_controller": values}, f"scenario {path}"))
+    return ["--params-file", f.name]
+
+
 def _pct(samples_ns) -> dict:
     a = np.asarray(samples_ns, dtype=float) / 1e3
     return {"p50": round(float(np.percentile(a, 50)), 2), "p99": round(float(np.percentile(a, 99)), 2)}
 
 
 def controller_step_us(steps: int = 20000, warmup: int = 1000, *, profile: bool = False,
-                       overrides: dict | None = None, paced: bool = False) -> dict:
-    """Time ``steps`` controller steps (after ``warmup``); see the module doc for the keys."""
+                       overrides: dict | None = None, paced: bool = False,
+                       scenario: str | None = None) -> dict:
+    """Time ``steps`` controller steps (after ``warmup``); see the module doc for the keys.
+
+    ``scenario``: a scenario file to configure the controller from (module doc; the
+    ``overrides`` still apply on top), default the paper's arm.
+    """
     from ftc_msgs_py.dds import ensure_local_dds
 
     ensure_local_dds()
@@ -81,6 +115,10 @@ def controller_step_us(steps: int = 20000, warmup: int = 1000, *, profile: bool 
 
     ctx = Context()
     args = ["--ros-args"]
+    params_file = None
+    if scenario is not None:
+        args += _scenario_args(scenario)
+        params_file = args[-1]
     for k, v in (overrides or {}).items():
         args += ["-p", f"{k}:={v}"]
     rclpy.init(context=ctx, args=args)
@@ -90,6 +128,10 @@ def controller_step_us(steps: int = 20000, warmup: int = 1000, *, profile: bool 
         law = loop.settings.law
         joints = controller.loop.settings.joints
         msg = make_joint_state(joints)
+        if scenario is None:
+            states = lambda count: _states(count, law.dt)          # noqa: E731
+        else:
+            states = lambda count: _scenario_states(law.signals, count, law.dt)   # noqa: E731
         total = []
         statuses = {}
         profiler = None
@@ -100,7 +142,7 @@ def controller_step_us(steps: int = 20000, warmup: int = 1000, *, profile: bool 
         gc.collect()
         callback = controller._on_joint_state_raw
         deadline = time.monotonic()
-        for k, (t, q, dq) in enumerate(_states(warmup + steps, law.dt)):
+        for k, (t, q, dq) in enumerate(states(warmup + steps)):
             sec_to_stamp(t, msg.header.stamp)
             msg.position = q
             msg.velocity = dq
@@ -126,7 +168,7 @@ def controller_step_us(steps: int = 20000, warmup: int = 1000, *, profile: bool 
         # the parts, on the same inputs
         law_ns, sample_ns, validate_ns = [], [], []
         state = None
-        for t, q, dq in _states(steps, law.dt):
+        for t, q, dq in states(steps):
             sec_to_stamp(t, msg.header.stamp)
             msg.position = q
             msg.velocity = dq
@@ -150,7 +192,10 @@ def controller_step_us(steps: int = 20000, warmup: int = 1000, *, profile: bool 
             "convert_us": _pct(validate_ns),
             "steps": steps,
             "stepped": statuses.get(STEPPED, 0),
+            "funnel_replans": loop.counters["funnel_replans"],
             "neurons": law.rbf.size,
+            "joints": len(joints),
+            "scenario": scenario or "paper (the two-link arm)",
             "preset": controller.gate.values["preset"],
             "law": law.law,
             "paced_1khz": paced,
@@ -168,6 +213,8 @@ def controller_step_us(steps: int = 20000, warmup: int = 1000, *, profile: bool 
         return out
     finally:
         rclpy.shutdown(context=ctx)
+        if params_file is not None:
+            os.unlink(params_file)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -178,11 +225,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--profile", action="store_true", help="print a cProfile of the timed steps")
     ap.add_argument("--paced", action="store_true",
                     help="one step per 1 ms deadline (as in the running system) instead of back to back")
+    ap.add_argument("--scenario", default=None, metavar="FILE",
+                    help="configure the controller from this scenario file (e.g. scenarios/iiwa7.yaml)")
     ap.add_argument("-p", action="append", default=[], metavar="NAME:=VALUE",
                     help="parameter override, e.g. -p preset:=paper")
     a = ap.parse_args(argv)
     overrides = dict(item.split(":=", 1) for item in a.p)
-    result = controller_step_us(a.steps, a.warmup, profile=a.profile, overrides=overrides, paced=a.paced)
+    result = controller_step_us(a.steps, a.warmup, profile=a.profile, overrides=overrides, paced=a.paced,
+                                 scenario=a.scenario)
     profile = result.pop("profile", None)
     text = json.dumps(result, indent=2)
     print(text)

@@ -37,7 +37,7 @@ from pathlib import Path
 
 from . import procs
 
-__all__ = ["WORKLOAD", "machine_info", "controller_step", "offline_runs", "closed_loop",
+__all__ = ["WORKLOAD", "SCENARIO_7DOF", "machine_info", "controller_step", "controller_step_7dof", "offline_runs", "closed_loop",
            "BusyLoops", "closed_loop_loaded",
            "closed_loop_recorded", "lockstep", "recorder_throughput", "bare_pingpong", "Ticker"]
 
@@ -46,6 +46,10 @@ __all__ = ["WORKLOAD", "machine_info", "controller_step", "offline_runs", "close
 #: robust_1khz``) with the paper's 81-neuron layout. Under the printed ``paper`` preset the
 #: arm leaves its bounds within 0.1 s at 1 kHz and the law is then not what runs.
 WORKLOAD = {"preset": "robust_1khz"}
+
+
+#: The 7-joint workload (issue 17): pybullet_data's KUKA iiwa, the per-joint RBF layout (63 neurons).
+SCENARIO_7DOF = "scenarios/iiwa7.yaml"
 
 
 def workload_params(preset: str | None, overrides) -> dict:
@@ -162,6 +166,22 @@ def controller_step(steps: int = 20000, warmup: int = 1000, *, params: dict | No
     out["path"] = ("ftc_controller.node.ControllerNode.compute: JointState -> arrays, time "
                    "signals, engagement, core.law.step, saturation, command and diagnostics "
                    "buffers filled (no publish)")
+    out["params"] = params
+    return out
+
+
+def controller_step_7dof(steps: int = 20000, warmup: int = 1000, *, params: dict | None = None,
+                         say=_noop) -> dict:
+    """:func:`controller_step` for the 7-joint arm of :data:`SCENARIO_7DOF` (configured from the file)."""
+    from ftc_msgs_py.paths import repo_root
+
+    from .controller_step import controller_step_us
+
+    params = dict(WORKLOAD if params is None else params)
+    path = str(repo_root() / SCENARIO_7DOF)
+    say(f"controller step, 7 joints: {steps} steps of the node's callback in process ({SCENARIO_7DOF}, {params})")
+    out = controller_step_us(steps, warmup, overrides={k: procs.param_text(v) for k, v in params.items()},
+                             scenario=path)
     out["params"] = params
     return out
 

@@ -52,6 +52,13 @@ def bench_rows(r: dict) -> list[tuple]:
                      f"core.law.step {_pq(step.get('law_step_us'))}; signals "
                      f"{_pq(step.get('sample_us'))}; {step.get('neurons')} neurons, "
                      f"preset {step.get('preset')}"))
+    step7 = r.get("controller_step_7dof")
+    if step7:
+        rows.append((f"controller step, {step7.get('joints')} joints (node path, in process)",
+                     _pq(step7.get("controller_step_us")),
+                     f"core.law.step {_pq(step7.get('law_step_us'))}; signals "
+                     f"{_pq(step7.get('sample_us'))}; {step7.get('neurons')} neurons, "
+                     f"preset {step7.get('preset')}, {step7.get('scenario')}"))
     off = r.get("offline")
     if off:
         rows.append((f"offline run, {off['scenario_s']:g} s scenario", f"{_fmt(off['offline_run_s'], '.2f')} s",

@@ -4,7 +4,9 @@
                             [--load N]
 
 In order: the controller step (the node's real per-message path in process,
-the paper's 81-neuron layout, beside ``core.law.step`` alone), the offline
+the paper's 81-neuron layout, beside ``core.law.step`` alone), the same for the
+7-joint KUKA iiwa of ``scenarios/iiwa7.yaml`` (part ``step_7dof``, run after
+``step`` whenever ``step`` runs: 63 neurons of the per-joint layout), the offline
 run of the 20 s scenario (single and 256 batched), the bare rclpy ping-pong
 between two processes (the physical floor), the closed loop (simulator and
 controller processes in realtime for S s: rate, late steps, JointState ->
@@ -18,6 +20,7 @@ beside it, in the same run: ``loop_loaded`` (the ``loop`` keys plus
 ``unanswered_pct`` and ``busy_loops``) and ``loaded_ratios`` (loaded over
 quiet). Progress goes to stderr; every figure is printed as
 a table at the end; ``--json`` writes system.md's keys (``controller_step_us``,
+``controller_step_7dof_us``,
 ``offline_run_s``, ``batched_256_s``, ``loop``, ``lockstep_realtime_factor``,
 ``bare_pingpong_us``, ``latency_ratio_p50``) plus ``machine``,
 ``recorder_msgs_per_s``, ``latency_ratio_p50_paired`` (the bag-paired latency
@@ -35,7 +38,7 @@ import time
 
 __all__ = ["PARTS", "main"]
 
-PARTS = ("step", "offline", "pingpong", "loop", "loop_recorded", "lockstep", "recorder")
+PARTS = ("step", "step_7dof", "offline", "pingpong", "loop", "loop_recorded", "lockstep", "recorder")
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -89,6 +92,7 @@ def main(argv: list[str]) -> int:
         f"{res['machine']['load_average_at_start']}; parts {', '.join(parts)}; workload {params}")
     steps = {
         "step": lambda: measure.controller_step(a.steps, params=params, say=say),
+        "step_7dof": lambda: measure.controller_step_7dof(a.steps, params=params, say=say),
         "offline": lambda: measure.offline_runs(a.batch, params=params, say=say),
         "pingpong": lambda: measure.bare_pingpong(a.seconds, say=say),
         "loop": lambda: measure.closed_loop(a.seconds, params=params, say=say),
@@ -98,9 +102,11 @@ def main(argv: list[str]) -> int:
         "recorder": lambda: measure.recorder_throughput(
             tuple(float(r) for r in a.recorder_rates.split(",")), say=say),
     }
-    names = {"step": "controller_step", "offline": "offline", "pingpong": "pingpong",
+    names = {"step": "controller_step", "step_7dof": "controller_step_7dof", "offline": "offline", "pingpong": "pingpong",
              "loop": "loop", "loop_recorded": "loop_recorded", "lockstep": "lockstep",
              "recorder": "recorder", "loop_loaded": "loop_loaded"}
+    if "step" in parts and "step_7dof" not in parts:     # the 7-joint figures beside the two-joint ones
+        parts.insert(parts.index("step") + 1, "step_7dof")
     if "pingpong" in parts and "loop" in parts:
         # the floor once more after the loops: the machine's load drifts (it is shared), so
         # the loop is bracketed and the lower (faster) of the two floors is the one used
@@ -146,6 +152,9 @@ def _contract(res: dict, a) -> dict:
     step = res.get("controller_step")
     if step:
         out["controller_step_us"] = step["controller_step_us"]
+    step7 = res.get("controller_step_7dof")
+    if step7:
+        out["controller_step_7dof_us"] = step7["controller_step_us"]
     off = res.get("offline")
     if off:
         out["offline_run_s"] = off["offline_run_s"]
