@@ -210,8 +210,11 @@ def mass_solve(M, x):
                 return [(m22 * t1 - m12 * t2) / det, (m11 * t2 - m12 * t1) / det]
         with np.errstate(all="ignore"):
             return mass_solve(np.array(M, dtype=float)[None], np.array(x, dtype=float)[None])[0].tolist()
+    one = type(x) is list                    # one run's floats with an ndarray M (a URDF arm): a list
     x = np.asarray(x, dtype=float)
     if M.shape[-1] != 2:
+        if M.ndim == 2 and x.ndim == 1:      # one system: LAPACK's gesv with one right-hand side as below
+            return np.linalg.solve(M, x).tolist() if one else np.linalg.solve(M, x)
         return np.linalg.solve(M, x[..., None])[..., 0]
     if M.ndim == 2 and x.ndim == 1:          # one run: scalar arithmetic, one array
         return np.array(mass_solve(M.tolist(), x.tolist()))

@@ -215,10 +215,13 @@ def features(layout: RBFLayout, Z) -> np.ndarray:
     -------
     ndarray, shape ``(..., l)``; every entry in ``(0, 1]``.
     """
+    one = type(Z) is list and Z and type(Z[0]) is float     # one input as floats (a single run's path)
     if layout.mask is not None:            # per-joint distances: [Z, Z * Z, 1] @ _A
+        if one:                            # the same squares in float arithmetic, one array
+            return _features_aug(layout, np.array(Z + [v * v for v in Z] + [1.0]))
         Z = np.asarray(Z, dtype=float)
         return _features_aug(layout, np.concatenate((Z, Z * Z, np.ones(Z.shape[:-1] + (1,))), axis=-1))
-    if type(Z) is list and Z and type(Z[0]) is float:   # one input as floats (a single run's path)
+    if one:
         z = Z
     else:
         Z = np.asarray(Z, dtype=float)
