@@ -198,7 +198,11 @@ def with_funnel(sample, t, plan: FunnelPlan | None):
     same kind (a ``Sample`` whose tracking fields have the plan's batch shape).
     ``plan`` None (or without excess) returns ``sample`` itself.
     """
-    if plan is None or not np.any(plan.replanned):
+    if plan is None:
+        return sample
+    if type(sample) is SampleRow and np.ndim(plan.t0) == 0:
+        return _row_with_funnel(sample, t, plan)
+    if not np.any(plan.replanned):
         return sample
     cols = [getattr(sample, f) for f in SAMPLE_FIELDS]
     new = plan.bounds(t, *(np.asarray(cols[k], dtype=float) for k in _TRK))
@@ -211,3 +215,23 @@ def with_funnel(sample, t, plan: FunnelPlan | None):
     for k, v in zip(_TRK, new):
         fields[k] = v
     return Sample(*fields)
+
+
+def _row_with_funnel(row: SampleRow, t, plan: FunnelPlan):
+    """:func:`with_funnel` of one run's :class:`SampleRow` (the node's path): :meth:`FunnelPlan.bounds`
+    in floats, the same operations per joint (the decay one numpy ``exp``, as there)."""
+    c_lo, c_hi = plan.c_lo.tolist(), plan.c_hi.tolist()
+    if not any(a > 0 or b > 0 for a, b in zip(c_lo, c_hi)):
+        return row
+    tau = float(t) - float(plan.t0)
+    decay = np.exp(-plan.lam * max(tau, 0.0)).tolist()
+    cols = list(row.columns)
+    lo, hi, dlo, dhi = (cols[k] for k in _TRK)
+    lam = plan.lam.tolist()
+    xl = [c * d for c, d in zip(c_lo, decay)]
+    xh = [c * d for c, d in zip(c_hi, decay)]
+    new = ([a - x for a, x in zip(lo, xl)], [a + x for a, x in zip(hi, xh)],
+           [a + m * x for a, m, x in zip(dlo, lam, xl)], [a - m * x for a, m, x in zip(dhi, lam, xh)])
+    for k, v in zip(_TRK, new):
+        cols[k] = v
+    return SampleRow(cols)
