@@ -516,15 +516,17 @@ _N_DIAG_TERMS = len(TERM_DIAG_FIELDS)  # values of joint_law that are diagnostic
 _JOINT_GAINS = itemgetter("k1", "k2", "k3", "k4", "k5", "omega", "gamma", "p")
 
 
-def joint_law(config, g, q, dq, s, xi, z1, z2, a_d, Wphi) -> tuple:
+def joint_law(config, gains, q, dq, s, xi, z1, z2, a_d, Wphi) -> tuple:
     """Eqs. 6-17 element-wise: one joint's floats, or ``(..., n)`` arrays of every joint.
 
-    Returns the 14 :data:`TERM_DIAG_FIELDS`, then ``u, xi_dot, zeta1_next,
-    zeta2_next, a_d_next, rate_w, floored`` (one plain tuple: one joint of one
-    run is evaluated in Python floats, see :func:`joint_terms`).
+    ``gains``: ``k1, k2, k3, k4, k5, omega, gamma, p`` (``_JOINT_GAINS`` of
+    the gains, taken once per step). Returns the 14 :data:`TERM_DIAG_FIELDS`,
+    then ``u, xi_dot, zeta1_next, zeta2_next, a_d_next, rate_w, floored``
+    (one plain tuple: one joint of one run is evaluated in Python floats,
+    see :func:`joint_terms`).
     """
     ftc, tracking_map, inv_je_max, floor, kappa, kind = config._joint_options
-    k1, k2, k3, k4, k5, omega, gamma, p = _JOINT_GAINS(g)
+    k1, k2, k3, k4, k5, omega, gamma, p = gains
     dt = config.dt
     m = mapped_states(q, dq, s, tracking_map, inv_je_max, floor)          # eqs. 7-9
     a = virtual_control(k2, m)                                             # eq. 16
@@ -557,14 +559,14 @@ def joint_terms(config, q, dq, sample, xi, z1, z2, a_d, Wphi) -> JointTerms:
     """
     if type(q) is list:
         rows = sample.joints if type(sample) is SampleRow else list(zip(*_sample_columns(sample, True)))
-        g = config.gains
+        g = _JOINT_GAINS(config.gains)
         joints = [joint_law(config, g, q_i, dq_i, s_i, xi_i, z1_i, z2_i, a_d_i, Wphi_i)
                   for q_i, dq_i, s_i, xi_i, z1_i, z2_i, a_d_i, Wphi_i in zip(q, dq, rows, xi, z1, z2, a_d, Wphi)]
         u, xi_dot, z1_n, z2_n, a_d_n, rate_w, floored = list(zip(*joints))[_N_DIAG_TERMS:]
         return JointTerms(joints, u, xi_dot, z1_n, z2_n, a_d_n, rate_w, any(floored))
     g = {name: _expand(value, 1) for name, value in config.gains.items()}
     with np.errstate(all="ignore"):                 # a blow-up is reported as inf/nan, not warned
-        values = joint_law(config, g, q, dq, _sample_columns(sample), xi, z1, z2, a_d, Wphi)
+        values = joint_law(config, _JOINT_GAINS(g), q, dq, _sample_columns(sample), xi, z1, z2, a_d, Wphi)
     shapes = {np.shape(v) for v in values}
     shape = shapes.pop() if len(shapes) == 1 else np.broadcast_shapes(*shapes)
     full = [v if np.shape(v) == shape else np.broadcast_to(v, shape) for v in values[:-1]]
