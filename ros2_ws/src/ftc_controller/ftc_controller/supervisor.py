@@ -330,15 +330,20 @@ class Supervisor:
             if not (isfinite(lo) and isfinite(hi) and isfinite(vlo) and isfinite(vhi) and lo < hi and vlo < vhi):
                 valid = False
                 continue
+            # each margin min(below, above) / width; ``d1 if d1 < d0 else d0`` is min(d0, d1), without a call
             w, wv = hi - lo, vhi - vlo
-            m = min(x - lo, hi - x) / w
+            d0, d1 = x - lo, hi - x
+            m = (d1 if d1 < d0 else d0) / w
             mp = m if m < mp else mp
-            m = min(v - vlo, vhi - v) / wv
+            d0, d1 = v - vlo, vhi - v
+            m = (d1 if d1 < d0 else d0) / wv
             mv = m if m < mv else mv
             xa, va = x + k * (x - x0), v + k * (v - v0)
-            m = min(xa - lo, hi - xa) / w
+            d0, d1 = xa - lo, hi - xa
+            m = (d1 if d1 < d0 else d0) / w
             mp_ahead = m if m < mp_ahead else mp_ahead
-            m = min(va - vlo, vhi - va) / wv
+            d0, d1 = va - vlo, vhi - va
+            m = (d1 if d1 < d0 else d0) / wv
             mv_ahead = m if m < mv_ahead else mv_ahead
             if cfg.check_funnel and not funnel_out:
                 if not (lo < x < hi and lo < r < hi):
