@@ -195,7 +195,8 @@ def mass_solve(M, x):
     Two joints in closed form (``det = m11 m22 - m12^2``; cheaper than a
     LAPACK call on small arrays), any other ``n`` by ``numpy.linalg.solve``.
     ``M`` a list of rows and ``x`` a list or tuple of floats (one run): a
-    list of floats (two joints in float arithmetic).
+    list of floats (two joints in float arithmetic); an ndarray ``M`` with
+    ``x`` a list: a list too.
 
     >>> M = mass_matrix(ArmModel(), np.array([0.3, -0.2]))
     >>> np.allclose(mass_solve(M, mass_times(M, np.array([1.0, 2.0]))), [1.0, 2.0])
@@ -208,8 +209,9 @@ def mass_solve(M, x):
             det = m11 * m22 - m12 * m12
             if det != 0.0:                    # (a singular M: numpy's inf/nan below)
                 return [(m22 * t1 - m12 * t2) / det, (m11 * t2 - m12 * t1) / det]
-        with np.errstate(all="ignore"):
-            return mass_solve(np.array(M, dtype=float)[None], np.array(x, dtype=float)[None])[0].tolist()
+            with np.errstate(all="ignore"):
+                return mass_solve(np.array(M, dtype=float)[None], np.array(x, dtype=float)[None])[0].tolist()
+        return mass_solve(np.array(M, dtype=float), list(x))    # n != 2: one gesv (below), a list
     one = type(x) is list                    # one run's floats with an ndarray M (a URDF arm): a list
     x = np.asarray(x, dtype=float)
     if M.shape[-1] != 2:

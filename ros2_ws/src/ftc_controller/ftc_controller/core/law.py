@@ -314,8 +314,11 @@ def _step(t, q, dq, state, config, sample, out, applied):
     else:
         z1, z2, a_d = state.zeta1, state.zeta2, state.a_d
     terms = joint_terms(config, q, dq, sample, xi, z1, z2, a_d, Wphi)        # eqs. 7-16, 13-14
-    M = mass_matrix(config.model, q) if config._two_link else config.model.mass_matrix(  # Assumption 3
-        np.array(q) if run else q)
+    if config._two_link:                                                       # Assumption 3
+        M = mass_matrix(config.model, q)
+    else:                                   # a model's M(q) (a URDF arm); one run: its rows as floats
+        M = config.model.mass_matrix(np.array(q) if run else q)
+        M = M.tolist() if run else M
     tau, minv_tau = torque(M, terms.u, opts["tau_limit"])                     # eq. 17
     xi_n = observer_next(xi, terms, minv_tau, dt, config.ftc)                  # eq. 6, one period on
     W_n = weights_next(state.W_hat, phi, terms.rate_w, g, dt)                  # eq. 18
@@ -585,19 +588,13 @@ def torque(M, u, limit):
 
     Returns ``(tau, minv_tau)``: ``minv_tau`` is ``M^-1`` of the clipped
     torque, what the observer of eq. 6 integrates, or None without a limit.
-    One run: ``u`` and the results lists of floats (``M`` a list of rows:
-    ``arm_scenario.model.mass_times`` in float arithmetic; a model's ndarray
-    ``M``, a URDF arm: its products, converted once); a batch: arrays.
+    One run: ``M`` a list of rows, ``u`` and the results lists of floats
+    (``arm_scenario.model.mass_times`` in float arithmetic); a batch: arrays.
     """
     tau = mass_times(M, u)
-    run = type(u) is not np.ndarray
-    if run and type(tau) is not list:       # one run with a model's ndarray M (a URDF arm): floats
-        tau = tau.tolist()
     if limit.count(math.inf) == len(limit):
         return tau, None
     tau, minv_tau, _ = saturate(tau, limit, M)
-    if run and type(tau) is not list:
-        return tau.tolist(), minv_tau.tolist()
     return tau, minv_tau
 
 
