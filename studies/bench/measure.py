@@ -37,7 +37,8 @@ from pathlib import Path
 
 from . import procs
 
-__all__ = ["WORKLOAD", "SCENARIO_7DOF", "machine_info", "controller_step", "controller_step_7dof", "offline_runs", "closed_loop",
+__all__ = ["WORKLOAD", "SCENARIO_7DOF", "machine_info", "controller_step", "controller_step_7dof",
+           "scenario_params_file", "offline_runs", "closed_loop",
            "BusyLoops", "closed_loop_loaded",
            "closed_loop_recorded", "lockstep", "recorder_throughput", "bare_pingpong", "Ticker"]
 
@@ -233,9 +234,11 @@ def _final_controller_stats(log: str) -> dict | None:
 
 
 def _run_pair(env, tmp: Path, *, clock: str, seconds: float, params: dict, say,
-              label: str, bag: Path | None = None, joint_state_depth: int | None = None) -> dict:
+              label: str, bag: Path | None = None, joint_state_depth: int | None = None,
+              params_file=None) -> dict:
     """Controller and simulator processes for one run (and the recorder, given ``bag``);
-    the simulator's stats, the controller's final stats, CPU and memory per node."""
+    the simulator's stats, the controller's final stats, CPU and memory per node.
+    ``params_file``: a parameters file both nodes read first (a scenario's, :func:`scenario_params_file`)."""
     stats_file = tmp / f"{clock}_sim_stats.json"
     rec = None
     if bag is not None:
@@ -244,11 +247,12 @@ def _run_pair(env, tmp: Path, *, clock: str, seconds: float, params: dict, say,
             rec.close()
             raise RuntimeError(f"{label}: the recorder did not start:\n{rec.log()[-2000:]}")
     ctl = procs.controller(env, tmp / "logs", log_name=f"{clock}_controller.log",
-                           joint_state_depth=joint_state_depth, **params)
+                           joint_state_depth=joint_state_depth, params_file=params_file, **params)
     # with a recorder, state 0 waits for its JointState reader too (as start_system does)
     sim = procs.simulator(env, tmp / "logs", log_name=f"{clock}_sim.log", clock=clock,
                           duration=float(seconds), wait_for_controller=procs.START_TIMEOUT_S,
-                          wait_for_readers=1 if rec is None else 2, stats_file=str(stats_file))
+                          wait_for_readers=1 if rec is None else 2, stats_file=str(stats_file),
+                          params_file=params_file)
     meters = {"arm_sim": procs.ProcessMeter(sim.pid), "ftc_controller": procs.ProcessMeter(ctl.pid)}
     if rec is not None:
         meters["recorder"] = procs.ProcessMeter(rec.pid)
@@ -286,16 +290,38 @@ def _run_pair(env, tmp: Path, *, clock: str, seconds: float, params: dict, say,
             rec.close()
 
 
-def closed_loop(seconds: float = 10.0, *, params: dict | None = None, env=None, say=_noop) -> dict:
-    """Realtime simulator + controller for ``seconds``: rate, late steps, latency, CPU."""
+def scenario_params_file(path, out: Path) -> Path:
+    """Both nodes' parameters of the scenario file ``path`` (as ``start_system.py --scenario``) in ``out``."""
+    from arm_scenario.spec import parameters_file_text
+    from ftc_tools.launcher import _scenario_parameters
+
+    values = _scenario_parameters(str(path))
+    nodes = {k: v for k, v in values.items() if k in ("arm_sim", "ftc_controller")}
+    out.write_text(parameters_file_text(nodes, f"scenario {path}"), encoding="utf-8")
+    return out
+
+
+def closed_loop(seconds: float = 10.0, *, params: dict | None = None, env=None, say=_noop,
+                scenario: str | None = None) -> dict:
+    """Realtime simulator + controller for ``seconds``: rate, late steps, latency, CPU.
+
+    ``scenario``: both nodes configured from that scenario file first (``params`` on top),
+    e.g. :data:`SCENARIO_7DOF` (the part ``loop_7dof``); default the paper's arm.
+    """
     params = dict(WORKLOAD if params is None else params)
     own = env is None
     env = procs.system_env() if own else env
     try:
         with tempfile.TemporaryDirectory(prefix="ftc_bench_loop_") as d:
-            say(f"closed loop: simulator (realtime, 1 kHz) + controller ({params}), {seconds:g} s")
+            pfile = None
+            if scenario is not None:
+                from ftc_msgs_py.paths import repo_root
+
+                pfile = scenario_params_file(repo_root() / scenario, Path(d) / "scenario_params.yaml")
+            say(f"closed loop: simulator (realtime, 1 kHz) + controller ({params}"
+                f"{', ' + scenario if scenario else ''}), {seconds:g} s")
             run = _run_pair(env, Path(d), clock="realtime", seconds=seconds, params=params, say=say,
-                            label="closed loop")
+                            label="closed loop", params_file=pfile)
     finally:
         if own:
             procs.release_env(env)
@@ -316,6 +342,7 @@ def closed_loop(seconds: float = 10.0, *, params: dict | None = None, env=None, 
                        "violations": ctl.get("violations"), "engagements": ctl.get("engagements"),
                        "step_us": ctl.get("step_us")},
         "exit_codes": run["exit_codes"], "params": params, "seconds": seconds,
+        "scenario": scenario or "paper (the two-link arm)",
     }
     steps = s["steps"] or 0
     out["unanswered"] = max(0, steps - s["commands"])

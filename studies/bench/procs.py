@@ -73,9 +73,10 @@ class NodeProcess(ChildProcess):
         self.start(env)
 
 
-def simulator(env: dict, log_dir, *, log_name: str = "arm_sim.log", **params) -> NodeProcess:
-    """``python -m arm_sim.node --ros-args -p ...`` (parameters of ``arm_sim.params``)."""
-    return NodeProcess("arm_sim", [sys.executable, "-m", "arm_sim.node", *ros_args(params)],
+def simulator(env: dict, log_dir, *, log_name: str = "arm_sim.log", params_file=None,
+              **params) -> NodeProcess:
+    """``python -m arm_sim.node --ros-args [--params-file F] -p ...`` (parameters of ``arm_sim.params``)."""
+    return NodeProcess("arm_sim", [sys.executable, "-m", "arm_sim.node", *ros_args(params, params_file)],
                        Path(log_dir) / log_name, env)
 
 

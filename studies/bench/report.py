@@ -89,6 +89,14 @@ def bench_rows(r: dict) -> list[tuple]:
         rows.append(("closed loop: controller step in the loop", _pq(c.get("step_us")),
                      f"stepped {c.get('stepped')}, dropped {c.get('dropped_total')}, "
                      f"violations {c.get('violations')}; unanswered steps {loop.get('stale_steps')}"))
+    l7 = r.get("loop_7dof")
+    if l7:
+        c7 = l7.get("controller") or {}
+        rows.append(("closed loop, 7 joints: rate", f"{_fmt(l7['rate_hz'])} Hz",
+                     f"{l7['steps']} steps in {l7['seconds']:g} s; late {_fmt(l7['late_pct'], '.2f')} %, "
+                     f"unanswered {_fmt(l7.get('unanswered_pct'), '.2f')} %; {l7.get('scenario')}"))
+        rows.append(("closed loop, 7 joints: latency", _pq(l7.get("latency_us")),
+                     f"controller step in the loop {_pq(c7.get('step_us'))}; violations {c7.get('violations')}"))
     ll = r.get("loop_loaded")
     if ll:
         tag = f"closed loop, {ll['busy_loops']} busy loops"

@@ -18,7 +18,9 @@ throughput without loss. With ``--load N`` the closed loop runs a second
 time, with N busy loops (``python3 -c 'while 1: pass'``, normal priority)
 beside it, in the same run: ``loop_loaded`` (the ``loop`` keys plus
 ``unanswered_pct`` and ``busy_loops``) and ``loaded_ratios`` (loaded over
-quiet). Progress goes to stderr; every figure is printed as
+quiet). The optional part ``loop_7dof`` (only when ``--parts`` names it) is the
+closed loop of the 7-joint arm, both nodes configured from ``scenarios/iiwa7.yaml``
+(key ``loop_7dof``). Progress goes to stderr; every figure is printed as
 a table at the end; ``--json`` writes system.md's keys (``controller_step_us``,
 ``controller_step_7dof_us``,
 ``offline_run_s``, ``batched_256_s``, ``loop``, ``lockstep_realtime_factor``,
@@ -36,9 +38,11 @@ import json
 import sys
 import time
 
-__all__ = ["PARTS", "main"]
+__all__ = ["PARTS", "OPTIONAL_PARTS", "main"]
 
 PARTS = ("step", "step_7dof", "offline", "pingpong", "loop", "loop_recorded", "lockstep", "recorder")
+#: Parts run only when ``--parts`` names them.
+OPTIONAL_PARTS = ("loop_7dof",)
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -49,7 +53,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--steps", type=int, default=20000, help="controller steps timed in process")
     p.add_argument("--batch", type=int, default=256, help="offline runs batched (default 256)")
     p.add_argument("--parts", default=",".join(PARTS),
-                   help=f"comma-separated subset of {','.join(PARTS)} (default: all)")
+                   help=f"comma-separated subset of {','.join(PARTS)} (default: all), or the "
+                        f"optional {','.join(OPTIONAL_PARTS)}")
     p.add_argument("--preset", default=None, help="controller preset (default robust_1khz)")
     p.add_argument("-p", action="append", default=[], metavar="NAME:=VALUE",
                    help="controller parameter for every part, e.g. -p tracking_map:=false")
@@ -63,9 +68,9 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv: list[str]) -> int:
     a = _parser().parse_args(argv)
     parts = [x.strip() for x in a.parts.split(",") if x.strip()]
-    bad = [x for x in parts if x not in PARTS]
+    bad = [x for x in parts if x not in PARTS + OPTIONAL_PARTS]
     if bad:
-        sys.stderr.write(f"bench.py: --parts: unknown {bad} (known: {', '.join(PARTS)})\n")
+        sys.stderr.write(f"bench.py: --parts: unknown {bad} (known: {', '.join(PARTS + OPTIONAL_PARTS)})\n")
         return 2
     if a.load < 0:
         sys.stderr.write(f"bench.py: --load must be >= 0 (got {a.load})\n")
@@ -96,6 +101,8 @@ def main(argv: list[str]) -> int:
         "offline": lambda: measure.offline_runs(a.batch, params=params, say=say),
         "pingpong": lambda: measure.bare_pingpong(a.seconds, say=say),
         "loop": lambda: measure.closed_loop(a.seconds, params=params, say=say),
+        "loop_7dof": lambda: measure.closed_loop(a.seconds, params=params, say=say,
+                                                 scenario=measure.SCENARIO_7DOF),
         "loop_loaded": lambda: measure.closed_loop_loaded(a.seconds, a.load, params=params, say=say),
         "loop_recorded": lambda: measure.closed_loop_recorded(a.seconds, params=params, say=say),
         "lockstep": lambda: measure.lockstep(a.seconds, params=params, say=say),
@@ -104,7 +111,7 @@ def main(argv: list[str]) -> int:
     }
     names = {"step": "controller_step", "step_7dof": "controller_step_7dof", "offline": "offline", "pingpong": "pingpong",
              "loop": "loop", "loop_recorded": "loop_recorded", "lockstep": "lockstep",
-             "recorder": "recorder", "loop_loaded": "loop_loaded"}
+             "recorder": "recorder", "loop_loaded": "loop_loaded", "loop_7dof": "loop_7dof"}
     if "step" in parts and "step_7dof" not in parts:     # the 7-joint figures beside the two-joint ones
         parts.insert(parts.index("step") + 1, "step_7dof")
     if "pingpong" in parts and "loop" in parts:
@@ -165,6 +172,13 @@ def _contract(res: dict, a) -> dict:
                        "latency_us": {"p50": loop["latency_us"]["p50"],
                                       "p99": loop["latency_us"]["p99"]},
                        "cpu_pct": loop["cpu_pct"]}
+    l7 = res.get("loop_7dof")
+    if l7:
+        out["loop_7dof"] = {"rate_hz": l7["rate_hz"], "late_pct": l7["late_pct"],
+                            "unanswered_pct": l7["unanswered_pct"],
+                            "latency_us": {"p50": l7["latency_us"]["p50"], "p99": l7["latency_us"]["p99"]},
+                            "cpu_pct": l7["cpu_pct"], "violations": l7["controller"]["violations"],
+                            "controller_step_us": l7["controller"]["step_us"]}
     ll = res.get("loop_loaded")
     if ll:
         out["loop_loaded"] = {"busy_loops": ll["busy_loops"], "rate_hz": ll["rate_hz"],
