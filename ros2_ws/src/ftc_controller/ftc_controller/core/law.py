@@ -315,9 +315,9 @@ def _step(t, q, dq, state, config, sample, out, applied):
         z1, z2, a_d = state.zeta1, state.zeta2, state.a_d
     terms = joint_terms(config, q, dq, sample, xi, z1, z2, a_d, Wphi)        # eqs. 7-16, 13-14
     if config._two_link:                                                       # Assumption 3
-        M = mass_matrix(config.model, q)
+        M = M_array = mass_matrix(config.model, q)
     else:                                   # a model's M(q) (a URDF arm); one run: its rows as floats
-        M = config.model.mass_matrix(np.array(q) if run else q)
+        M = M_array = config.model.mass_matrix(np.array(q) if run else q)
         M = M.tolist() if run else M
     tau, minv_tau = torque(M, terms.u, opts["tau_limit"])                     # eq. 17
     xi_n = observer_next(xi, terms, minv_tau, dt, config.ftc)                  # eq. 6, one period on
@@ -331,7 +331,7 @@ def _step(t, q, dq, state, config, sample, out, applied):
         if applied_torque:
             vectors.append(tau)
         vectors = np.array(vectors)
-        M = np.array(M) if applied_torque else None
+        M = np.array(M_array) if applied_torque else None     # a copy of the model's array, or of the rows
     next_state = ControllerState(W_n, *vectors[:4])
     if opts["elapsed_dt"]:
         next_state.t = t
