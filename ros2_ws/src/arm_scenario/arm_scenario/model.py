@@ -211,7 +211,7 @@ def mass_solve(M, x):
                 return [(m22 * t1 - m12 * t2) / det, (m11 * t2 - m12 * t1) / det]
             with np.errstate(all="ignore"):
                 return mass_solve(np.array(M, dtype=float)[None], np.array(x, dtype=float)[None])[0].tolist()
-        return mass_solve(np.array(M, dtype=float), list(x))    # n != 2: one gesv (below), a list
+        return np.linalg.solve(np.array(M, dtype=float), np.array(x, dtype=float)).tolist()   # n != 2: one gesv
     one = type(x) is list                    # one run's floats with an ndarray M (a URDF arm): a list
     x = np.asarray(x, dtype=float)
     if M.shape[-1] != 2:
