@@ -15,10 +15,12 @@ Every controller sees the same draws (common random numbers, ``--seed``). Per ru
 - measurement noise: white, 1e-4 rad on q and 1e-4 rad/s on q';
 - half the runs one extra control period of delay.
 
-Controllers: ``robust_1khz``, ``paper`` (NPFTCSC as printed), ``npcsc`` (control_law.md
-section 6, gains of ``paper``) through ``core.offline.simulate`` (batched), and a computed-
-torque PD (``studies.baselines``: nominal M, C and G, Kp = 100, Kd = 20; more model than
-Assumption 3 allows, and no knowledge of the bounds). Prints a markdown table (violation rate
+Controllers (:data:`RUNS`): every one of Table 2 (``scripts/reproduce_paper.py``): NPFTCSC
+``robust_1khz``, ``paper`` (as printed) and ``npftcsc_tuned``; NPCSC (control_law.md section 6)
+with the gains of ``paper``, ``npcsc_1khz`` and ``npcsc_tuned``, through ``core.offline.simulate``
+(batched); and the computed-torque PD (``studies.baselines``: nominal M, C and G; more model than
+Assumption 3 allows, and no knowledge of the bounds) with its default gains (Kp = 400, Kd = 40)
+and its ``TUNED_GAINS`` (``studies/tuning.py``). Prints a markdown table (violation rate
 with a 95 % Wilson interval, per bound; IAE quantiles) and draws a figure.
 """
 
@@ -37,9 +39,19 @@ from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-CONTROLLERS = ("robust_1khz", "paper", "npcsc", "pd")
-LABELS = {"robust_1khz": "NPFTCSC robust_1khz", "paper": "NPFTCSC paper", "npcsc": "NPCSC (paper gains)",
-          "pd": "computed-torque PD"}
+#: Every controller of Table 2 (scripts/reproduce_paper.py): name -> (label, law, preset). ``law`` "pd" is
+#: the computed-torque PD of studies/baselines.py (preset None: its default gains, Kp 400, Kd 40; "tuned":
+#: its TUNED_GAINS from studies/tuning.py).
+RUNS = {"robust_1khz": ("NPFTCSC robust_1khz", "npftcsc", "robust_1khz"),
+        "paper": ("NPFTCSC paper", "npftcsc", "paper"),
+        "npftcsc_tuned": ("NPFTCSC npftcsc_tuned", "npftcsc", "npftcsc_tuned"),
+        "npcsc": ("NPCSC (paper gains)", "npcsc", "paper"),
+        "npcsc_1khz": ("NPCSC npcsc_1khz", "npcsc", "npcsc_1khz"),
+        "npcsc_tuned": ("NPCSC npcsc_tuned", "npcsc", "npcsc_tuned"),
+        "pd": ("computed-torque PD, Kp 400, Kd 40", "pd", None),
+        "pd_tuned": ("computed-torque PD, tuned", "pd", "tuned")}
+CONTROLLERS = tuple(RUNS)
+LABELS = {name: label for name, (label, _, _) in RUNS.items()}
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -104,7 +116,7 @@ def _progress(label):
 
 def run_controller(name, scenario, D, *, lc, duration, seed, gains=None):
     """Metrics (list of dicts, in draw order) of one controller over every draw."""
-    from studies.baselines import simulate_pd
+    from studies.baselines import TUNED_GAINS, simulate_pd
     from ftc_controller.core.offline import Batch, simulate
 
     n = len(D["q0"])
@@ -117,12 +129,12 @@ def run_controller(name, scenario, D, *, lc, duration, seed, gains=None):
                       plant_models=[D["models"][i] for i in idx], disturbance_scale=D["dscale"][idx],
                       noise_q=1e-4, noise_dq=1e-4, delay_steps=delay, seed=seed + delay)
         label = f"{name}, delay {delay} ({idx.size} runs)"
-        if name == "pd":
+        _, law, preset = RUNS[name]
+        if law == "pd":
             prog = _progress(label)
-            ms = simulate_pd(scenario, batch, lc=lc, duration=duration)
+            ms = simulate_pd(scenario, batch, lc=lc, duration=duration, **(TUNED_GAINS if preset == "tuned" else {}))
             prog(1, 1)
         else:
-            law, preset = ("npcsc", "paper") if name == "npcsc" else ("npftcsc", name)
             ms = simulate(scenario, lc=lc, law=law, preset=preset, gains=gains or {}, batch=batch,
                           duration=duration, progress=_progress(label)).metrics
         for j, i in enumerate(idx):
@@ -180,7 +192,7 @@ def figure(results: dict, D: dict, path: str, title: str) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 4.5))
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(14, 5.5))
     names = list(results)
     near = D["near"]
     width = 0.38
@@ -188,7 +200,7 @@ def figure(results: dict, D: dict, path: str, title: str) -> None:
     for off, (sel, lab) in zip((-width / 2, width / 2), ((near, "near the paper's start"), (~near, "anywhere inside"))):
         rates = [100 * np.mean([_violated(m)["any"] for m, f in zip(results[nm], sel) if f]) for nm in names]
         ax1.bar(x + off, rates, width, label=lab)
-    ax1.set_xticks(x, [LABELS[n].replace(" (paper gains)", "") for n in names], rotation=15)
+    ax1.set_xticks(x, [LABELS[n].replace(" (paper gains)", "") for n in names], rotation=30, ha="right", fontsize=8)
     ax1.set_ylabel("runs violating a bound [%]")
     ax1.set_ylim(0, 100)
     ax1.legend()

@@ -82,7 +82,8 @@ def tune(controller: str, scenario, *, rounds: int, batch: int, lc: float, durat
     study = optuna.create_study(direction="minimize", sampler=optuna.samplers.TPESampler(seed=seed))
     space = SPACES[controller]
     best = (math.inf, None, None)
-    for _ in range(rounds):
+    started = time.monotonic()
+    for r in range(rounds):
         trials = [study.ask() for _ in range(batch)]
         values = [{g: t.suggest_float(g, lo, hi, log=log) for g, (lo, hi, log) in space.items()} for t in trials]
         per_lc = [_run_batch(controller, scenario, {g: [v[g] for v in values] for g in space}, c, duration)
@@ -94,6 +95,9 @@ def tune(controller: str, scenario, *, rounds: int, batch: int, lc: float, durat
             study.tell(t, s)
             if s < best[0]:
                 best = (s, v, m)
+        sys.stderr.write(f"[tuning] {controller} round {r + 1}/{rounds}: {(r + 1) * batch} trials, best score "
+                         f"{best[0]:.6g} at {best[1]}, {time.monotonic() - started:.0f} s\n")
+        sys.stderr.flush()
     return best[1], best[2], rounds * batch
 
 
