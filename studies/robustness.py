@@ -65,6 +65,8 @@ def _parser() -> argparse.ArgumentParser:
                    help="gain overrides for the law's controllers (not the PD), e.g. k4=8")
     p.add_argument("--figure", default=None, help="PNG to draw (default: none)")
     p.add_argument("--json", default=None, help="per-run results as JSON")
+    p.add_argument("--summary", default=None,
+                   help="per-controller summary as JSON (what scripts/reproduce_paper.py --robustness reads)")
     p.add_argument("--scenario", default=None, help="scenario YAML (default scenarios/paper.yaml)")
     return p
 
@@ -158,10 +160,19 @@ def _violated(m) -> dict:
     return {"any": any_, **{k: v[k] > 0 for k in v}}
 
 
+def _own(name: str, m) -> bool:
+    """A bound the controller imposes crossed (or the run not completed): position and velocity, and for
+    NPFTCSC also the funnel; NPCSC and the PD impose no funnel (scripts/reproduce_paper.py ``_kept``)."""
+    v = m["violations"]
+    own = v["position"] + v["velocity"] + (v["tracking"] if RUNS[name][1] == "npftcsc" else 0)
+    return own > 0 or not m["completed"]
+
+
 def table(results: dict, D: dict) -> str:
     lines = ["| controller | runs | violating runs (95 % CI) | position | velocity | tracking | "
-             "near paper's start | anywhere inside | IAE median [p90] all runs | IAE median [p90] clean runs |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+             "near paper's start | anywhere inside | violating its own bounds | IAE median [p90] all runs | "
+             "IAE median [p90] clean runs |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     near = D["near"]
     for name, ms in results.items():
         vio = [_violated(m) for m in ms]
@@ -171,6 +182,7 @@ def table(results: dict, D: dict) -> str:
         per = {b: sum(v[b] for v in vio) for b in ("position", "velocity", "tracking")}
         kn = sum(v["any"] for v, f in zip(vio, near) if f)
         ka = sum(v["any"] for v, f in zip(vio, near) if not f)
+        own = sum(_own(name, m) for m in ms)
         iae = np.array([m["IAE"] if m["completed"] and math.isfinite(m["IAE"]) else np.inf for m in ms])
         clean = np.array([m["IAE"] for m, v in zip(ms, vio) if not v["any"]])
 
@@ -182,8 +194,39 @@ def table(results: dict, D: dict) -> str:
             return f"{f(med)} [{f(p90)}]"
         lines.append(f"| {LABELS[name]} | {n} | {k} = {100 * k / n:.1f} % ({100 * lo:.1f}-{100 * hi:.1f} %) | "
                      f"{per['position']} | {per['velocity']} | {per['tracking']} | {kn}/{int(near.sum())} | "
-                     f"{ka}/{int((~near).sum())} | {q(iae)} | {q(clean)} |")
+                     f"{ka}/{int((~near).sum())} | {own} | {q(iae)} | {q(clean)} |")
     return "\n".join(lines)
+
+
+def summary(rows: list, **meta) -> dict:
+    """Per controller, from the per-run rows that ``--json`` writes: the counts and IAE quantiles of :func:`table`.
+
+    ``{**meta, "controllers": {name: {"label", "runs", "violating", "near", "near_violating", "anywhere",
+    "anywhere_violating", "own_violating" (:func:`_own`), "position", "velocity", "tracking", "iae_median", "iae_p90", "clean_iae_median",
+    "clean_iae_p90"}}}``; a run that did not complete or has no finite IAE counts as IAE inf (``None`` in
+    the JSON); a quantile of no runs is ``None``.
+    """
+    def q(values):
+        a = np.asarray(values, dtype=float)
+        if a.size == 0:
+            return None, None
+        return tuple(float(x) if math.isfinite(x) else None for x in np.percentile(a, [50, 90]))
+
+    out = {}
+    for name in dict.fromkeys(r["controller"] for r in rows):
+        mine = [r for r in rows if r["controller"] == name]
+        bad = [sum(r["violations"].values()) > 0 or not r["completed"] for r in mine]
+        iae = [r["IAE"] if r["completed"] and r["IAE"] is not None else math.inf for r in mine]
+        med, p90 = q(iae)
+        cmed, cp90 = q([x for x, b in zip(iae, bad) if not b])
+        out[name] = {"label": LABELS[name], "runs": len(mine), "violating": sum(bad),
+                     "near": sum(r["near"] for r in mine), "near_violating": sum(b for r, b in zip(mine, bad) if r["near"]),
+                     "anywhere": sum(not r["near"] for r in mine),
+                     "anywhere_violating": sum(b for r, b in zip(mine, bad) if not r["near"]),
+                     "own_violating": sum(_own(name, r) for r in mine),
+                     **{k: sum(r["violations"][k] > 0 for r in mine) for k in ("position", "velocity", "tracking")},
+                     "iae_median": med, "iae_p90": p90, "clean_iae_median": cmed, "clean_iae_p90": cp90}
+    return {**meta, "controllers": out}
 
 
 def figure(results: dict, D: dict, path: str, title: str) -> None:
@@ -251,13 +294,19 @@ def main(argv: list[str]) -> int:
         figure(results, D, args.figure, f"{args.runs} runs per controller, {dur:g} s, nominal lc = {args.lc:g} m: "
                                         "start, d(t) x U(0,3), 20 % mass/length mismatch, noise 1e-4, 0-1 step delay")
         print(f"\nfigure: {args.figure}")
-    if args.json:
+    if args.json or args.summary:
         rows = [{"controller": nm, "run": i, "near": bool(D["near"][i]), "q0": D["q0"][i].tolist(),
                  "dq0": D["dq0"][i].tolist(), "dscale": float(D["dscale"][i]), "factors": D["factors"][i].tolist(),
                  "delay": int(D["delay"][i]), "IAE": m["IAE"] if math.isfinite(m["IAE"]) else None,
                  "violations": m["violations"], "completed": m["completed"]}
                 for nm, ms in results.items() for i, m in enumerate(ms)]
-        Path(args.json).write_text(json.dumps(rows, allow_nan=False))
+        if args.json:
+            Path(args.json).write_text(json.dumps(rows, allow_nan=False))
+        if args.summary:
+            doc = summary(rows, command=f"python -m studies.robustness {' '.join(argv)}", runs=args.runs,
+                          duration=dur, lc=args.lc, seed=args.seed)
+            Path(args.summary).parent.mkdir(parents=True, exist_ok=True)
+            Path(args.summary).write_text(json.dumps(doc, indent=1, allow_nan=False) + "\n")
     return 0
 
 
