@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """The paper's Table 2 and Figures 3-8, offline, side by side with every controller at 1 kHz (issue 18).
 
-    python scripts/reproduce_paper.py --out docs/table2          # lc 0.5 and 1 (the committed table)
+    python scripts/reproduce_paper.py --out docs/table2 --robustness docs/table2   # the committed table
     python scripts/reproduce_paper.py --out runs/paper-10k-lc1 --rate-hz 10000 --lc 1.0
 
 Runs on ``scenarios/paper.yaml`` (numpy model plant, RK4, torque held over each
@@ -11,7 +11,8 @@ each controller at 1 kHz with its preset gains (NPCSC ``npcsc_1khz``, NPFTCSC
 ``robust_1khz``, the computed-torque PD of ``studies/baselines.py``) and with its
 tuned gains (``npcsc_tuned``, ``npftcsc_tuned``, ``studies.baselines.TUNED_GAINS``:
 ``studies/tuning.py``); the NPFTCSC / NPCSC ratios of IAE and ISE beside the
-paper's. Writes ``DIR/table2.md``, ``DIR/table2.json`` and ``DIR/fig3.png`` ..
+paper's; with ``--robustness DIR`` the Monte-Carlo of every one of them (the summaries
+``python -m studies.robustness --summary DIR/robustness_lc<lc>.json`` wrote; docs/robustness.md). Writes ``DIR/table2.md``, ``DIR/table2.json`` and ``DIR/fig3.png`` ..
 ``DIR/fig8.png`` (per ``lc`` in ``DIR/lc<value>/`` when several are given).
 The table states the rate, ``lc``, the neurons and, for each run, whether it
 completed and where it first crossed a bound (which, joint, side, when).
@@ -62,6 +63,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--scenario", default=None, help="scenario YAML (default: scenarios/paper.yaml)")
     p.add_argument("--substeps", type=int, default=2, help="RK4 sub-steps per control period (>= 2)")
     p.add_argument("--duration", type=float, default=None, help="simulated time [s] (default: the scenario's)")
+    p.add_argument("--robustness", default=None, metavar="DIR",
+                   help="a directory with the summaries of python -m studies.robustness --summary "
+                        "DIR/robustness_lc<lc>.json: their rows are added under each lc (docs/table2 holds them)")
     return p
 
 
@@ -125,7 +129,8 @@ def _table(results: dict, settings: dict) -> str:
                      f"{v['position']} / {v['velocity']} / {v['tracking']} | {'yes' if _kept(m, law) else '**no**'} "
                      f"| {_crossing(m)} |")
     paper = PAPER_TABLE2
-    lines += ["", "NPFTCSC / NPCSC ratios (the paper's claim: NPFTCSC has the lower IAE and ISE)", "",
+    lines += ["", "NPFTCSC / NPCSC ratios (the paper's claim: NPFTCSC has the lower IAE and ISE), each with "
+              "(NPFTCSC / NPCSC) beside it", "",
               "| pair | IAE ratio | ISE ratio | CE ratio | both keep their bounds |", "|---|---|---|---|---|",
               f"| paper, Table 2 | {_ratio(paper['npftcsc']['IAE'], paper['npcsc']['IAE'])} (0.368 / 1.571) | "
               f"{_ratio(paper['npftcsc']['ISE'], paper['npcsc']['ISE'])} (0.056 / 0.107) | "
@@ -135,10 +140,61 @@ def _table(results: dict, settings: dict) -> str:
         if a is None or b is None:
             continue
         both = _kept(a, "npftcsc") and _kept(b, "npcsc")
-        lines.append(f"| {name} | {_ratio(a['IAE'], b['IAE'])} | {_ratio(a['ISE'], b['ISE'])} | "
+        lines.append(f"| {name} | {_ratio(a['IAE'], b['IAE'])} ({_num(a['IAE'])} / {_num(b['IAE'])}) | "
+                     f"{_ratio(a['ISE'], b['ISE'])} ({_num(a['ISE'])} / {_num(b['ISE'])}) | "
                      f"{_ratio(a['CE'], b['CE'])} | {'yes' if both else '**no**: the ratio compares a failed run'} |")
     lines.append("")
     return "\n".join(lines)
+
+
+#: RUNS key -> the controller's name in studies/robustness.py (its RUNS).
+MONTE_CARLO = {"npcsc": "npcsc", "npftcsc": "paper", "npcsc_1khz": "npcsc_1khz", "npftcsc_robust_1khz": "robust_1khz",
+               "pd": "pd", "npcsc_tuned": "npcsc_tuned", "npftcsc_tuned": "npftcsc_tuned", "pd_tuned": "pd_tuned"}
+
+
+def _robustness(directory, lc):
+    """The summary ``studies.robustness --summary`` wrote for ``lc`` in ``directory`` (None: none there)."""
+    for f in sorted(Path(directory).glob("robustness_lc*.json")):
+        doc = json.loads(f.read_text())
+        if math.isclose(float(doc["lc"]), float(lc)):
+            return f, doc
+    return None, None
+
+
+#: Where a table links docs/robustness.md: replaced by the path relative to the file written (``_linked``).
+ROBUSTNESS_LINK = "{robustness.md}"
+
+
+def _linked(text: str, out: Path) -> str:
+    """``text`` with :data:`ROBUSTNESS_LINK` as docs/robustness.md relative to the directory ``out``."""
+    import os
+
+    doc_md = Path(__file__).resolve().parent.parent / "docs" / "robustness.md"
+    return text.replace(ROBUSTNESS_LINK, os.path.relpath(doc_md, Path(out).resolve()))
+
+
+def _monte_carlo_table(path, doc) -> str:
+    """The Monte-Carlo rows of every run of the table (docs/robustness.md), from a ``--summary`` file."""
+    def q(a, b):
+        f = (lambda x: "inf" if x is None else (f"{x:.3f}" if x < 1e3 else f"{x:.1e}"))
+        return f"{f(a)} [{f(b)}]"
+
+    lines = [f"Monte-Carlo of every controller ([docs/robustness.md]({ROBUSTNESS_LINK}), `{_shown(path)}`: "
+             f"`{doc['command']}`): {doc['runs']} runs each, {doc['duration']:g} s, seed {doc['seed']}; random start "
+             "(half near the paper's, half anywhere inside the bounds), d(t) x U(0, 3), 20 % mass and length "
+             "mismatch, noise 1e-4, half the runs one period of delay", "",
+             "| controller | violating runs, any bound | violating its own bounds | near the paper's start "
+             "| anywhere inside | IAE median [p90] all runs | IAE median [p90] clean runs |",
+             "|---|---|---|---|---|---|---|"]
+    for key, (label, _, _, _) in RUNS.items():
+        c = doc["controllers"].get(MONTE_CARLO[key])
+        if c is None:
+            continue
+        clean = ("n/a" if c["runs"] == c["violating"] else q(c["clean_iae_median"], c["clean_iae_p90"]))
+        lines.append(f"| {label} | {c['violating']} / {c['runs']} | {c['own_violating']} / {c['runs']} | "
+                     f"{c['near_violating']} / {c['near']} | {c['anywhere_violating']} / {c['anywhere']} | "
+                     f"{q(c['iae_median'], c['iae_p90'])} | {clean} |")
+    return "\n".join(lines + [""])
 
 
 NOTES = [
@@ -165,7 +221,12 @@ NOTES = [
     "start crosses q1' even at 10 and 50 kHz, so no discretisation option makes it hold (docs/npcsc.md); "
     "the PD is studies/baselines.py with its default gains (nominal M, C, G: more model than Assumption 3).",
     "- Tuned rows (where present): the gains of the common tuning procedure (studies/tuning.py: IAE subject "
-    "to 0 violations of the controller's bounds and CE no higher than the paper's).",
+    "to 0 violations of the controller's bounds and CE no higher than the paper's; its search is recorded in "
+    "docs/npcsc.md).",
+    "- Monte-Carlo rows (with --robustness): the summaries python -m studies.robustness --summary wrote "
+    "(docs/robustness.md); a run violates when any control step has a state on or outside any bound, "
+    "'its own bounds' counts only those the controller imposes (as 'keeps its bounds' above); clean runs are "
+    "those with no violation of any bound; IAE of a run that did not complete counts as inf.",
     "",
 ]
 
@@ -212,6 +273,11 @@ def main(argv: list[str]) -> int:
     except (ScenarioError, OSError) as exc:
         sys.stderr.write(f"reproduce_paper.py: {path}: {exc}\n")
         return 2
+    missing = [lc for lc in args.lc if args.robustness and _robustness(args.robustness, lc)[1] is None]
+    if missing:
+        sys.stderr.write(f"reproduce_paper.py: --robustness: no summary for lc {missing[0]:g} in {args.robustness} "
+                         "(python -m studies.robustness --lc L --summary DIR/robustness_lcL.json)\n")
+        return 2
     root = Path(args.out)
     tables, docs = [], {}
     for lc in args.lc:
@@ -254,11 +320,13 @@ def main(argv: list[str]) -> int:
             settings.setdefault("options_by_run", {})[key] = s["options"]
         out.mkdir(parents=True, exist_ok=True)
         table = _table(results, settings)
+        if args.robustness:
+            table += "\n" + _monte_carlo_table(*_robustness(args.robustness, lc))
         tables.append(table)
         doc = {**results, "paper": PAPER_TABLE2, "settings": settings}
         docs[f"{lc:g}"] = doc
-        (out / "table2.md").write_text("# Table 2 of the paper, reproduced offline\n\n" + table + "\n" +
-                                       "\n".join(NOTES))
+        (out / "table2.md").write_text(_linked("# Table 2 of the paper, reproduced offline\n\n" + table + "\n" +
+                                               "\n".join(NOTES), out))
         (out / "table2.json").write_text(json.dumps(_strict(doc), indent=2, allow_nan=False) + "\n")
         title = f"{settings['rate_hz']:g} Hz, lc = {settings['lc'][0]:g} m"
         figs = paper_figures(traces, out, title=title)
@@ -267,9 +335,9 @@ def main(argv: list[str]) -> int:
     text = "# Table 2 of the paper, reproduced offline\n\n" + "\n".join(tables) + "\n" + "\n".join(NOTES)
     if len(args.lc) > 1:
         root.mkdir(parents=True, exist_ok=True)
-        (root / "table2.md").write_text(text)
+        (root / "table2.md").write_text(_linked(text, root))
         (root / "table2.json").write_text(json.dumps(_strict(docs), indent=2, allow_nan=False) + "\n")
-    print(text)
+    print(_linked(text, root))
     return 0
 
 
