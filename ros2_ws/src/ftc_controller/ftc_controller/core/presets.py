@@ -112,20 +112,20 @@ PRESETS |= {
         "gains": dict(_PRINTED),
         "options": {**OPTION_DEFAULTS, "omega_rate": 0.15, "tau_limit": [60.0, 30.0]},
     },
-    # issue 18: the common tuning procedure (python -m studies.tuning --rounds 2 --batch 6: optuna TPE, seed
-    # 18, 12 trials each, every trial at lc = 0.5 and 1 (the worse counts), 20 s at 1 kHz; IAE subject to 0
-    # violations and CE <= the paper's; docs/npcsc.md)
+    # issue 18: the common tuning procedure (python -m studies.tuning --rounds 8 --batch 6: optuna TPE, seed
+    # 18, 48 trials each, every trial at lc = 0.5 and 1 (the worse counts), 20 s at 1 kHz; IAE subject to 0
+    # violations and CE <= the paper's; docs/npcsc.md). Gains to 4 significant digits.
     "npftcsc_tuned": {
         "description": "NPFTCSC at 1 kHz with robust_1khz's discretisation but without the 1/Je cap (eq. 16 as "
                        "printed, so eq. 21 holds), gains k2, k4, eta from studies/tuning.py",
-        "gains": {**_PRINTED, "gamma": 100.0, "k2": 5.524, "k4": 6.53, "eta": 42.47},
+        "gains": {**_PRINTED, "gamma": 100.0, "k2": 7.991, "k4": 5.829, "eta": 3.864},
         "options": {**OPTION_DEFAULTS, "omega_rate": 0.15, "tau_limit": [60.0, 30.0],
                     "elapsed_dt": True, "applied_torque": True},
     },
     "npcsc_tuned": {
         "description": "the baseline NPCSC (law npcsc) with npcsc_1khz's discretisation, gains k2, k4, eta "
                        "from studies/tuning.py",
-        "gains": {**_PRINTED, "k2": 5.378, "k4": 10.6, "eta": 432.3},
+        "gains": {**_PRINTED, "k2": 5.04, "k4": 19.41, "eta": 707.1},
         "options": {**OPTION_DEFAULTS, "omega_rate": 0.15, "tau_limit": [60.0, 30.0]},
     },
 }
