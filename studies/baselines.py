@@ -32,9 +32,10 @@ from arm_scenario.signals import VectorSignal
 
 __all__ = ["computed_torque_pd", "simulate_pd", "TUNED_GAINS"]
 
-#: ``{"kp": ..., "kd": ...}`` found by the common tuning procedure (``python -m studies.tuning --rounds 2
-#: --batch 6``, issue 18, docs/npcsc.md): IAE subject to 0 violations and CE <= 6.348 at lc 0.5 and 1.
-TUNED_GAINS: dict = {"kp": 290.3, "kd": 55.03}
+#: ``{"kp": ..., "kd": ...}`` found by the common tuning procedure (``python -m studies.tuning --rounds 8
+#: --batch 6``, 48 trials, seed 18; issue 18, docs/npcsc.md): IAE subject to 0 violations and CE <= 6.348 at
+#: lc 0.5 and 1 (4 significant digits).
+TUNED_GAINS: dict = {"kp": 444.6, "kd": 90.61}
 
 
 def computed_torque_pd(q, dq, yd, yd_dot, yd_ddot, model: ArmModel, kp, kd):
