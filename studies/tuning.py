@@ -15,9 +15,13 @@ a round costs about one run's Python overhead. The discretisation options are th
 1 kHz preset's (NPFTCSC: ``robust_1khz`` without ``inv_je_max``, the cap of eq. 16 that issue 18
 removes; NPCSC: ``npcsc_1khz``); only gains are searched.
 
-    python -m studies.tuning --controllers npftcsc,npcsc,pd --rounds 3 --batch 8
+    python -m studies.tuning --controllers npftcsc,npcsc,pd --rounds 8 --batch 6
 
-prints the best gains per controller and their IAE / ISE / CE / violations (a markdown table).
+(the defaults: 48 trials per controller, the search of the shipped ``npftcsc_tuned``,
+``npcsc_tuned`` and ``studies.baselines.TUNED_GAINS``; docs/npcsc.md) prints the best gains per
+controller and their IAE / ISE / CE / violations (a markdown table), and logs every round (trials,
+best score and gains, wall time) to stderr. With the same seed and ``--batch`` a longer search
+repeats a shorter one's trials first.
 """
 
 from __future__ import annotations
@@ -105,8 +109,8 @@ def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m studies.tuning", description=__doc__.split("\n\n")[0])
     p.add_argument("--controllers", default="npftcsc,npcsc,pd",
                    help="comma-separated, of npftcsc, npcsc, pd (default: all three)")
-    p.add_argument("--rounds", type=int, default=3, help="batches of trials per controller (default 3)")
-    p.add_argument("--batch", type=int, default=8, help="trials per batch, run as one offline batch (default 8)")
+    p.add_argument("--rounds", type=int, default=8, help="batches of trials per controller (default 8)")
+    p.add_argument("--batch", type=int, default=6, help="trials per batch, run as one offline batch (default 6)")
     p.add_argument("--lc", type=float, nargs="+", default=[0.5, 1.0],
                    help="centroid offsets lc1 = lc2 [m], every trial runs at each (default: 0.5 1.0)")
     p.add_argument("--duration", type=float, default=None, help="simulated time [s] (default: the scenario's 20)")
