@@ -12,7 +12,8 @@ each controller at 1 kHz with its preset gains (NPCSC ``npcsc_1khz``, NPFTCSC
 tuned gains (``npcsc_tuned``, ``npftcsc_tuned``, ``studies.baselines.TUNED_GAINS``:
 ``studies/tuning.py``); the NPFTCSC / NPCSC ratios of IAE and ISE beside the
 paper's; with ``--robustness DIR`` the Monte-Carlo of every one of them (the summaries
-``python -m studies.robustness --summary DIR/robustness_lc<lc>.json`` wrote; docs/robustness.md). Writes ``DIR/table2.md``, ``DIR/table2.json`` and ``DIR/fig3.png`` ..
+``python -m studies.robustness --summary DIR/robustness_lc<lc>.json`` wrote; docs/robustness.md).
+Writes ``DIR/table2.md``, ``DIR/table2.json`` and ``DIR/fig3.png`` ..
 ``DIR/fig8.png`` (per ``lc`` in ``DIR/lc<value>/`` when several are given).
 The table states the rate, ``lc``, the neurons and, for each run, whether it
 completed and where it first crossed a bound (which, joint, side, when).

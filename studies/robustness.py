@@ -202,9 +202,9 @@ def summary(rows: list, **meta) -> dict:
     """Per controller, from the per-run rows that ``--json`` writes: the counts and IAE quantiles of :func:`table`.
 
     ``{**meta, "controllers": {name: {"label", "runs", "violating", "near", "near_violating", "anywhere",
-    "anywhere_violating", "own_violating" (:func:`_own`), "position", "velocity", "tracking", "iae_median", "iae_p90", "clean_iae_median",
-    "clean_iae_p90"}}}``; a run that did not complete or has no finite IAE counts as IAE inf (``None`` in
-    the JSON); a quantile of no runs is ``None``.
+    "anywhere_violating", "own_violating" (:func:`_own`), "position", "velocity", "tracking",
+    "iae_median", "iae_p90", "clean_iae_median", "clean_iae_p90"}}}``; a run that did not complete or
+    has no finite IAE counts as IAE inf (``None`` in the JSON); a quantile of no runs is ``None``.
     """
     def q(values):
         a = np.asarray(values, dtype=float)
@@ -220,7 +220,8 @@ def summary(rows: list, **meta) -> dict:
         med, p90 = q(iae)
         cmed, cp90 = q([x for x, b in zip(iae, bad) if not b])
         out[name] = {"label": LABELS[name], "runs": len(mine), "violating": sum(bad),
-                     "near": sum(r["near"] for r in mine), "near_violating": sum(b for r, b in zip(mine, bad) if r["near"]),
+                     "near": sum(r["near"] for r in mine),
+                     "near_violating": sum(b for r, b in zip(mine, bad) if r["near"]),
                      "anywhere": sum(not r["near"] for r in mine),
                      "anywhere_violating": sum(b for r, b in zip(mine, bad) if not r["near"]),
                      "own_violating": sum(_own(name, r) for r in mine),

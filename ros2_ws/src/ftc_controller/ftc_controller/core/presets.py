@@ -117,7 +117,9 @@ PRESETS |= {
     # violations and CE <= the paper's; docs/npcsc.md). Gains to 4 significant digits.
     "npftcsc_tuned": {
         "description": "NPFTCSC at 1 kHz with robust_1khz's discretisation but without the 1/Je cap (eq. 16 as "
-                       "printed, so eq. 21 holds), gains k2, k4, eta from studies/tuning.py",
+                       "printed, so eq. 21 holds), gains k2, k4, eta from studies/tuning.py (nominal plant); "
+                       "under 20 % model error it crosses a bound from most starts near the paper's "
+                       "(docs/robustness.md)",
         "gains": {**_PRINTED, "gamma": 100.0, "k2": 7.991, "k4": 5.829, "eta": 3.864},
         "options": {**OPTION_DEFAULTS, "omega_rate": 0.15, "tau_limit": [60.0, 30.0],
                     "elapsed_dt": True, "applied_torque": True},
