@@ -40,6 +40,7 @@ setup(
             'ftc_param = ftc_tools.param_client:main',
             'replay_controller = ftc_tools.replay:main',
             'live_view = ftc_tools.live_view:main',
+            'live_layout = ftc_tools.live_layout:main',
         ],
     },
 )

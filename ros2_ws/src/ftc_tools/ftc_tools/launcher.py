@@ -286,8 +286,12 @@ class SystemRun:
         recording = "recorder" in self.children
         if "live_view" in self.children:  # first, so that a viewer sees the run from its start
             self.children["live_view"].start(self.env)
+            from .live_layout import write_layout
+
+            joints = self.args.scenario_values["ftc_controller"].get("joints") or names.JOINTS
+            layout = write_layout(self.out / "ftc_live_layout.json", joints)  # the run's joint count
             self.say(f"[start_system] live view: ws://127.0.0.1:{int(self.args.live_port)} "
-                     "(Foxglove; layout ros2_ws/src/ftc_tools/config/ftc_live_layout.json)")
+                     f"(Foxglove; layout {layout})")
         if recording:
             self.children["recorder"].start(self.env)
             if not self._wait_for("recorder", lambda: m.recorder_status is not None and all(

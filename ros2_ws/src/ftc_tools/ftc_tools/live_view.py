@@ -18,10 +18,11 @@ that rate: the one message decoded per tick, by a timer, never per message.
 
 The server listens on loopback only, unless ``--host`` says otherwise.
 Open ``ws://127.0.0.1:8765`` in Foxglove and import the layout
-``ftc_tools/config/ftc_live_layout.json`` (:func:`layout_path`; diagnostics offsets
-of the 2-joint arm): joint positions against the reference and the bounds, the
-torques, the controller's mode (the ``flags`` of its diagnostics) and a 3D panel
-of the arm (its URDF from ``/robot_description``, placed by ``/tf``). foxglove-sdk is optional: without it this
+(``ftc_tools.live_layout``): ``start_system.py --live`` writes the run's own, for
+its joints, to ``<out>/ftc_live_layout.json``; :func:`layout_path` is the one of the
+two-link arm. It plots each joint's position against the reference and the bounds,
+the torques, the supervisor's mode and flags, and a 3D panel of the arm (its URDF
+from ``/robot_description``, placed by ``/tf``). foxglove-sdk is optional: without it this
 command exits 2 saying so. Exit code 0 on SIGINT/SIGTERM.
 """
 

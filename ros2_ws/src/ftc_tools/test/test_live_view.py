@@ -281,6 +281,11 @@ def test_start_system_live_serves_the_simulators_joint_states(tmp_path, ros_env)
     assert len(frames) == 2 and all(sorted(f) == list(LINK_NAMES[1:]) for f in frames)
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert summary["run"]["exit_codes"]["live_view"] == 0
+    # the run's own layout, for its joints, named on the launcher's live-view line
+    run_layout = tmp_path / "run" / "ftc_live_layout.json"
+    assert f"layout {run_layout})" in out
+    from ftc_tools.live_layout import foxglove_layout
+    assert json.loads(run_layout.read_text()) == foxglove_layout(names.JOINTS)
 
 
 def test_the_shipped_layout_draws_the_arm_from_the_channels_the_live_view_serves():
@@ -297,3 +302,52 @@ def test_the_shipped_layout_draws_the_arm_from_the_channels_the_live_view_serves
         return [node] if isinstance(node, str) else leaves(node["first"]) + leaves(node["second"])
 
     assert sorted(leaves(layout["layout"])) == sorted(panels)   # every panel is placed, once
+
+
+def test_the_shipped_layout_is_the_generated_one_for_the_two_link_arm():
+    from ftc_tools.live_layout import foxglove_layout
+    from ftc_tools.live_view import layout_path
+
+    assert json.loads(layout_path().read_text()) == foxglove_layout(names.JOINTS)
+
+
+@pytest.mark.parametrize("n", [2, 7])
+def test_the_layout_plots_each_joints_own_diagnostics_for_n_joints(n):
+    import re
+
+    import numpy as np
+
+    from ftc_msgs_py.layouts import diagnostics_layout
+    from ftc_tools.live_layout import foxglove_layout
+
+    joints = [f"iiwa_joint_{i + 1}" for i in range(n)]
+    layout = foxglove_layout(joints)
+    diag = diagnostics_layout(n)
+    # a diagnostics message whose every value says which field and joint it is
+    fields = {name: np.arange(size) + 1000.0 * k for k, (name, size) in enumerate(diag.blocks)}
+    data = diag.pack(fields)
+
+    def values(panel):
+        return {p["label"]: data[int(re.fullmatch(rf"{names.TOPIC_DIAGNOSTICS}\.data\[(\d+)\]",
+                                                  p["value"]).group(1))]
+                for p in layout["configById"][panel]["paths"]}
+
+    for i, joint in enumerate(joints):
+        panel = f"Plot!pos{i + 1}"
+        assert joint in layout["configById"][panel]["title"]
+        assert values(panel) == {f"q{i + 1}": fields["q"][i], f"yd{i + 1}": fields["yd"][i],
+                                 "lower bound": fields["pos_lo"][i], "upper bound": fields["pos_hi"][i]}
+    assert values("Plot!tau") == {f"tau{i + 1}": fields["tau"][i] for i in range(n)}
+    assert values("Plot!mode") == {"mode": fields["mode"][0], "flags": fields["flags"][0]}
+
+    def leaves(node):
+        return [node] if isinstance(node, str) else leaves(node["first"]) + leaves(node["second"])
+
+    assert sorted(leaves(layout["layout"])) == sorted(layout["configById"])
+
+
+def test_a_layout_without_joints_is_refused_naming_the_field(tmp_path):
+    from ftc_tools.live_layout import main
+
+    assert main(["--joints", " , ", "--out", str(tmp_path / "x.json")]) == 2
+    assert not (tmp_path / "x.json").exists()
