@@ -162,7 +162,8 @@ def test_killed_controller_gets_zero_torque_and_a_new_one_reengages_within_limit
         raise AssertionError(f"{exc}\nlast controller stats: {stats}\n--- second controller ---\n"
                              f"{second.log()[-1500:]}\n--- simulator ---\n{sim.log()[-1500:]}") from exc
     assert len(probe.snapshot("commands")) == n_cmd, "engaged on a state outside the bounds"
-    probe.reset_sim()
+    sent_at = time.monotonic()
+    reset_answer = probe.reset_sim()
     reset_at = time.monotonic()
     probe.wait_for(lambda p: len(p.commands) >= n_cmd + 200, 30.0, "200 commands after the reset")
     second_cmds = probe.snapshot("commands")[n_cmd:]
@@ -183,7 +184,15 @@ def test_killed_controller_gets_zero_torque_and_a_new_one_reengages_within_limit
     # more than a step late takes the newest state from its depth-1 queue (under 3 busy
     # loops it engaged at t = 0.001, in 1 full suite of 1)
     print(f"engaged after the reset at t = {float(d0['t'][0]):.3f} s")
-    assert float(d0["t"][0]) <= 0.5
+    # seen once in a clean-clone suite: the first engaged step after the reset at t = 7.565
+    # (about the time the run had reached before it); say what the probe saw around the reset
+    around = [(round(recv - reset_at, 4), round(float(d["t"][0]), 4), int(d["flags"][0]))
+              for recv, d in probe.diagnostics(since=sent_at - 0.5)]
+    assert float(d0["t"][0]) <= 0.5, (
+        f"reset answered {reset_at - sent_at:.3f} s after the call: {reset_answer!r}\n"
+        f"diagnostics (recv - reset answer [s], t, flags) from 0.5 s before the call: "
+        f"{around[:8]} ... {around[-3:]} ({len(around)})\n"
+        f"--- second controller ---\n{second.log()[-1500:]}\n--- simulator ---\n{sim.log()[-1500:]}")
     # fresh estimates: W_hat = 0, zeta = 0, D_hat = gamma (q' - xi) = 0 (xi = q'(0)), Section 4
     assert d0["w_norm"][0] == 0.0 and not d0["zeta1"].any() and not d0["zeta2"].any()
     assert not d0["D_hat"].any()
