@@ -63,6 +63,7 @@ import json
 import os
 import signal
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -397,10 +398,21 @@ class SystemRun:
         self.monitor.spin(0.05)
 
     def stop(self) -> dict:
-        """Stop every child in order; their exit codes."""
-        codes = {}
+        """Stop every child in order (simulator, controller, recorder; after a failure the first
+        two at once); their exit codes."""
+        codes, ended = {}, {}
+        if self.failed is not None:
+            # a child died: the run is over, so no last answer is owed. Both end at once: each
+            # waits its full acknowledgement wait for a dead reader (5 s; a killed recorder
+            # made that 5 s after 5 s)
+            stoppers = [threading.Thread(target=lambda n=name: ended.__setitem__(
+                n, _stop_child(self.children[n], _STOP_GRACE_S))) for name in ("arm_sim", "ftc_controller")]
+            for t in stoppers:
+                t.start()
+            for t in stoppers:
+                t.join()
         for name in ("arm_sim", "ftc_controller"):
-            codes[name] = _stop_child(self.children[name], _STOP_GRACE_S)
+            codes[name] = ended[name] if name in ended else _stop_child(self.children[name], _STOP_GRACE_S)
             if self.monitor is not None:
                 # the last answers and final stats reach the recorder (and us)
                 self.monitor.spin(0.3)
