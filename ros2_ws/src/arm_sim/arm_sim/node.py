@@ -82,7 +82,7 @@ class ArmSimNode(Node, NodeApp):
         except (RuntimeError, ValueError) as exc:
             raise ConfigError(getattr(exc, "errors", [str(exc)])) from exc
         cfg = self.cfg
-        self.realtime_priority = 0   # executor + DDS threads normal: see parameters.yaml (stepping: FIFO)
+        self.realtime_priority = cfg.realtime_priority if cfg.realtime_dds else 0  # executor, DDS
         try:
             d_fns = disturbance_functions(cfg.disturbance, cfg.n)
         except ValueError as exc:  # SignalError names the key, the item and the position

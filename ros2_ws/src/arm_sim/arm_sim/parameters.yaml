@@ -143,4 +143,8 @@ parameters:
   realtime_priority:
     type: integer
     default: 50
-    description: "SCHED_FIFO priority (1-99) of the stepping thread (realtime clock) when the OS permits (a refusal is logged: thread, call, errno; normal scheduling); 50 as ros2_control's controller_manager; 0 keeps the normal scheduler. The executor and Fast DDS threads stay normal: FIFO there starved every normal-priority reader once a controller was killed"
+    description: "SCHED_FIFO priority (1-99) of the stepping thread (realtime clock) and, with realtime_dds, of the executor's thread and the Fast DDS threads, with memory locked, when the OS permits (a refusal is logged: thread, call, errno; normal scheduling); 50 as ros2_control's controller_manager; 0 keeps the normal scheduler"
+  realtime_dds:
+    type: bool
+    default: true
+    description: "with realtime_priority > 0, the executor's thread (command reception) and the Fast DDS threads run SCHED_FIFO at that priority too, memory locked, as the controller's; false: the stepping thread alone"

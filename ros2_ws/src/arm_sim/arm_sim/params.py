@@ -92,6 +92,7 @@ class SimConfig:
     gui: bool
     stats_file: str
     realtime_priority: int
+    realtime_dds: bool
     raw: dict = field(default_factory=dict, compare=False, repr=False)
 
     @property
@@ -222,7 +223,8 @@ def load_config(values: dict) -> SimConfig:
         q0=v["initial.q"], dq0=v["initial.dq"], torque_limit=v["torque_limit"], model=model,
         joint_damping=v["joint_damping"], joint_friction=v["joint_friction"],
         duration=v["duration"], gui=v["gui"], stats_file=v["stats_file"],
-        realtime_priority=v["realtime_priority"], raw=raw)
+        realtime_priority=v["realtime_priority"], realtime_dds=v["realtime_dds"],
+        raw=raw)
 
 
 def robot_config(cfg: SimConfig, joints, effort) -> SimConfig:

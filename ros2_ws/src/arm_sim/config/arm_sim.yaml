@@ -64,5 +64,7 @@ arm_sim:
     gui: false
     # write the final run statistics as JSON to this path at shutdown; '' = none
     stats_file: ""
-    # SCHED_FIFO priority (1-99) of the stepping thread (realtime clock) when the OS permits (a refusal is logged: thread, call, errno; normal scheduling); 50 as ros2_control's controller_manager; 0 keeps the normal scheduler. The executor and Fast DDS threads stay normal: FIFO there starved every normal-priority reader once a controller was killed
+    # SCHED_FIFO priority (1-99) of the stepping thread (realtime clock) and, with realtime_dds, of the executor's thread and the Fast DDS threads, with memory locked, when the OS permits (a refusal is logged: thread, call, errno; normal scheduling); 50 as ros2_control's controller_manager; 0 keeps the normal scheduler
     realtime_priority: 50
+    # with realtime_priority > 0, the executor's thread (command reception) and the Fast DDS threads run SCHED_FIFO at that priority too, memory locked, as the controller's; false: the stepping thread alone
+    realtime_dds: true

@@ -86,7 +86,7 @@ def test_a_refused_set_fifo_returns_the_refusal_with_its_errno():
 
 
 @pytest.mark.ros
-@pytest.mark.parametrize("node", ["ftc_controller"])
+@pytest.mark.parametrize("node", sorted(_NODES))
 def test_realtime_priority_applies_sched_fifo_to_the_loop_threads(ros_env, tmp_path, node):
     if not _fifo_permitted():
         pytest.skip("SCHED_FIFO not permitted on this machine")
@@ -111,10 +111,10 @@ def test_realtime_priority_applies_sched_fifo_to_the_loop_threads(ros_env, tmp_p
 
 @pytest.mark.ros
 def test_the_simulator_keeps_its_executor_and_dds_threads_at_normal_scheduling(ros_env, tmp_path):
-    # arm_sim's realtime_priority is its stepping thread's alone (arm_sim/stepping.py): with its
-    # executor and Fast DDS threads at SCHED_FIFO, a SIGKILLed controller left the normal-priority
-    # readers (the test probe, the recorder) with 243 states in 3 s (tests/test_faults.py)
-    child = ChildProcess("arm_sim", node_command("arm_sim.node", params={"realtime_priority": 50}),
+    # realtime_dds false: arm_sim's realtime_priority is its stepping thread's alone
+    # (arm_sim/stepping.py), its executor and Fast DDS threads stay at normal scheduling
+    params = {"realtime_priority": 50, "realtime_dds": False}
+    child = ChildProcess("arm_sim", node_command("arm_sim.node", params=params),
                          tmp_path / "sim.log").start(ros_env)
     try:
         assert child.wait_for_log("realtime_priority 0: normal scheduling", 90.0), child.log()
