@@ -239,7 +239,10 @@ def test_killed_simulator_stops_the_controller_which_says_so_and_serves_a_new_on
     delay = stamp - killed_wall
     print(f"controller said stale {delay:.3f} s after the kill, {gap:.3f} s after its last state "
           f"(stale_timeout {stale} s)")
-    assert stale < gap <= stale + 1.0
+    # the message gives the gap to the millisecond (reports.py, {gap:.3f}): a gap just over
+    # stale_timeout reads as stale_timeout itself ("0.300" in a clean-clone suite beside a busy
+    # loop), so at that resolution "over" is >=
+    assert stale <= gap <= stale + 1.0
     assert 0.0 < delay <= stale + 1.0
     # nothing answered after it went stale: the stats a second later count no new state and
     # no new step (one command per step). (The controller's counters, not the probe's receive
