@@ -179,13 +179,11 @@ def test_killed_controller_gets_zero_torque_and_a_new_one_reengages_within_limit
                    "an engaged diagnostics message after the reset")
     engaged = [d for _, d in probe.diagnostics(since=reset_at - 0.1) if int(d["flags"][0]) & 1]
     d0 = min(engaged, key=lambda d: float(d["t"][0]))
-    # it engaged on one of the new run's first states: after a reset the realtime clock goes
-    # straight on at 1 kHz (the first-answer wait is the run's start only), so a controller
-    # more than a step late takes the newest state from its depth-1 queue (under 3 busy
-    # loops it engaged at t = 0.001, in 1 full suite of 1)
+    # it engaged on the new run's state 0: after a reset the realtime clock starts again at
+    # the answer to state 0 (arm_sim.start_rule, step 3). Before it did (flake 2, once in a
+    # clean-clone suite) a controller that answered more than 43 ms late found the arm
+    # fallen out of its velocity bound, and engaged only when it swung back in, at t = 7.565
     print(f"engaged after the reset at t = {float(d0['t'][0]):.3f} s")
-    # seen once in a clean-clone suite: the first engaged step after the reset at t = 7.565
-    # (about the time the run had reached before it); say what the probe saw around the reset
     around = [(round(recv - reset_at, 4), round(float(d["t"][0]), 4), int(d["flags"][0]))
               for recv, d in probe.diagnostics(since=sent_at - 0.5)]
     assert float(d0["t"][0]) <= 0.5, (

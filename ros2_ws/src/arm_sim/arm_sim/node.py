@@ -16,7 +16,7 @@ Topics (names from :mod:`ftc_msgs_py.names`, QoS from :mod:`ftc_msgs_py.qos`):
 - publishes its run statistics as JSON (``std_msgs/String``, keys in
   :mod:`arm_sim.stats`) on ``/arm_sim/stats`` once a second and at shutdown;
 - serves ``~/reset`` (``std_srvs/Trigger``: back to ``initial.q``, ``initial.dq``, sim time
-  0, counters zeroed) and ``~/start`` (``std_srvs/Trigger``: start the run now, the
+  0, counters zeroed, the clock started as at a run's start) and ``~/start`` (``std_srvs/Trigger``: start the run now, the
   launcher's start signal, see ``wait_for_start``; a second call answers ``success: false``).
 
 Stepping, the held command and the two clocks (``clock``: ``realtime``,

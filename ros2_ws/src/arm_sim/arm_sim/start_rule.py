@@ -39,6 +39,10 @@
    answered but whose answer was slow to arrive is still engaged when the
    states come (waiting longer, it went stale, and re-engaged on state 1).
    The lockstep clock waits for every answer anyway (``lockstep_timeout``).
+   A ``~/reset`` publishes state 0 again and waits for its answer the same way:
+   without that, a controller that answered the new state 0 more than 43 ms
+   late found the arm outside its bounds again (a clean-clone suite: a new
+   controller engaged only at t = 7.565 s after a reset).
 
 :func:`peers_ready` is the rule of step 2 on the counts the node reads from
 its graph and its endpoints.

@@ -187,16 +187,20 @@ class Stepper:
             with self.lock:
                 if not self.running:
                     break
-                if self._restart_pacer:
-                    self._restart_pacer = False
-                    pacer.start()
+                restarted, self._restart_pacer = self._restart_pacer, False
+                if not restarted:
+                    if self._awaiting:
+                        stats.stale_steps += 1
+                    self._advance_locked(self._torque_locked())
+                    stats.late_steps = pacer.late
+                    stats.resyncs = pacer.resyncs
+                    stats.max_late = pacer.max_late
                     continue
-                if self._awaiting:
-                    stats.stale_steps += 1
-                self._advance_locked(self._torque_locked())
-                stats.late_steps = pacer.late
-                stats.resyncs = pacer.resyncs
-                stats.max_late = pacer.max_late
+            # ~/reset published state 0 again: a new run, under the start rule's step 3 again
+            # (a controller that answers it late must not find an arm that fell out of its bounds)
+            if self._handshake and self.cfg.first_answer_timeout > 0:
+                self._await_first_answer(stop)
+            pacer.start()
 
     def _await_first_answer(self, stop: threading.Event) -> None:
         """Realtime: start the clock at the controller's answer to state 0 (``start_rule``, step 3)."""
@@ -256,7 +260,8 @@ class Stepper:
             self._advance_locked(self._torque_locked())
 
     def reset(self) -> None:
-        """``~/reset``: back to state 0 (the running clock re-anchored), counters zeroed."""
+        """``~/reset``: back to state 0, counters zeroed; the realtime clock starts again at the
+        answer to state 0 (``start_rule``, step 3), as at the run's start."""
         with self.lock:
             self.stats.resets += 1
             if self.running:

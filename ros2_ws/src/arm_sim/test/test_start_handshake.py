@@ -55,6 +55,7 @@ class _Peer:
         self.lock = threading.Lock()
         self.states: list[tuple[float, float]] = []   # (monotonic receive time, stamp)
         self.answered_at: float | None = None          # when state 0 was answered
+        self.answers_to_0: list[float] = []            # ... each time (a reset sends it again)
         self.answer = answer
         self.deep = deep
         self.sub = None
@@ -62,7 +63,10 @@ class _Peer:
         self.pub = (self.node.create_publisher(Float64MultiArray, names.TOPIC_COMMANDS,
                                                qos.profile(names.TOPIC_COMMANDS))
                     if command else None)
+        # made now, not at the call: a response to a client reader the service has not
+        # matched yet is dropped (ros2/rmw_fastrtps#390)
         self._start = self.node.create_client(Trigger, f"/{names.NODE_SIM}/start")
+        self._reset = self.node.create_client(Trigger, f"/{names.NODE_SIM}/reset")
         self._trigger = Trigger
         self.executor = SingleThreadedExecutor(context=self.ctx)
         self.executor.add_node(self.node)
@@ -94,9 +98,10 @@ class _Peer:
             self.states.append((time.monotonic(), t))
         if self.answer:
             if t == 0.0:
-                time.sleep(ANSWER_DELAY_S)        # a slow first step
+                time.sleep(ANSWER_DELAY_S)        # a slow first step (of each run)
                 with self.lock:
                     self.answered_at = time.monotonic()
+                    self.answers_to_0.append(self.answered_at)
             cmd = self._msg()
             cmd.data = [0.0, 0.0]
             self.pub.publish(cmd)
@@ -106,9 +111,15 @@ class _Peer:
             return list(self.states)
 
     def call_start(self, timeout: float = 30.0):
-        if not self._start.wait_for_service(timeout_sec=timeout):
-            raise TimeoutError("no /arm_sim/start service")
-        future = self._start.call_async(self._trigger.Request())
+        return self._call(self._start, timeout)
+
+    def call_reset(self, timeout: float = 30.0):
+        return self._call(self._reset, timeout)
+
+    def _call(self, client, timeout: float):
+        if not client.wait_for_service(timeout_sec=timeout):
+            raise TimeoutError(f"no {client.srv_name} service")
+        future = client.call_async(self._trigger.Request())
         deadline = time.monotonic() + timeout
         while not future.done() and time.monotonic() < deadline:
             time.sleep(0.01)
@@ -193,3 +204,32 @@ def test_state_0_waits_for_the_late_reader_and_the_clock_for_the_answer(sim_proc
     # the clock started at the answer to state 0: state 1 came after it (same host clock)
     assert ctl.answered_at is not None
     assert rec[1][0] > ctl.answered_at, (rec[:2], ctl.answered_at)
+
+
+def test_after_a_reset_the_clock_waits_again_for_the_answer_to_state_0(sim_process, peers):
+    """``~/reset`` sends state 0 again; the realtime clock restarts only at its answer.
+
+    The race (flake 2 of issue 19, a clean-clone suite): a new controller answered the
+    reset's state 0 late, the arm fell out of its velocity bound at t = 43 ms, and the
+    controller engaged only when it swung back in, at t = 7.565 s. Order only, no timing:
+    state 1 of the new run comes after the (late, on purpose) answer to its state 0.
+    """
+    recorder = peers("fake_recorder", deep=True)
+    ctl = peers("fake_controller", command=True, answer=True)
+    recorder.read()
+    ctl.read()
+    sim = sim_process(clock="realtime", duration=1.0, wait_for_controller=60.0,
+                      first_answer_timeout=30.0)
+    _wait(lambda: any(t >= 0.2 for _, t in recorder.snapshot()), 60.0, "0.2 s of the first run")
+    res = ctl.call_reset()
+    assert res.success, res.message
+    assert sim.wait(timeout=60.0) == 0, sim.log()
+    _wait(lambda: len(ctl.answers_to_0) == 2, 10.0, "the answer to the reset's state 0")
+    rec = recorder.snapshot()
+    zeros = [i for i, (_, t) in enumerate(rec) if t == 0.0]
+    assert len(zeros) == 2, f"state 0 seen {len(zeros)} times: {sim.log()}"
+    after = rec[zeros[1]:]
+    # the new run is whole on the 1 ms grid, and its state 1 came after the answer to its state 0
+    assert [round(t / DT) for _, t in after] == list(range(round(1.0 / DT) + 1)), after[:5]
+    assert after[1][0] > ctl.answers_to_0[1], (after[:2], ctl.answers_to_0)
+    assert sim.log().count("state 0 answered") == 2, sim.log()
