@@ -4,7 +4,7 @@
 figure                     how                                         baseline beside it
 =========================  ==========================================  =========================
 controller step            ``studies.bench.controller_step``           ``core.law.step``,
-                           (``ControllerNode.compute`` in process,      ``TimeSignals.sample``,
+                           (the node's callback in process,            ``TimeSignals.sample``,
                            nothing spun or published)                   message conversion alone
 offline run                ``core.offline.simulate`` of the 20 s        the 20 s it simulates
                            scenario; 256 batched runs (``Batch``)       (real-time factor)
@@ -161,10 +161,10 @@ def controller_step(steps: int = 20000, warmup: int = 1000, *, params: dict | No
     from .controller_step import controller_step_us
 
     params = dict(WORKLOAD if params is None else params)
-    say(f"controller step: {steps} steps of ControllerNode.compute in process ({params})")
+    say(f"controller step: {steps} steps of the node's callback in process ({params})")
     out = controller_step_us(steps, warmup, overrides={k: procs.param_text(v)
                                                        for k, v in params.items()})
-    out["path"] = ("ftc_controller.node.ControllerNode.compute: JointState -> arrays, time "
+    out["path"] = ("ftc_controller.node.ControllerNode._on_joint_state_raw: CDR -> floats, time "
                    "signals, engagement, core.law.step, saturation, command and diagnostics "
                    "buffers filled (no publish)")
     out["params"] = params

@@ -11,7 +11,7 @@ import math
 
 from ftc_msgs_py.convert import joint_state_arrays, stamp_to_sec
 
-__all__ = ["state_from_message"]
+__all__ = ["state_from_message", "take_queued"]
 
 
 def state_from_message(msg, joints: tuple) -> tuple[float, list, list, list | None]:
@@ -36,3 +36,15 @@ def state_from_message(msg, joints: tuple) -> tuple[float, list, list, list | No
     effort = ([msg.effort[list(name).index(j)] for j in joints]
               if len(msg.effort) == len(name) else None)
     return t, q, dq, effort
+
+
+def take_queued(sub):
+    """The next serialised message waiting in the queue of ``sub`` (a raw subscription), or None.
+
+    The controller's callback reads its queue to the end (``qos.drained_profile``);
+    an empty take costs about 1 us here.
+    """
+    handle = sub.handle
+    with handle:
+        got = handle.take_message(sub.msg_type, True)
+    return None if got is None else got[0]

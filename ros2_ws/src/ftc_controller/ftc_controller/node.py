@@ -42,7 +42,7 @@ from ftc_msgs_py.layouts import diagnostics_layout
 from ftc_runtime.runner import NodeApp
 
 from .description import DescriptionSource, model_source, topic_of
-from .joint_input import state_from_message
+from .joint_input import state_from_message, take_queued
 from .loop import DROPPED, NOT_ENGAGED, STEPPED, ControlLoop
 from .param_events import ParameterAnnouncer
 from .reports import (Throttle, classify_drop, final_summary, foreign_text, gap_text, params_changed_texts,
@@ -108,15 +108,13 @@ class ControllerNode(NodeApp):
         self.sim_time.apply()
         self._param_service = params.AtomicParameterService(self.node, self.gate)
 
-        # publishers keep a deep history so a reliable reader that stalled (a starved
-        # recorder) is repaired; the subscription keeps the shallow queue (newest state wins)
+        # a deep history: a reliable reader that stalled (a starved recorder) is repaired
         self.pub_cmd = self.node.create_publisher(Float64MultiArray, names.TOPIC_COMMANDS,
                                                   qos.publisher_profile(names.TOPIC_COMMANDS))
         self.pub_diag = self.node.create_publisher(Float64MultiArray, names.TOPIC_DIAGNOSTICS,
                                                    qos.publisher_profile(names.TOPIC_DIAGNOSTICS))
-        # the per-step publishes call the rcl publisher directly with the serialised bytes:
-        # Publisher.publish adds a type dispatch and a handle context around the same call
-        # (3.1 -> 2.2 us per publish in a tight loop); callbacks never outlive the node
+        # the rcl publisher with the serialised bytes: Publisher.publish adds a type dispatch
+        # and a handle context (3.1 -> 2.2 us per publish); callbacks never outlive the node
         self._send_cmd = self.pub_cmd.handle.publish_raw
         self._send_diag = self.pub_diag.handle.publish_raw
         self.pub_stats = self.node.create_publisher(
@@ -142,20 +140,51 @@ class ControllerNode(NodeApp):
         if fixed is not None:
             self.gate.configure(settings, fixed)
         self.loop = ControlLoop(settings, diag_out=self._diag.values, tau_out=self._cmd.values)
-        # depth 1: a starved controller answers the newest state, never a backlog
-        # raw: the callback gets the CDR bytes and reads the ordinary state from them
-        # (ftc_msgs_py.cdr); anything else is deserialised and takes the message path
+        # drained: a starved controller answers the newest state, never a backlog; raw: the
+        # callback reads the ordinary state from the CDR bytes (ftc_msgs_py.cdr)
         self.sub = self.node.create_subscription(self._js_type, names.TOPIC_JOINT_STATES, self._on_joint_state_raw,
-                                                 qos.latest_profile(names.TOPIC_JOINT_STATES), raw=True)
+                                                 qos.drained_profile(names.TOPIC_JOINT_STATES), raw=True)
         self.log.info(ready_text(self.gate.values, settings, self.node.get_parameter("use_sim_time").value,
                                  model_from))
 
     # -- the control path --------------------------------------------------------------------
 
-    def compute(self, msg, started_ns: int | None = None) -> str:
-        """Validate ``msg``, step, fill the reused messages: everything but publishing."""
-        if started_ns is None:
-            started_ns = time.perf_counter_ns()
+    def _on_joint_state_raw(self, raw: bytes) -> None:
+        """The subscription's callback: the serialised JointState and each one queued behind it
+        (``qos.drained_profile``). The newest ordinary state of the followed source is stepped
+        on (as a depth-1 queue would keep it); any other message takes ``_on_joint_state``, in order."""
+        started = time.perf_counter_ns()
+        loop = self.loop
+        reader, joints = self._js_reader, loop.settings.joints
+        if reader.joints is not joints and reader.joints != joints:
+            reader = self._js_reader = JointStateReader(joints)
+        newest = None
+        while raw is not None:
+            state = reader.read(raw)
+            if state is None:          # not the ordinary message: deserialise, full path
+                newest = self._step(newest, started)        # None: the newest so far first
+                self._on_joint_state(self._deserialize(raw, self._js_type), started)
+            elif loop.admit(reader.source, time.monotonic()):
+                newest = (state, reader.effort)     # the applied torque, or None (applied_torque)
+            else:                      # another publisher: not followed
+                self._say("foreign", foreign_text(loop), warn=True)
+            raw = take_queued(self.sub)
+        self._step(newest, started)
+
+    def _step(self, newest, started: int) -> None:
+        """Step on ``newest`` (``((t, q, dq), effort)``; None: nothing) and publish; None."""
+        if newest is not None:
+            (t, pos, vel), effort = newest
+            q, dq = list(pos), list(vel)            # the loop steps on plain floats
+            status = self.loop.on_state(t, q, dq, time.monotonic(), started,
+                                        None if effort is None else list(effort))
+            self._last_q, self._last_dq = q, dq
+            self._publish(status)
+
+    def _on_joint_state(self, msg, started: int | None = None) -> None:
+        """A JointState message, the full path (by name, checked; ``joint_input``): step, publish."""
+        if started is None:
+            started = time.perf_counter_ns()
         loop = self.loop
         try:
             t, q, dq, effort = state_from_message(msg, loop.settings.joints)
@@ -163,41 +192,11 @@ class ControllerNode(NodeApp):
             reason = classify_drop(exc)
             loop.drop(reason)
             self._say(reason, f"dropping a JointState: {exc}", warn=True)
-            return DROPPED
-        now = time.monotonic()
-        if not loop.admit(msg.header.frame_id.encode(), now):
+            return self._publish(DROPPED)
+        if not loop.admit(msg.header.frame_id.encode(), time.monotonic()):
             self._say("foreign", foreign_text(loop), warn=True)
-            return DROPPED
-        status = loop.on_state(t, q, dq, now, started_ns, effort)
-        self._last_q, self._last_dq = q, dq
-        return status
-
-    def _on_joint_state_raw(self, raw: bytes) -> None:
-        """The subscription's callback: the serialised JointState (see ``compute``)."""
-        started = time.perf_counter_ns()
-        loop = self.loop
-        reader, joints = self._js_reader, loop.settings.joints
-        if reader.joints is not joints and reader.joints != joints:
-            reader = self._js_reader = JointStateReader(joints)
-        state = reader.read(raw)
-        if state is None:          # not the ordinary message: deserialise, full path
-            self._on_joint_state(self._deserialize(raw, self._js_type), started)
-            return
-        now = time.monotonic()
-        if not loop.admit(reader.source, now):      # another publisher: not followed
-            self._say("foreign", foreign_text(loop), warn=True)
-            return
-        t, pos, vel = state
-        effort = reader.effort          # the applied torque, or None (option applied_torque)
-        # the loop steps on plain floats (ControlLoop.on_state)
-        q, dq = list(pos), list(vel)
-        status = loop.on_state(t, q, dq, now, started, None if effort is None else list(effort))
-        self._last_q, self._last_dq = q, dq
-        self._publish(status)
-
-    def _on_joint_state(self, msg, started: int | None = None) -> None:
-        """A JointState message: step (``compute``) and publish."""
-        self._publish(self.compute(msg, started))
+            return self._publish(DROPPED)
+        self._step(((t, q, dq), effort), started)
 
     def _publish(self, status: str) -> None:
         loop = self.loop

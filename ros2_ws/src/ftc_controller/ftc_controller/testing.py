@@ -148,8 +148,10 @@ class Probe:
 
     # -- sending -----------------------------------------------------------------------------
 
-    def state_msg(self, t: float, q, dq, *, names_=None, effort=None):
+    def state_msg(self, t: float, q, dq, *, names_=None, effort=None, frame_id: str = ""):
+        """A JointState; ``frame_id`` is its source id (``ftc_msgs_py.source_lock``)."""
         msg = make_joint_state(self.joints if names_ is None else names_)
+        msg.header.frame_id = frame_id
         n = len(msg.name)
         fill_joint_state(msg, 0.0, [0.0] * n, [0.0] * n, [0.0] * n)
         sec_to_stamp(t, msg.header.stamp)

@@ -4,6 +4,7 @@ Each test starts ``python -m ftc_controller.node`` in the ``ros_env`` domain and
 talks to it from a probe node in the test process (its own rclpy Context).
 """
 
+import os
 import signal
 
 import numpy as np
@@ -102,8 +103,8 @@ def test_bad_joint_states_are_dropped_counted_and_node_stays_alive(running):
     for b in bad:
         t, q, dq = b.pop("t"), b.pop("q"), b.pop("dq")
         probe.send(t, q, dq, **b)
-        # spaced: the controller's JointState queue is depth 1 (newest wins,
-        # qos.latest_profile), so a burst would count only its last message
+        # spaced: the controller answers only the newest good state of its queue
+        # (qos.drained_profile); a burst of good states would count only its last
         probe.spin_for(0.02)  # 9 x 20 ms stays well inside STALE (0.4 s)
     probe.spin_for(0.5)
     assert _cmds(probe) == before, "a bad JointState was answered with a command"
@@ -182,3 +183,28 @@ def test_sigint_exits_cleanly(running):
     code, out = proc.stop(signal.SIGINT)
     assert code == 0, out
     assert "Traceback" not in out
+
+
+def test_foreign_states_queued_behind_the_followed_one_do_not_evict_it(running):
+    """Issue 15: ``JointState`` has no key, so every writer of ``/joint_states`` shares the
+    controller's KEEP_LAST slots; at depth 1 a foreign message that came before the take
+    evicted the followed source's state. The controller is stopped while one state of the
+    followed source and three foreign ones arrive (``Probe.state_msg``'s ``frame_id`` is the
+    source id): on waking it must answer the followed state and refuse the three."""
+    proc, probe = running
+    assert probe.send_and_wait(0.0, Q0, DQ0), "no answer to the first state"
+    before = probe.latest_stats()["foreign"]
+    os.kill(proc.proc.pid, signal.SIGSTOP)
+    try:
+        probe.send(0.001, Q0 + 0.0004, DQ0 - 0.002)
+        for k in range(3):
+            probe.send(5.0 + k, Q0, DQ0, frame_id="another_publisher/1/0")
+        probe.spin_for(0.1)           # well inside STALE: the followed source is not gone
+    finally:
+        os.kill(proc.proc.pid, signal.SIGCONT)
+    assert probe.wait_for(lambda: probe.diag_at(0.001) is not None, 5.0), (
+        "the followed state was evicted by the foreign ones:\n" + proc.output()[-2000:])
+    stats = probe.wait_for(lambda: probe.stats and probe.stats[-1]["foreign"] >= before + 3, 5.0)
+    assert stats and probe.stats[-1]["foreign"] == before + 3, probe.stats[-1]
+    assert not any(abs(float(d["t"][0]) - 5.0) < 3.5 for d in probe.diags), "a foreign state was answered"
+    assert proc.alive()

@@ -22,8 +22,8 @@ import time
 from . import names
 
 __all__ = ["CONTROL_DEPTH", "profile", "publisher_profile", "recorder_profile", "bag_qos_dicts",
-           "PUBLISHER_HISTORY_DEPTH", "latest_profile", "FINAL_ACK_TIMEOUT_S", "wait_for_acks",
-           "unacked_text", "robot_description_profile"]
+           "PUBLISHER_HISTORY_DEPTH", "latest_profile", "drained_profile", "DRAINED_DEPTH",
+           "FINAL_ACK_TIMEOUT_S", "wait_for_acks", "unacked_text", "robot_description_profile"]
 
 CONTROL_DEPTH = 10
 _DEPTHS = {
@@ -94,6 +94,30 @@ def latest_profile(topic: str):
     """
     p = profile(topic)
     p.depth = 1
+    return p
+
+
+#: Depth of the controller's ``/joint_states`` queue, drained at each callback
+#: (:func:`drained_profile`)
+DRAINED_DEPTH = 4
+
+
+def drained_profile(topic: str, depth: int = DRAINED_DEPTH):
+    """A *control input* subscription read to its end at each callback: ``profile(topic)``, ``depth`` deep.
+
+    The newest sample still wins (:func:`latest_profile`): the callback takes
+    every sample queued behind the one it was given and answers the newest from
+    the source it follows (``ftc_controller.node``). The queue is deeper than 1
+    because KEEP_LAST counts samples per *instance*, and ``JointState`` has no
+    key: every writer of the topic shares the same slots. At depth 1 a foreign
+    publisher's message that arrived between a state of the followed simulator
+    and its take evicted that state (issue 15: 98.94 % of the simulator's
+    states answered beside a foreign publisher, ``scripts/fault_campaign.py
+    --faults foreign``); at depth ``n`` it takes ``n`` foreign messages within
+    one take.
+    """
+    p = profile(topic)
+    p.depth = int(depth)
     return p
 
 
