@@ -57,6 +57,8 @@ class RunMonitor:
         self._ctl_sub = self.node.create_subscription(
             String, names.TOPIC_CONTROLLER_STATS, self._on_controller_stats,
             qos.profile(names.TOPIC_CONTROLLER_STATS))
+        self._triggers: dict = {}
+        self.trigger_client(f"/{names.NODE_SIM}/start")      # the launcher's start signal
         self.executor = EventsExecutor(context=self.context)
         self.executor.add_node(self.node)
         self._future = rclpy.task.Future()
@@ -93,25 +95,39 @@ class RunMonitor:
         matched = st.get("matched") or {}
         return all(matched.get(t, 0) > 0 for t in topics)
 
+    def trigger_client(self, service: str):
+        """The ``std_srvs/Trigger`` client of ``service``, made once and kept.
+
+        Made ahead of its call (``__init__`` makes the simulator's ``~/start``): rmw_fastrtps
+        drops a response to a client reader the service has not matched yet
+        (ros2/rmw_fastrtps#390, #467), and a client made just before its call raced that.
+        """
+        from std_srvs.srv import Trigger
+
+        client = self._triggers.get(service)
+        if client is None:
+            client = self._triggers[service] = self.node.create_client(Trigger, service)
+        return client
+
     def call_trigger(self, service: str, timeout: float = 5.0) -> str | None:
-        """Call a ``std_srvs/Trigger`` service if it exists; its message, or None if absent."""
+        """Call a ``std_srvs/Trigger`` service if it exists: ``ok: ...``, ``refused: ...``, ``no answer
+        within ... s``, or None if it is absent."""
         from std_srvs.srv import Trigger
 
         names_types = dict(self.node.get_service_names_and_types())
         if service not in names_types:
             return None
-        client = self.node.create_client(Trigger, service)
-        try:
-            if not client.wait_for_service(timeout_sec=timeout):
-                return None
-            future = client.call_async(Trigger.Request())
-            t0 = time.monotonic()
-            while not future.done() and time.monotonic() - t0 < timeout:
-                self.executor.spin_until_future_complete(future, timeout_sec=0.1)
-            res = future.result() if future.done() else None
-            return None if res is None else f"{'ok' if res.success else 'refused'}: {res.message}"
-        finally:
-            self.node.destroy_client(client)
+        client = self.trigger_client(service)
+        if not client.wait_for_service(timeout_sec=timeout):
+            return None
+        future = client.call_async(Trigger.Request())
+        t0 = time.monotonic()
+        while not future.done() and time.monotonic() - t0 < timeout:
+            self.executor.spin_until_future_complete(future, timeout_sec=0.1)
+        if not future.done():       # the caller may call again (~/start: "already started")
+            return f"no answer within {timeout:g} s"
+        res = future.result()
+        return f"{'ok' if res.success else 'refused'}: {res.message}"
 
     def spin(self, seconds: float) -> None:
         end = time.monotonic() + seconds
