@@ -225,6 +225,9 @@ def test_after_a_reset_the_clock_waits_again_for_the_answer_to_state_0(sim_proce
     assert res.success, res.message
     assert sim.wait(timeout=60.0) == 0, sim.log()
     _wait(lambda: len(ctl.answers_to_0) == 2, 10.0, "the answer to the reset's state 0")
+    # the recorder's executor may still be taking its queue when the simulator has exited
+    _wait(lambda: sum(t == 0.0 for _, t in recorder.snapshot()) == 2
+          and recorder.snapshot()[-1][1] >= 1.0 - 1e-9, 10.0, "the recorder to get the last state")
     rec = recorder.snapshot()
     zeros = [i for i, (_, t) in enumerate(rec) if t == 0.0]
     assert len(zeros) == 2, f"state 0 seen {len(zeros)} times: {sim.log()}"
