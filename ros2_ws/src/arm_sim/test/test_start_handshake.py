@@ -36,7 +36,7 @@ class _Peer:
     state 0 only after ``ANSWER_DELAY_S``.
     """
 
-    def __init__(self, env, name, *, command=False, answer=False, deep=False):
+    def __init__(self, env, name, *, command=False, answer=False, deep=False, every=True):
         import rclpy
         from rclpy.context import Context
         from rclpy.executors import SingleThreadedExecutor
@@ -57,6 +57,7 @@ class _Peer:
         self.answered_at: float | None = None          # when state 0 was answered
         self.answers_to_0: list[float] = []            # ... each time (a reset sends it again)
         self.answer = answer
+        self.every = every             # answer every state, or state 0 (of each run) only
         self.deep = deep
         self.sub = None
         self._msg = Float64MultiArray
@@ -102,6 +103,8 @@ class _Peer:
                 with self.lock:
                     self.answered_at = time.monotonic()
                     self.answers_to_0.append(self.answered_at)
+            elif not self.every:
+                return
             cmd = self._msg()
             cmd.data = [0.0, 0.0]
             self.pub.publish(cmd)
@@ -215,12 +218,20 @@ def test_after_a_reset_the_clock_waits_again_for_the_answer_to_state_0(sim_proce
     state 1 of the new run comes after the (late, on purpose) answer to its state 0.
     """
     recorder = peers("fake_recorder", deep=True)
-    ctl = peers("fake_controller", command=True, answer=True)
+    # it answers only each run's state 0: a command it sent for a state of the first run
+    # that arrived after the reset would be taken for the answer to the new state 0 (a
+    # command names no state; seen beside a busy loop: state 1 came 2 ms after state 0)
+    ctl = peers("fake_controller", command=True, answer=True, every=False)
     recorder.read()
     ctl.read()
-    sim = sim_process(clock="realtime", duration=1.0, wait_for_controller=60.0,
+    # both readers matched before state 0 (wait_for_readers, as the launcher asks): the
+    # recorder must see each run from its state 0
+    sim = sim_process(clock="realtime", duration=1.0, wait_for_controller=60.0, wait_for_readers=2,
                       first_answer_timeout=30.0)
-    _wait(lambda: any(t >= 0.2 for _, t in recorder.snapshot()), 60.0, "0.2 s of the first run")
+    try:
+        _wait(lambda: any(t >= 0.2 for _, t in recorder.snapshot()), 60.0, "0.2 s of the first run")
+    except TimeoutError as exc:
+        raise AssertionError(f"{exc}: {recorder.snapshot()[:3]}\n{sim.log()}") from exc
     res = ctl.call_reset()
     assert res.success, res.message
     assert sim.wait(timeout=60.0) == 0, sim.log()
