@@ -113,8 +113,8 @@ def drained_profile(topic: str, depth: int = DRAINED_DEPTH):
     publisher's message that arrived between a state of the followed simulator
     and its take evicted that state (issue 15: 98.94 % of the simulator's
     states answered beside a foreign publisher, ``scripts/fault_campaign.py
-    --faults foreign``); at depth ``n`` it takes ``n`` foreign messages within
-    one take.
+    --faults foreign``); at depth ``n`` a followed state survives ``n - 1``
+    foreign messages that arrive before its take.
     """
     p = profile(topic)
     p.depth = int(depth)
